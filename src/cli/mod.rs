@@ -1,0 +1,56 @@
+//! Argument parsing and dispatch. A subcommand's file owns its `Args` and `run`.
+
+use clap::{Parser, Subcommand};
+
+mod info;
+mod flow;
+mod bench;
+mod odometry;
+mod eval;
+mod convert;
+mod simulate;
+
+#[derive(Parser)]
+#[command(name = "halflow", version, about = "HALFlow 3D scene flow between two point clouds, on any GPU or on lavapipe")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List GPU adapters, the one chosen and the limits that matter.
+    Info(info::Args),
+    /// Scene flow between two point clouds.
+    Flow(flow::Args),
+    /// Time the network per stage on the chosen adapter.
+    Bench(bench::Args),
+    /// LiDAR odometry from scene flow over a folder of scans.
+    Odometry(odometry::Args),
+    /// Scene flow metrics on pairs with ground truth.
+    Eval(eval::Args),
+    /// Convert a TensorFlow checkpoint (or TF-named safetensors) to the halflow weights format.
+    Convert(convert::Args),
+    /// Synthetic KITTI-style LiDAR sequences with ground truth.
+    Simulate(simulate::Args),
+}
+
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(a) => info::run(a),
+        Command::Flow(a) => flow::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::Odometry(a) => odometry::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Convert(a) => convert::run(a),
+        Command::Simulate(a) => simulate::run(a),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! `halflow simulate` (in development: not wired yet).
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> halflow::Result<()> {
+    Err(halflow::Error::invalid("halflow simulate: not implemented yet"))
+}

@@ -1,0 +1,24 @@
+//! halflow: HALFlow 3D scene flow on hand-written WGSL compute kernels (wgpu).
+//!
+//! Layers, top to bottom (each depends only on those below it):
+//! `engine` (facade) → [`model`] → [`graph`] → [`kernels`] → [`gpu`];
+//! pure services ([`odometry`], [`eval`], [`sim`], [`viz`]) and formats
+//! ([`io`], [`weights`]) never touch the GPU.
+
+pub mod error;
+pub mod rng;
+
+pub mod gpu;
+pub mod kernels;
+pub mod graph;
+pub mod model;
+
+pub mod io;
+pub mod weights;
+
+pub mod odometry;
+pub mod eval;
+pub mod sim;
+pub mod viz;
+
+pub use error::{Error, Result};

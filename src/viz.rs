@@ -1,0 +1,1 @@
+//! Pictures (PNG) of clouds, flow and trajectories. No GPU.
