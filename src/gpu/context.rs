@@ -1,0 +1,331 @@
+//! Instance, adapter and device; the pipeline cache; uploads and readback.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use wgpu::util::DeviceExt;
+
+use super::pool::BufferPool;
+use crate::{Error, Result};
+
+/// Storage buffers the widest kernel binds at once (the cost-volume kernels).
+pub const REQUIRED_STORAGE_BUFFERS: u32 = 10;
+/// Largest single binding the kernels need (kitti preset, 16384 x 64 neighbours x 32 channels x 4 bytes
+/// is 128 MiB; larger layers are split by the planner).
+const REQUIRED_STORAGE_BINDING: u64 = 128 << 20;
+
+const INSTALL_HINT: &str = "no GPU adapter found; on Debian/Ubuntu install the CPU Vulkan driver: \
+apt-get install libvulkan1 mesa-vulkan-drivers (see README: Adapters)";
+
+/// How to pick the adapter.
+#[derive(Clone, Debug)]
+pub struct GpuOptions {
+    /// Case-insensitive substring of the adapter name; `None` reads `HALFLOW_ADAPTER`,
+    /// and if that is unset prefers discrete > integrated > virtual > CPU.
+    pub adapter: Option<String>,
+    /// How long one submission may run before it counts as hung.
+    pub timeout: Duration,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self { adapter: None, timeout: Duration::from_secs(120) }
+    }
+}
+
+/// One adapter as `halflow info` shows it.
+#[derive(Clone, Debug)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+}
+
+impl AdapterSummary {
+    fn of(info: &wgpu::AdapterInfo) -> Self {
+        Self {
+            name: info.name.clone(),
+            backend: format!("{:?}", info.backend),
+            device_type: format!("{:?}", info.device_type),
+            driver: format!("{} {}", info.driver, info.driver_info).trim().to_string(),
+        }
+    }
+}
+
+fn instance() -> wgpu::Instance {
+    // Vulkan only: the GL backend would offer a second "llvmpipe" adapter, and
+    // Metal/DX12 are not compiled in (see Cargo.toml features).
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
+    if desc.backends.is_empty() || desc.backends == wgpu::Backends::all() {
+        desc.backends = wgpu::Backends::VULKAN;
+    }
+    wgpu::Instance::new(desc)
+}
+
+fn type_rank(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Cpu => 3,
+        wgpu::DeviceType::Other => 4,
+    }
+}
+
+/// Every adapter the instance offers, in preference order.
+pub fn list_adapters() -> Vec<AdapterSummary> {
+    let mut adapters = pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()));
+    adapters.sort_by_key(|a| type_rank(a.get_info().device_type));
+    adapters.iter().map(|a| AdapterSummary::of(&a.get_info())).collect()
+}
+
+/// A device and queue with the caches every kernel launch uses.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    pub features: wgpu::Features,
+    pub pool: BufferPool,
+    timeout: Duration,
+    pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
+    modules: Mutex<HashMap<&'static str, Arc<wgpu::ShaderModule>>>,
+    staging: Mutex<Option<wgpu::Buffer>>,
+}
+
+impl Gpu {
+    pub fn new(opts: &GpuOptions) -> Result<Gpu> {
+        let instance = instance();
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        if adapters.is_empty() {
+            return Err(Error::Gpu(INSTALL_HINT.into()));
+        }
+        adapters.sort_by_key(|a| type_rank(a.get_info().device_type));
+        let wanted = opts.adapter.clone().or_else(|| std::env::var("HALFLOW_ADAPTER").ok()).filter(|s| !s.is_empty());
+        let adapter = match &wanted {
+            Some(sub) => {
+                let lower = sub.to_lowercase();
+                let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+                let pos = names.iter().position(|n| n.to_lowercase().contains(&lower)).ok_or_else(|| {
+                    Error::Gpu(format!("no adapter name contains {sub:?}; available: {}", names.join(", ")))
+                })?;
+                adapters.swap_remove(pos)
+            }
+            None => adapters.remove(0),
+        };
+        let info = adapter.get_info();
+        let alimits = adapter.limits();
+        if alimits.max_storage_buffers_per_shader_stage < REQUIRED_STORAGE_BUFFERS {
+            return Err(Error::Gpu(format!(
+                "adapter {} offers {} storage buffers per shader stage, the kernels need {}",
+                info.name, alimits.max_storage_buffers_per_shader_stage, REQUIRED_STORAGE_BUFFERS
+            )));
+        }
+        if alimits.max_compute_invocations_per_workgroup < 256 || alimits.max_compute_workgroup_storage_size < 16384 {
+            return Err(Error::Gpu(format!("adapter {} has too small compute limits", info.name)));
+        }
+        let mut limits = wgpu::Limits::downlevel_defaults();
+        limits.max_storage_buffers_per_shader_stage = REQUIRED_STORAGE_BUFFERS.max(limits.max_storage_buffers_per_shader_stage);
+        limits.max_storage_buffer_binding_size = alimits.max_storage_buffer_binding_size.min(1 << 30);
+        if (limits.max_storage_buffer_binding_size as u64) < REQUIRED_STORAGE_BINDING {
+            return Err(Error::Gpu(format!(
+                "adapter {} allows {} MiB per storage binding, the kernels need {} MiB",
+                info.name,
+                limits.max_storage_buffer_binding_size >> 20,
+                REQUIRED_STORAGE_BINDING >> 20
+            )));
+        }
+        limits.max_buffer_size = alimits.max_buffer_size.min(1 << 31);
+        limits.max_compute_workgroup_storage_size = alimits.max_compute_workgroup_storage_size.min(32768);
+        limits.max_compute_invocations_per_workgroup = 256;
+        limits.max_compute_workgroup_size_x = 256;
+        limits.max_compute_workgroup_size_y = 256;
+        limits.max_compute_workgroups_per_dimension = alimits.max_compute_workgroups_per_dimension;
+        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("halflow"),
+            required_features: features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| Error::Gpu(format!("{}: cannot create device: {e}", info.name)))?;
+        Ok(Gpu {
+            pool: BufferPool::new(device.clone()),
+            device,
+            queue,
+            info,
+            limits,
+            features,
+            timeout: opts.timeout,
+            pipelines: Mutex::new(HashMap::new()),
+            modules: Mutex::new(HashMap::new()),
+            staging: Mutex::new(None),
+        })
+    }
+
+    /// Adapter name, backend and type in one line.
+    pub fn describe(&self) -> String {
+        format!("{} ({:?}, {:?})", self.info.name, self.info.backend, self.info.device_type)
+    }
+
+    /// The compute pipeline for `entry` of a shader, specialised by override
+    /// `constants`; compiled once per (shader, entry, constants) and cached.
+    pub fn pipeline(
+        &self,
+        shader: &'static str,
+        source: &'static str,
+        entry: &str,
+        constants: &[(&str, f64)],
+    ) -> Result<Arc<wgpu::ComputePipeline>> {
+        let key = format!("{shader}:{entry}:{constants:?}");
+        if let Some(p) = self.pipelines.lock().unwrap().get(&key) {
+            return Ok(p.clone());
+        }
+        let module = self.module(shader, source)?;
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(&key),
+            layout: None,
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
+            cache: None,
+        });
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!("pipeline {key}: {err}")));
+        }
+        let pipeline = Arc::new(pipeline);
+        self.pipelines.lock().unwrap().insert(key, pipeline.clone());
+        Ok(pipeline)
+    }
+
+    fn module(&self, shader: &'static str, source: &'static str) -> Result<Arc<wgpu::ShaderModule>> {
+        if let Some(m) = self.modules.lock().unwrap().get(shader) {
+            return Ok(m.clone());
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(shader),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!("shader {shader}: {err}")));
+        }
+        let module = Arc::new(module);
+        self.modules.lock().unwrap().insert(shader, module.clone());
+        Ok(module)
+    }
+
+    /// A storage buffer initialised with `data` (not pooled: weights, inputs in tests).
+    pub fn upload<T: bytemuck::Pod>(&self, label: &str, data: &[T]) -> wgpu::Buffer {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        // wgpu rejects zero-sized bindings; keep one element of padding.
+        let contents: &[u8] = if bytes.is_empty() { &[0u8; 4] } else { bytes };
+        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        })
+    }
+
+    /// A zeroed storage buffer of `bytes` bytes (not pooled).
+    pub fn storage(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes.max(4).next_multiple_of(4),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Overwrite the start of a buffer with `data`.
+    pub fn write<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, data: &[T]) {
+        if !data.is_empty() {
+            self.queue.write_buffer(buffer, 0, bytemuck::cast_slice(data));
+        }
+    }
+
+    /// Record `steps` into one compute pass, submit and wait.
+    pub fn run(&self, steps: &[&super::Step]) -> Result<()> {
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            for s in steps {
+                s.record(&mut pass);
+            }
+        }
+        let index = self.queue.submit([encoder.finish()]);
+        self.wait(index)
+    }
+
+    /// Wait for a submission, failing after the configured timeout instead of hanging.
+    pub fn wait(&self, index: wgpu::SubmissionIndex) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(self.timeout) })
+            .map(|_| ())
+            .map_err(|e| Error::Gpu(format!("waiting for the device ({:?} timeout): {e}", self.timeout)))
+    }
+
+    /// Copy the first `count` elements of `buffer` back to the host (one reused staging buffer).
+    pub fn read<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, count: usize) -> Result<Vec<T>> {
+        let mut out = vec![T::zeroed(); count];
+        self.read_many(&mut [(buffer, bytemuck::cast_slice_mut(&mut out))])?;
+        Ok(out)
+    }
+
+    /// Copy several buffers' starts into host slices with one submit and one map.
+    pub fn read_many(&self, targets: &mut [(&wgpu::Buffer, &mut [u8])]) -> Result<()> {
+        let total: u64 = targets.iter().map(|(_, d)| (d.len() as u64).next_multiple_of(256)).sum();
+        if total == 0 {
+            return Ok(());
+        }
+        let mut guard = self.staging.lock().unwrap();
+        if guard.as_ref().map_or(true, |b| b.size() < total) {
+            *guard = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("staging"),
+                size: total.next_power_of_two(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let staging = guard.as_ref().unwrap();
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        let mut offset = 0u64;
+        for (buf, dst) in targets.iter() {
+            let len = (dst.len() as u64).next_multiple_of(4);
+            if len > buf.size() {
+                return Err(Error::invalid(format!("read of {} bytes from a {}-byte buffer", dst.len(), buf.size())));
+            }
+            encoder.copy_buffer_to_buffer(buf, 0, staging, offset, len);
+            offset += len.next_multiple_of(256);
+        }
+        let index = self.queue.submit([encoder.finish()]);
+        let slice = staging.slice(..total);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait(index)?;
+        rx.recv_timeout(self.timeout)
+            .map_err(|_| Error::Gpu("readback never completed".into()))?
+            .map_err(|e| Error::Gpu(format!("readback failed: {e}")))?;
+        {
+            let view = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("readback map: {e}")))?;
+            let mut offset = 0usize;
+            for (_, dst) in targets.iter_mut() {
+                dst.copy_from_slice(&view[offset..offset + dst.len()]);
+                offset += (dst.len() as u64).next_multiple_of(256) as usize;
+            }
+        }
+        staging.unmap();
+        Ok(())
+    }
+
+    pub fn has_timestamps(&self) -> bool {
+        self.features.contains(wgpu::Features::TIMESTAMP_QUERY)
+    }
+}

@@ -1,0 +1,56 @@
+//! Size-keyed buffer pool: the executor acquires intermediate buffers by exact
+//! (256-byte rounded) size and gives them back, so a second run of the same
+//! plan allocates nothing. `stats().allocations` lets tests check that.
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PoolStats {
+    /// Buffers ever created by the pool.
+    pub allocations: u64,
+    /// Bytes of all buffers the pool created (live or free).
+    pub bytes: u64,
+}
+
+pub struct BufferPool {
+    device: wgpu::Device,
+    free: Mutex<HashMap<u64, Vec<wgpu::Buffer>>>,
+    stats: Mutex<PoolStats>,
+}
+
+impl BufferPool {
+    pub(crate) fn new(device: wgpu::Device) -> Self {
+        Self { device, free: Mutex::new(HashMap::new()), stats: Mutex::new(PoolStats::default()) }
+    }
+
+    fn bucket(bytes: u64) -> u64 {
+        bytes.max(4).next_multiple_of(256)
+    }
+
+    /// A storage buffer of at least `bytes` bytes; contents are unspecified.
+    pub fn acquire(&self, bytes: u64) -> wgpu::Buffer {
+        let size = Self::bucket(bytes);
+        if let Some(b) = self.free.lock().unwrap().get_mut(&size).and_then(|v| v.pop()) {
+            return b;
+        }
+        let mut s = self.stats.lock().unwrap();
+        s.allocations += 1;
+        s.bytes += size;
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("pool"),
+            size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Give a buffer back for reuse.
+    pub fn release(&self, buffer: wgpu::Buffer) {
+        self.free.lock().unwrap().entry(buffer.size()).or_default().push(buffer);
+    }
+
+    pub fn stats(&self) -> PoolStats {
+        *self.stats.lock().unwrap()
+    }
+}

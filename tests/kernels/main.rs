@@ -1,0 +1,36 @@
+//! Every kernel against its CPU reference on lavapipe (or whatever adapter
+//! `HALFLOW_ADAPTER` picks). One `Gpu` for the whole binary.
+
+use std::sync::OnceLock;
+
+use halflow::gpu::{Gpu, GpuOptions};
+use halflow::rng::SplitMix64;
+
+mod gather;
+
+pub fn gpu() -> &'static Gpu {
+    static GPU: OnceLock<Gpu> = OnceLock::new();
+    GPU.get_or_init(|| {
+        let opts = GpuOptions { timeout: std::time::Duration::from_secs(300), ..Default::default() };
+        let gpu = Gpu::new(&opts).expect("a GPU adapter (install lavapipe: see README)");
+        eprintln!("kernel tests on {}", gpu.describe());
+        gpu
+    })
+}
+
+/// Uniform values in [lo, hi) from a seeded generator.
+pub fn random_f32(seed: u64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
+    let mut r = SplitMix64::new(seed);
+    (0..n).map(|_| lo + (hi - lo) * r.next_f64() as f32).collect()
+}
+
+pub fn random_idx(seed: u64, n: usize, below: u32) -> Vec<u32> {
+    let mut r = SplitMix64::new(seed);
+    (0..n).map(|_| r.below(below as u64) as u32).collect()
+}
+
+/// Largest absolute difference, asserting equal lengths.
+pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len(), "length mismatch");
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
