@@ -1,1 +1,11 @@
-//! See DESIGN.md.
+//! A small graph IR for point-cloud networks, its planner and two executors:
+//! [`cpu`] (the kernels' CPU references, for tests) and [`gpu`] (recorded WGSL
+//! steps replayed per run). Nothing here knows about HALFlow.
+
+pub mod cpu;
+pub mod gpu;
+mod ir;
+mod plan;
+
+pub use ir::{ConstData, DType, Graph, Op, TensorId, TensorInfo, TensorKind};
+pub use plan::{plan, Plan};

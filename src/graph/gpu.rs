@@ -1,0 +1,1 @@
+//! GPU executor (next).
