@@ -8,6 +8,9 @@
 pub mod error;
 pub mod rng;
 
+pub mod engine;
+pub mod prepare;
+
 pub mod gpu;
 pub mod kernels;
 pub mod graph;
@@ -21,4 +24,6 @@ pub mod eval;
 pub mod sim;
 pub mod viz;
 
+pub use engine::{Engine, EngineOptions, FlowOptions, FlowResult, Level, Sampling};
 pub use error::{Error, Result};
+pub use model::Preset;

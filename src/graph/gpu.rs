@@ -1,1 +1,257 @@
-//! GPU executor (next).
+//! GPU executor: plans a graph once (buffers from the pool, constants
+//! uploaded, every kernel launch recorded as a [`Step`]), then each run writes
+//! the inputs, replays all steps in one command buffer and reads the
+//! requested outputs back in one copy.
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use super::ir::{ConstData, DType, Graph, Op, TensorKind};
+use super::plan::{plan, Plan};
+use crate::gpu::{Gpu, Step};
+use crate::kernels;
+use crate::{Error, Result};
+
+/// One recorded action: a kernel launch or a buffer-to-buffer copy (slices).
+enum Action {
+    Kernel(Step),
+    Copy { src: usize, src_offset: u64, dst: usize, bytes: u64 },
+}
+
+/// A host copy of one output.
+#[derive(Clone, Debug)]
+pub enum HostTensor {
+    F32(Vec<f32>),
+    U32(Vec<u32>),
+}
+
+impl HostTensor {
+    pub fn f32(&self) -> Result<&[f32]> {
+        match self {
+            HostTensor::F32(v) => Ok(v),
+            HostTensor::U32(_) => Err(Error::invalid("expected an f32 output")),
+        }
+    }
+    pub fn u32(&self) -> Result<&[u32]> {
+        match self {
+            HostTensor::U32(v) => Ok(v),
+            HostTensor::F32(_) => Err(Error::invalid("expected a u32 output")),
+        }
+    }
+}
+
+pub struct GpuGraph {
+    graph: Graph,
+    plan: Plan,
+    /// Every buffer the graph uses: constants, inputs, slots.
+    buffers: Vec<wgpu::Buffer>,
+    /// Buffer index of each tensor (None for dead temps).
+    buffer_of: Vec<Option<usize>>,
+    actions: Vec<(String, Action)>,
+    const_bytes: u64,
+}
+
+impl GpuGraph {
+    pub fn new(gpu: &Gpu, graph: Graph) -> Result<GpuGraph> {
+        graph.check()?;
+        let plan = plan(&graph);
+        let mut buffers = Vec::new();
+        let mut buffer_of = vec![None; graph.tensors.len()];
+        let mut const_bytes = 0;
+        let needed: std::collections::HashSet<usize> = plan
+            .live_ops
+            .iter()
+            .flat_map(|&i| graph.ops[i].inputs().into_iter().map(|(t, _)| t))
+            .collect();
+        for (t, info) in graph.tensors.iter().enumerate() {
+            match &info.kind {
+                TensorKind::Const(data) if needed.contains(&t) => {
+                    let data = prepare_const(&graph, t, data);
+                    const_bytes += data.len() as u64 * 4;
+                    buffers.push(gpu.upload(&info.name, &data));
+                    buffer_of[t] = Some(buffers.len() - 1);
+                }
+                TensorKind::Input => {
+                    buffers.push(gpu.storage(&info.name, info.len as u64 * 4));
+                    buffer_of[t] = Some(buffers.len() - 1);
+                }
+                _ => {}
+            }
+        }
+        let first_slot = buffers.len();
+        for &bytes in &plan.slot_bytes {
+            buffers.push(gpu.pool.acquire(bytes));
+        }
+        for (t, slot) in plan.slot_of.iter().enumerate() {
+            if let Some(s) = slot {
+                buffer_of[t] = Some(first_slot + s);
+            }
+        }
+        let mut exec = GpuGraph { graph, plan, buffers, buffer_of, actions: Vec::new(), const_bytes };
+        exec.record(gpu)?;
+        Ok(exec)
+    }
+
+    /// Bytes of intermediate buffers (beyond weights and inputs).
+    pub fn temp_bytes(&self) -> u64 {
+        self.plan.temp_bytes()
+    }
+
+    /// Bytes of constants (weights) on the device.
+    pub fn const_bytes(&self) -> u64 {
+        self.const_bytes
+    }
+
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+
+    fn buf(&self, t: usize) -> &wgpu::Buffer {
+        &self.buffers[self.buffer_of[t].expect("planned tensor has a buffer")]
+    }
+
+    fn record(&mut self, gpu: &Gpu) -> Result<()> {
+        let mut actions = Vec::new();
+        for &i in &self.plan.live_ops {
+            let op = &self.graph.ops[i];
+            let label = stage_of(&self.graph.tensors[op.outputs()[0].0].name);
+            for a in self.launch(gpu, op)? {
+                actions.push((label.clone(), a));
+            }
+        }
+        self.actions = actions;
+        Ok(())
+    }
+
+    fn launch(&self, gpu: &Gpu, op: &Op) -> Result<Vec<Action>> {
+        let b = |t: usize| self.buf(t);
+        let k = |s: Step| Ok(vec![Action::Kernel(s)]);
+        match op {
+            Op::Gather { src, idx, center, out, shape } => {
+                k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(|c| b(c)), b(*out))?)
+            }
+            Op::Slice { src, out, start, len } => Ok(vec![Action::Copy {
+                src: self.buffer_of[*src].unwrap(),
+                src_offset: *start as u64 * 4,
+                dst: self.buffer_of[*out].unwrap(),
+                bytes: *len as u64 * 4,
+            }]),
+            other => Err(Error::Gpu(format!("op {} has no GPU launcher yet", other.name()))),
+        }
+    }
+
+    /// Writes `inputs` (by name), runs every step, reads back `read` (by output name).
+    pub fn run(&self, gpu: &Gpu, inputs: &[(&str, &[f32])], read: &[&str]) -> Result<HashMap<String, HostTensor>> {
+        self.write_inputs(gpu, inputs)?;
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        self.encode(&mut encoder, 0..self.actions.len());
+        let index = gpu.queue.submit([encoder.finish()]);
+        gpu.wait(index)?;
+        self.read_outputs(gpu, read)
+    }
+
+    /// Like [`run`](Self::run) but submits each action separately and returns
+    /// wall time per stage label (for `halflow bench`; adds submit overhead).
+    pub fn profile(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Vec<(String, Duration)>> {
+        self.write_inputs(gpu, inputs)?;
+        let mut stages: Vec<(String, Duration)> = Vec::new();
+        for i in 0..self.actions.len() {
+            let t = Instant::now();
+            let mut encoder = gpu.device.create_command_encoder(&Default::default());
+            self.encode(&mut encoder, i..i + 1);
+            gpu.wait(gpu.queue.submit([encoder.finish()]))?;
+            let dt = t.elapsed();
+            let label = &self.actions[i].0;
+            match stages.iter_mut().find(|(l, _)| l == label) {
+                Some(s) => s.1 += dt,
+                None => stages.push((label.clone(), dt)),
+            }
+        }
+        Ok(stages)
+    }
+
+    fn write_inputs(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<()> {
+        for (t, info) in self.graph.tensors.iter().enumerate() {
+            if info.kind != TensorKind::Input {
+                continue;
+            }
+            let data = inputs
+                .iter()
+                .find(|(n, _)| *n == info.name)
+                .ok_or_else(|| Error::invalid(format!("graph input {} not given", info.name)))?
+                .1;
+            if data.len() != info.len {
+                return Err(Error::invalid(format!("graph input {}: {} values, expected {}", info.name, data.len(), info.len)));
+            }
+            gpu.write(self.buf(t), data);
+        }
+        Ok(())
+    }
+
+    fn encode(&self, encoder: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>) {
+        let mut i = range.start;
+        while i < range.end {
+            match &self.actions[i].1 {
+                Action::Copy { src, src_offset, dst, bytes } => {
+                    encoder.copy_buffer_to_buffer(&self.buffers[*src], *src_offset, &self.buffers[*dst], 0, *bytes);
+                    i += 1;
+                }
+                Action::Kernel(_) => {
+                    let mut pass = encoder.begin_compute_pass(&Default::default());
+                    while i < range.end {
+                        let Action::Kernel(step) = &self.actions[i].1 else { break };
+                        step.record(&mut pass);
+                        i += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    fn read_outputs(&self, gpu: &Gpu, read: &[&str]) -> Result<HashMap<String, HostTensor>> {
+        let mut picked = Vec::new();
+        for name in read {
+            let t = self
+                .graph
+                .outputs
+                .iter()
+                .find(|(n, _)| n == name)
+                .ok_or_else(|| Error::invalid(format!("graph has no output {name}")))?
+                .1;
+            picked.push((name.to_string(), t));
+        }
+        let mut host: Vec<Vec<u8>> = picked.iter().map(|(_, t)| vec![0u8; self.graph.tensors[*t].len * 4]).collect();
+        let mut targets: Vec<(&wgpu::Buffer, &mut [u8])> =
+            picked.iter().zip(host.iter_mut()).map(|((_, t), h)| (self.buf(*t), h.as_mut_slice())).collect();
+        gpu.read_many(&mut targets)?;
+        Ok(picked
+            .into_iter()
+            .zip(host)
+            .map(|((name, t), bytes)| {
+                let v = match self.graph.tensors[t].dtype {
+                    DType::F32 => HostTensor::F32(bytemuck::pod_collect_to_vec(&bytes)),
+                    DType::U32 => HostTensor::U32(bytemuck::pod_collect_to_vec(&bytes)),
+                };
+                (name, v)
+            })
+            .collect())
+    }
+}
+
+/// Constants as the kernels want them on the device (e.g. packed weights).
+fn prepare_const(_graph: &Graph, _t: usize, data: &ConstData) -> Vec<u32> {
+    match data {
+        ConstData::F32(v) => bytemuck::cast_slice(v).to_vec(),
+        ConstData::U32(v) => v.clone(),
+    }
+}
+
+/// Stage label of a tensor name: its scope (`sa1.layer0.p` → `sa1.layer0`).
+fn stage_of(name: &str) -> String {
+    let mut parts = name.split('.');
+    match (parts.next(), parts.next()) {
+        (Some("sa1"), Some(l)) => format!("sa1.{l}"),
+        (Some(a), _) => a.to_string(),
+        _ => name.to_string(),
+    }
+}

@@ -168,6 +168,9 @@ impl<'w> Net<'w> {
             }
         }
         let sampled = self.gather_rows(xyz, idx, batch, n, m, 1, 3, &format!("xyz.{level}"));
+        if batch == 1 {
+            self.g.output(format!("xyz.{level}"), sampled);
+        }
         let f = self.set_conv(scope, xyz, Some((feat, fc)), sampled, batch, n, m, k, &format!("feat.{level}"))?;
         Ok((sampled, f))
     }

@@ -1,0 +1,184 @@
+//! The library facade: [`Engine`] owns a device and the planned network, and
+//! turns two raw clouds into scene flow.
+//!
+//! ```no_run
+//! use halflow::{Engine, EngineOptions, FlowOptions, Weights};
+//! # fn main() -> halflow::Result<()> {
+//! let weights = Weights::load(std::path::Path::new("weights.safetensors"))?;
+//! let engine = Engine::new(&weights, &EngineOptions::default())?;
+//! let pc1 = vec![[0.0f32, 0.0, 10.0]; 9000]; // network frame: x left, y up, z forward
+//! let pc2 = pc1.clone();
+//! let out = engine.flow(&pc1, &pc2, &FlowOptions::default())?;
+//! println!("{} points, first flow {:?}", out.points.len(), out.flow[0]);
+//! # Ok(()) }
+//! ```
+
+use std::time::Duration;
+
+use crate::graph::gpu::{GpuGraph, HostTensor};
+use crate::gpu::{Gpu, GpuOptions};
+use crate::model::{self, ConvSource, Preset};
+use crate::prepare::{centred, centroid, sample_indices};
+use crate::rng::SplitMix64;
+use crate::{Error, Result};
+
+#[derive(Clone, Debug)]
+pub struct EngineOptions {
+    pub preset: Preset,
+    /// Adapter name substring (else `HALFLOW_ADAPTER`, else the best adapter).
+    pub adapter: Option<String>,
+    /// How long one forward pass may take before it counts as hung.
+    pub timeout: Duration,
+}
+
+impl Default for EngineOptions {
+    fn default() -> Self {
+        Self { preset: Preset::FT3D, adapter: None, timeout: Duration::from_secs(120) }
+    }
+}
+
+/// How the N network points are taken from each input cloud.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sampling {
+    /// Seeded random sampling (the released evaluation); see [`crate::prepare::sample_indices`].
+    /// PC1 is drawn first, then PC2, from one generator seeded with `seed`.
+    Random { seed: u64 },
+    /// Each cloud already has exactly N points in the order to use: the first
+    /// n0 are the layer-0 centres (as the released graph is fed).
+    AsGiven,
+}
+
+#[derive(Clone, Debug)]
+pub struct FlowOptions {
+    pub sampling: Sampling,
+    /// Also return the coarser flows (levels 1-3).
+    pub all_levels: bool,
+}
+
+impl Default for FlowOptions {
+    fn default() -> Self {
+        Self { sampling: Sampling::Random { seed: 0 }, all_levels: false }
+    }
+}
+
+/// Flow at one level: points (input coordinates) and their flow vectors.
+#[derive(Clone, Debug)]
+pub struct Level {
+    pub points: Vec<[f32; 3]>,
+    pub flow: Vec<[f32; 3]>,
+}
+
+#[derive(Clone, Debug)]
+pub struct FlowResult {
+    /// The n0 PC1 points the network predicted flow for (input coordinates).
+    pub points: Vec<[f32; 3]>,
+    /// Their scene flow (metres, network frame).
+    pub flow: Vec<[f32; 3]>,
+    /// Row of PC1 each point came from.
+    pub pc1_rows: Vec<usize>,
+    /// Levels 1, 2, 3 (1024, 256, 64 points) when asked for.
+    pub coarse: Vec<Level>,
+    /// The centroid subtracted from both clouds.
+    pub center: [f32; 3],
+}
+
+pub struct Engine {
+    gpu: Gpu,
+    exec: GpuGraph,
+    preset: Preset,
+}
+
+fn rows3(v: &[f32]) -> Vec<[f32; 3]> {
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+impl Engine {
+    /// Picks the adapter, builds the graph for `opts.preset` and uploads the weights.
+    pub fn new(weights: &dyn ConvSource, opts: &EngineOptions) -> Result<Engine> {
+        let gpu = Gpu::new(&GpuOptions { adapter: opts.adapter.clone(), timeout: opts.timeout })?;
+        Self::with_gpu(gpu, weights, opts.preset)
+    }
+
+    /// Like [`new`](Self::new) on an existing device.
+    pub fn with_gpu(gpu: Gpu, weights: &dyn ConvSource, preset: Preset) -> Result<Engine> {
+        let graph = model::build(preset, weights)?;
+        let exec = GpuGraph::new(&gpu, graph)?;
+        Ok(Engine { gpu, exec, preset })
+    }
+
+    pub fn gpu(&self) -> &Gpu {
+        &self.gpu
+    }
+    pub fn preset(&self) -> Preset {
+        self.preset
+    }
+    pub fn executor(&self) -> &GpuGraph {
+        &self.exec
+    }
+
+    /// Network inputs (`xyz`, `centres0`), PC1's sampled rows and the centre.
+    pub fn prepare(&self, pc1: &[[f32; 3]], pc2: &[[f32; 3]], sampling: Sampling) -> Result<(Vec<f32>, Vec<f32>, Vec<usize>, [f32; 3])> {
+        let Preset { n, n0, .. } = self.preset;
+        for (name, pc) in [("PC1", pc1), ("PC2", pc2)] {
+            if pc.is_empty() {
+                return Err(Error::invalid(format!("{name} has no points")));
+            }
+            if pc.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
+                return Err(Error::invalid(format!("{name} has non-finite coordinates")));
+            }
+        }
+        let (rows1, rows2) = match sampling {
+            Sampling::AsGiven => {
+                if pc1.len() != n || pc2.len() != n {
+                    return Err(Error::invalid(format!(
+                        "as-given input needs exactly {n} points per cloud, got {} and {}",
+                        pc1.len(),
+                        pc2.len()
+                    )));
+                }
+                ((0..n).collect::<Vec<_>>(), (0..n).collect::<Vec<_>>())
+            }
+            Sampling::Random { seed } => {
+                let mut rng = SplitMix64::new(seed);
+                let r1 = sample_indices(pc1.len(), n, &mut rng);
+                let r2 = sample_indices(pc2.len(), n, &mut rng);
+                (r1, r2)
+            }
+        };
+        let s1: Vec<[f32; 3]> = rows1.iter().map(|&i| pc1[i]).collect();
+        let s2: Vec<[f32; 3]> = rows2.iter().map(|&i| pc2[i]).collect();
+        let c = centroid(&s1);
+        let (q1, q2) = (centred(&s1, c), centred(&s2, c));
+        let mut xyz = q1.clone();
+        xyz.extend_from_slice(&q2);
+        let mut centres0 = q1[..n0 * 3].to_vec();
+        centres0.extend_from_slice(&q2[..n0 * 3]);
+        Ok((xyz, centres0, rows1[..n0].to_vec(), c))
+    }
+
+    /// Scene flow of PC1 towards PC2 (both in the network frame, any size).
+    pub fn flow(&self, pc1: &[[f32; 3]], pc2: &[[f32; 3]], opts: &FlowOptions) -> Result<FlowResult> {
+        let (xyz, centres0, pc1_rows, center) = self.prepare(pc1, pc2, opts.sampling)?;
+        let mut read = vec!["flow_l0", "xyz.pc1.l0"];
+        if opts.all_levels {
+            read.extend(["flow_l1", "xyz.pc1.l1", "flow_l2", "xyz.pc1.l2", "flow_l3", "xyz.l3_flow"]);
+        }
+        let out = self.exec.run(&self.gpu, &[("xyz", &xyz), ("centres0", &centres0)], &read)?;
+        let uncentre = |t: &HostTensor| -> Result<Vec<[f32; 3]>> {
+            Ok(rows3(t.f32()?).into_iter().map(|p| [p[0] + center[0], p[1] + center[1], p[2] + center[2]]).collect())
+        };
+        let mut coarse = Vec::new();
+        if opts.all_levels {
+            for (f, x) in [("flow_l1", "xyz.pc1.l1"), ("flow_l2", "xyz.pc1.l2"), ("flow_l3", "xyz.l3_flow")] {
+                coarse.push(Level { points: uncentre(&out[x])?, flow: rows3(out[f].f32()?) });
+            }
+        }
+        Ok(FlowResult { points: uncentre(&out["xyz.pc1.l0"])?, flow: rows3(out["flow_l0"].f32()?), pc1_rows, coarse, center })
+    }
+
+    /// Runs the graph with the given prepared inputs and reads named outputs
+    /// (tests and debugging: every intermediate of `model::build` is readable).
+    pub fn run_raw(&self, xyz: &[f32], centres0: &[f32], read: &[&str]) -> Result<std::collections::HashMap<String, HostTensor>> {
+        self.exec.run(&self.gpu, &[("xyz", xyz), ("centres0", centres0)], read)
+    }
+}
