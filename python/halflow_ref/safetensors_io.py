@@ -73,6 +73,9 @@ def write_safetensors(path, tensors, metadata=None):
             f.write(hj)
             for blob in blobs:
                 f.write(blob)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
