@@ -45,3 +45,22 @@ def test_sampling_first_draws_pinned():
         j = i + r.below(7 - i)
         pool[i], pool[j] = pool[j], pool[i]
     assert sample_indices(7, 4, SplitMix64(42)).tolist() == pool[:4]
+
+
+def test_presets():
+    from halflow_ref import preset
+    assert (preset("ft3d").n, preset("ft3d").n0, preset("ft3d").k0, preset("ft3d").k1) == (8192, 2048, 32, 24)
+    assert (preset("kitti").n, preset("kitti").n0, preset("kitti").k0, preset("kitti").k1) == (16384, 4096, 64, 64)
+    p = preset(4096)
+    assert (p.n, p.n0, p.k0, p.k1) == (4096, 1024, 32, 24)
+    import pytest
+    for bad in (4000 - 4, 4098):
+        with pytest.raises(ValueError):
+            preset(bad)
+
+
+def test_forward_rejects_wrong_point_count():
+    import pytest
+    from halflow_ref import forward
+    with pytest.raises(ValueError, match="needs 8192 points"):
+        forward(np.zeros((100, 3)), np.zeros((100, 3)), {}, "ft3d")
