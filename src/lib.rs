@@ -10,6 +10,7 @@ pub mod rng;
 
 pub mod engine;
 pub mod prepare;
+pub mod scan_flow;
 
 pub mod gpu;
 pub mod kernels;

@@ -5,21 +5,21 @@ use crate::rng::SplitMix64;
 
 /// `n` row indices of a cloud with `len` points, in random order.
 ///
-/// With `len >= n`: a partial Fisher-Yates shuffle (distinct rows). With
-/// `len < n` (the shortfall rule): every row once, shuffled, then uniformly
-/// random repeats until `n`. Deterministic for a given generator state.
+/// The pool is every row once, plus (the shortfall rule, when `len < n`)
+/// `n - len` uniformly random repeats; then a partial Fisher-Yates shuffle
+/// takes the first `n` of the pool (`j = i + below(pool - i)`, swap). Same
+/// steps as `python/halflow_ref` `prepare`, so both sample identically.
 pub fn sample_indices(len: usize, n: usize, rng: &mut SplitMix64) -> Vec<usize> {
-    let mut perm: Vec<usize> = (0..len).collect();
-    let take = n.min(len);
-    for i in 0..take {
-        let j = i + rng.below((len - i) as u64) as usize;
-        perm.swap(i, j);
+    let mut pool: Vec<usize> = (0..len).collect();
+    while pool.len() < n {
+        pool.push(rng.below(len as u64) as usize);
     }
-    perm.truncate(take);
-    while perm.len() < n {
-        perm.push(rng.below(len as u64) as usize);
+    for i in 0..n {
+        let j = i + rng.below((pool.len() - i) as u64) as usize;
+        pool.swap(i, j);
     }
-    perm
+    pool.truncate(n);
+    pool
 }
 
 /// PC1's centroid as the released graph computes it: a sequential f32 sum
@@ -57,13 +57,13 @@ mod tests {
     }
 
     #[test]
-    fn shortfall_takes_every_point_then_repeats() {
+    fn shortfall_takes_every_point_plus_repeats() {
         let a = sample_indices(10, 25, &mut SplitMix64::new(1));
         assert_eq!(a.len(), 25);
-        let mut first: Vec<usize> = a[..10].to_vec();
-        first.sort();
-        assert_eq!(first, (0..10).collect::<Vec<_>>());
-        assert!(a[10..].iter().all(|&i| i < 10));
+        let mut s = a.clone();
+        s.sort();
+        s.dedup();
+        assert_eq!(s, (0..10).collect::<Vec<_>>(), "every point at least once");
     }
 
     #[test]
