@@ -1,8 +1,186 @@
-//! `halflow flow` (in development: not wired yet).
+//! `halflow flow`: scene flow for a pair of scans, written per PC1 row.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use halflow::io::{self, Frame};
+use halflow::scan_flow::{dense_flow, Region};
+use halflow::{Engine, EngineOptions, Error, FlowOptions, Preset, Result, Sampling};
+
+use super::common::{check_writable, load_weights, parse_preset, FrameArg};
 
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(after_help = "\
+Examples:
+  halflow flow 000000.bin 000001.bin -o flow.npy --viz flow.png
+  halflow flow a.pcd b.pcd --frame velodyne -o flow.ply
+  halflow flow pc1.npy pc2.npy --frame net --as-given --no-region --sampled -o out.npy
+  halflow flow a.bin b.bin --weights halflow.safetensors --preset kitti --passes 4
 
-pub fn run(_args: Args) -> halflow::Result<()> {
-    Err(halflow::Error::invalid("halflow flow: not implemented yet"))
+Output (by the extension of -o): .npy is an (N, 3) float32 array with one row
+per row of PC1, in PC1's frame: rows the network sampled get its flow, other
+kept rows get flow interpolated from the network's points (3 nearest,
+inverse squared distance), rows outside the region get NaN. .bin holds the
+same rows as raw float32. .ply holds PC1 + flow, coloured by flow magnitude
+(--ply-layers adds PC1 in blue and PC2 in green). With --sampled only the
+network's own points are written: .npy/.bin rows are x, y, z, fx, fy, fz.
+
+Default weights: UNTRAINED synthetic weights (seeded, weights-format/
+random-weights.md) until trained weights ship; the flow they give is not
+meaningful. Convert the authors' released checkpoint with `halflow convert`
+and pass it with --weights.")]
+pub struct Args {
+    /// First cloud (.bin KITTI Velodyne, .npy, .ply, .pcd).
+    pc1: PathBuf,
+    /// Second cloud.
+    pc2: PathBuf,
+    /// Output file: .npy, .bin or .ply.
+    #[arg(short, long, default_value = "flow.npy")]
+    output: PathBuf,
+    /// Weights (.safetensors, weights-format/); default: the built-in weights (see below).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// ft3d (8192 points), kitti (16384) or a point count N (N/4 >= 1024).
+    #[arg(long, default_value = "ft3d")]
+    preset: String,
+    /// Seed of the random sampling (same seed, same output).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Frame of the inputs: velodyne (x forward, y left, z up) or net (x left, y up, z forward);
+    /// default: velodyne for .bin, net otherwise.
+    #[arg(long, value_enum)]
+    frame: Option<FrameArg>,
+    /// Feed the clouds exactly as given (each must have N points; the first N/4 are the layer-0 centres).
+    #[arg(long)]
+    as_given: bool,
+    /// Network passes over disjoint random samples (more rows get the network's own flow).
+    #[arg(long, default_value_t = 1)]
+    passes: usize,
+    /// Keep points with depth (net z) below this (metres).
+    #[arg(long, default_value_t = 35.0)]
+    max_depth: f32,
+    /// Keep points behind the sensor too (default: only depth > 0, as the paper).
+    #[arg(long)]
+    keep_behind: bool,
+    /// Ground removal: drop points lower than this (net y, metres; the sensor is at 0).
+    #[arg(long, default_value_t = -1.35, allow_hyphen_values = true)]
+    ground_height: f32,
+    /// Keep ground points.
+    #[arg(long)]
+    keep_ground: bool,
+    /// Keep points within this horizontal radius (metres).
+    #[arg(long)]
+    max_radius: Option<f32>,
+    /// Use every point (no depth, ground or radius filter).
+    #[arg(long)]
+    no_region: bool,
+    /// Write only the network's own points with their flow.
+    #[arg(long)]
+    sampled: bool,
+    /// Bird's-eye picture (PNG): PC1 blue, PC2 green, PC1 + flow red.
+    #[arg(long)]
+    viz: Option<PathBuf>,
+    /// With a .ply output, also write PC1 (blue) and PC2 (green) as layers.
+    #[arg(long)]
+    ply_layers: bool,
+    /// Adapter name substring (default: HALFLOW_ADAPTER, else the best adapter).
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
+fn read_points(path: &Path) -> Result<Vec<[f32; 3]>> {
+    let mut cloud = io::read_cloud(path)?;
+    let dropped = io::drop_non_finite(&mut cloud);
+    if dropped > 0 {
+        eprintln!("warning: {}: dropped {dropped} points with non-finite coordinates", path.display());
+    }
+    if cloud.is_empty() {
+        return Err(Error::file(path, "no finite points"));
+    }
+    Ok(cloud.points)
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let ext = a.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if !["npy", "bin", "ply"].contains(&ext.as_str()) {
+        return Err(Error::file(&a.output, "output must end in .npy, .bin or .ply"));
+    }
+    check_writable(&a.output)?;
+    if let Some(v) = &a.viz {
+        check_writable(v)?;
+    }
+    let preset: Preset = parse_preset(&a.preset)?;
+    let weights = load_weights(a.weights.as_deref())?;
+    let frame_of = |p: &Path| a.frame.map(Frame::from).unwrap_or_else(|| FrameArg::default_for(p));
+    let (frame1, frame2) = (frame_of(&a.pc1), frame_of(&a.pc2));
+    let mut pc1 = read_points(&a.pc1)?;
+    let mut pc2 = read_points(&a.pc2)?;
+    frame1.convert_all(Frame::Net, &mut pc1);
+    frame2.convert_all(Frame::Net, &mut pc2);
+
+    let t = Instant::now();
+    let engine = Engine::new(&weights, &EngineOptions { preset, adapter: a.adapter.clone(), ..Default::default() })?;
+    eprintln!("engine on {} ready in {:.2?}", engine.gpu().describe(), t.elapsed());
+    let region = if a.no_region || a.as_given {
+        Region::ALL
+    } else {
+        Region {
+            min_depth: (!a.keep_behind).then_some(0.0),
+            max_depth: Some(a.max_depth),
+            ground_y: (!a.keep_ground).then_some(a.ground_height),
+            max_radius: a.max_radius,
+        }
+    };
+    let t = Instant::now();
+    let (mut flow, passes) = if a.as_given {
+        let r = engine.flow(&pc1, &pc2, &FlowOptions { sampling: Sampling::AsGiven, all_levels: false })?;
+        let mut flow = vec![[f32::NAN; 3]; pc1.len()];
+        for (k, &row) in r.pc1_rows.iter().enumerate() {
+            flow[row] = r.flow[k];
+        }
+        eprintln!("as given: {} of {} PC1 rows are layer-0 centres", r.pc1_rows.len(), pc1.len());
+        (flow, vec![r])
+    } else {
+        let d = dense_flow(&engine, &pc1, &pc2, region, a.passes, a.seed)?;
+        eprintln!(
+            "kept {} of {} PC1 points ({} from the network in {} pass(es), {} interpolated); {:.2?}",
+            d.kept,
+            pc1.len(),
+            d.from_network,
+            d.passes.len(),
+            d.interpolated,
+            t.elapsed()
+        );
+        if d.kept < preset.n {
+            eprintln!("warning: {} kept points < {} network points: samples repeat points (shortfall rule)", d.kept, preset.n);
+        }
+        (d.flow, d.passes)
+    };
+
+    if let Some(png) = &a.viz {
+        let pc2_kept: Vec<[f32; 3]> = pc2.iter().copied().filter(|p| region.keeps(*p)).collect();
+        super::common::write_viz(png, &pc1, &pc2_kept, &flow)?;
+        eprintln!("wrote {}", png.display());
+    }
+
+    // Back to the input's frame (a rotation: points and vectors alike).
+    Frame::Net.convert_all(frame1, &mut flow);
+    if a.sampled {
+        let mut rows: Vec<[f32; 6]> = Vec::new();
+        for r in &passes {
+            for (p, f) in r.points.iter().zip(&r.flow) {
+                let (p, f) = (Frame::Net.convert(frame1, *p), Frame::Net.convert(frame1, *f));
+                rows.push([p[0], p[1], p[2], f[0], f[1], f[2]]);
+            }
+        }
+        super::common::write_rows(&a.output, &rows, 6, frame1)?;
+    } else {
+        let mut pc1_in = pc1.clone();
+        Frame::Net.convert_all(frame1, &mut pc1_in);
+        let mut pc2_in = pc2.clone();
+        Frame::Net.convert_all(frame2, &mut pc2_in);
+        super::common::write_flow(&a.output, &pc1_in, &pc2_in, &flow, a.ply_layers)?;
+    }
+    eprintln!("wrote {}", a.output.display());
+    Ok(())
 }
