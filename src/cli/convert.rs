@@ -1,8 +1,50 @@
-//! `halflow convert` (in development: not wired yet).
+//! `halflow convert`: TF checkpoint (or TF-named safetensors) to the halflow
+//! weights format.
+
+use std::path::PathBuf;
+
+use halflow::weights::{convert_checkpoint, Weights};
 
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(after_help = "\
+Examples:
+  halflow convert pretrained_model/bestmodel.ckpt -o halflow.safetensors
+  halflow convert pretrained_model/bestmodel.ckpt.index -o halflow.safetensors --meta preset=kitti
+  halflow convert weights-tfnames.safetensors -o halflow.safetensors
 
-pub fn run(_args: Args) -> halflow::Result<()> {
-    Err(halflow::Error::invalid("halflow convert: not implemented yet"))
+The authors' released checkpoint is `pretrained_model/bestmodel.ckpt.*` in the
+HALFlow repository (a TF tensor bundle: `.index` + `.data-00000-of-00001`).
+Optimiser state (Adam slots, beta powers, the step counter) is dropped; every
+other variable must match weights-format/manifest.json by name and shape.
+No TensorFlow is needed.")]
+pub struct Args {
+    /// Checkpoint prefix (`model.ckpt`, with `model.ckpt.index` and
+    /// `model.ckpt.data-00000-of-00001` beside it), its `.index` file, or a
+    /// `.safetensors` file with TF variable names.
+    pub input: PathBuf,
+    /// Output weights file (.safetensors), written atomically.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Extra metadata, e.g. `--meta preset=kitti --meta training_data=KITTI` (repeatable).
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub meta: Vec<String>,
+}
+
+pub fn run(args: Args) -> halflow::Result<()> {
+    let mut weights: Weights = convert_checkpoint(&args.input)?;
+    for kv in &args.meta {
+        let (k, v) = kv
+            .split_once('=')
+            .ok_or_else(|| halflow::Error::invalid(format!("--meta {kv:?}: expected KEY=VALUE")))?;
+        weights.metadata.insert(k.to_string(), v.to_string());
+    }
+    weights.save(&args.output, &weights.metadata)?;
+    println!(
+        "wrote {}: {} tensors, {} values (from {})",
+        args.output.display(),
+        weights.len(),
+        weights.total_values(),
+        args.input.display()
+    );
+    Ok(())
 }

@@ -45,11 +45,11 @@ pub fn resolve_checkpoint(input: &Path) -> Result<CheckpointInput> {
 }
 
 /// Converts a checkpoint or TF-named safetensors file (see
-/// [`resolve_checkpoint`]) into checked weights whose metadata names the
-/// input file as `source`.
+/// [`resolve_checkpoint`]) into checked weights whose metadata `source` is
+/// `"<input file name> (converted)"`.
 pub fn convert_checkpoint(input: &Path) -> Result<Weights> {
     let source = input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().into_owned());
-    let metadata = standard_metadata(&source);
+    let metadata = standard_metadata(&format!("{source} (converted)"));
     let (tensors, origin) = match resolve_checkpoint(input)? {
         CheckpointInput::Bundle { prefix, index } => (read_bundle(&prefix, &index)?, index),
         CheckpointInput::SafeTensors(path) => (read_tf_safetensors(&path)?, path),

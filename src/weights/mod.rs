@@ -41,7 +41,8 @@ pub struct Weights {
     pub metadata: BTreeMap<String, String>,
 }
 
-/// `format_version`, `network` and `source` metadata.
+/// `format_version`, `network` and `source` metadata (see
+/// weights-format/README.md for the other keys: `preset`, `training_data`, `seed`).
 pub fn standard_metadata(source: &str) -> BTreeMap<String, String> {
     BTreeMap::from([
         ("format_version".to_string(), FORMAT_VERSION.to_string()),
@@ -86,12 +87,23 @@ impl Weights {
         Weights::from_bytes(&bytes, &path.display().to_string())
     }
 
-    /// Parses safetensors bytes and checks every manifest tensor is present
+    /// Parses safetensors bytes and checks the metadata (`format_version`
+    /// "1", `network` "halflow"), then that every manifest tensor is present
     /// with its exact shape and dtype F32, and nothing else is; the error
     /// names the first mismatch, prefixed by `origin` (a file name).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Weights> {
         let st = safetensors::SafeTensors::deserialize(bytes)
             .map_err(|e| Error::Weights(format!("{origin}: not a safetensors file ({e})")))?;
+        let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
+            .map_err(|e| Error::Weights(format!("{origin}: not a safetensors file ({e})")))?;
+        let metadata: BTreeMap<String, String> = header.metadata().clone().unwrap_or_default().into_iter().collect();
+        for (key, want) in [("format_version", FORMAT_VERSION), ("network", "halflow")] {
+            match metadata.get(key) {
+                Some(v) if v == want => {}
+                Some(v) => return Err(Error::Weights(format!("{origin}: metadata {key} is {v:?}, expected {want:?}"))),
+                None => return Err(Error::Weights(format!("{origin}: metadata has no {key} (expected {want:?})"))),
+            }
+        }
         let views: HashMap<String, safetensors::tensor::TensorView> = st.tensors().into_iter().collect();
         check_against_manifest(origin, views.keys().map(|s| s.as_str()), |name| {
             views.get(name).map(|v| (format!("{:?}", v.dtype()), v.shape().to_vec()))
@@ -103,9 +115,6 @@ impl Weights {
                 (name.clone(), Tensor { shape: v.shape().to_vec(), data })
             })
             .collect();
-        let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
-            .map_err(|e| Error::Weights(format!("{origin}: not a safetensors file ({e})")))?;
-        let metadata = header.metadata().clone().unwrap_or_default().into_iter().collect();
         Ok(Weights { tensors, metadata })
     }
 

@@ -1,5 +1,6 @@
 //! Deterministic synthetic weights, bit-exact with the Python reference
-//! generator (weights-format/random-weights.md describes the same steps).
+//! generator: weights-format/random-weights.md specifies the steps and
+//! constants, python/halflow_ref/random_weights.py is the reference.
 
 use super::manifest::manifest;
 use super::{Tensor, Weights};
@@ -59,7 +60,9 @@ impl Weights {
                 (t.name.clone(), Tensor { shape: t.shape.clone(), data })
             })
             .collect();
-        let metadata = super::standard_metadata(&format!("random(seed={seed})"));
+        let mut metadata = super::standard_metadata("synthetic (halflow::weights::Weights::random)");
+        metadata.insert("training_data".into(), "none".into());
+        metadata.insert("seed".into(), seed.to_string());
         Weights { tensors, metadata }
     }
 }

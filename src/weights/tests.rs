@@ -95,6 +95,15 @@ fn random_first_values_follow_the_spec() {
 }
 
 #[test]
+fn random_matches_pinned_reference_bits() {
+    // Pinned in weights-format/random-weights.md (seed 1), from the Python reference.
+    let w = Weights::random(1);
+    let bits = |name: &str, n: usize| -> Vec<u32> { w.get(name).data[..n].iter().map(|v| v.to_bits()).collect() };
+    assert_eq!(bits("sa1.layer0.conv0.weight", 4), [0x3f4163f9, 0x3f78493d, 0x3e1405a4, 0xbe01334c]);
+    assert_eq!(bits("fc1.bn.moving_variance", 3), [0x3f2c9df4, 0x3f31b718, 0x3f9e55c7]);
+}
+
+#[test]
 fn save_load_round_trip() {
     let w = Weights::random(1);
     let dir = tempfile::tempdir().unwrap();
@@ -103,6 +112,15 @@ fn save_load_round_trip() {
     let r = Weights::load(&path).unwrap();
     assert_eq!(r.metadata.get("source").map(|s| s.as_str()), Some("test"));
     assert_eq!(r.metadata.get("format_version").map(|s| s.as_str()), Some(FORMAT_VERSION));
+    let mut meta = standard_metadata("test");
+    meta.insert("network".into(), "pointnet".into());
+    w.save(&path, &meta).unwrap();
+    let e = Weights::load(&path).unwrap_err().to_string();
+    assert!(e.ends_with(r#"metadata network is "pointnet", expected "halflow""#), "{e}");
+    meta.remove("network");
+    w.save(&path, &meta).unwrap();
+    let e = Weights::load(&path).unwrap_err().to_string();
+    assert!(e.ends_with("metadata has no network (expected \"halflow\")"), "{e}");
     for name in w.names() {
         assert_eq!(w.get(name), r.get(name));
     }
