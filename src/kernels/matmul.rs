@@ -3,6 +3,101 @@
 //!
 //! `x [rows][cin]`, `w [cin][cout]` (row = input channel), `bias [cout]`
 //! (optional) → `y [rows][cout]`; `relu` selects the activation.
+//!
+//! The GPU launcher takes W in the packed layout of [`pack_weights`]:
+//! `[cin][cout4]` with `cout4 = cout` rounded up to a multiple of 4 and zero
+//! padding, so the shader reads whole `vec4` rows. Pack once at load time.
+
+use wgpu::Buffer;
+
+use super::check_len;
+use crate::gpu::{groups_1d, Gpu, Step};
+use crate::{Error, Result};
+
+pub const SHADER: &str = include_str!("../../shaders/matmul.wgsl");
+
+/// Rows and output channels one shader invocation computes (register block).
+const BLOCK_ROWS: u32 = 4;
+const BLOCK_COLS: u32 = 8;
+const WORKGROUP: u32 = 64;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MatmulShape {
+    pub rows: u32,
+    pub cin: u32,
+    pub cout: u32,
+    pub relu: bool,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    rows: u32,
+    cin: u32,
+    cout: u32,
+    cout4: u32,
+    col_blocks: u32,
+    has_bias: u32,
+    _pad: [u32; 2],
+}
+
+/// `cout` rounded up to a multiple of 4: the packed row length.
+pub fn padded_cout(cout: usize) -> usize {
+    cout.next_multiple_of(4)
+}
+
+/// Elements of the packed weight buffer for a `cin x cout` layer.
+pub fn packed_len(cin: usize, cout: usize) -> usize {
+    cin * padded_cout(cout)
+}
+
+/// Repacks row-major `w [cin][cout]` to `[cin][padded_cout(cout)]` (zero padded),
+/// the layout [`matmul`] reads.
+pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
+    assert_eq!(w.len(), cin * cout, "pack_weights: w has {} values, cin x cout = {}", w.len(), cin * cout);
+    let c4 = padded_cout(cout);
+    let mut out = vec![0f32; cin * c4];
+    for i in 0..cin {
+        out[i * c4..i * c4 + cout].copy_from_slice(&w[i * cout..(i + 1) * cout]);
+    }
+    out
+}
+
+fn check_binding(gpu: &Gpu, what: &str, elems: u64) -> Result<()> {
+    let limit = gpu.limits.max_storage_buffer_binding_size as u64;
+    if elems * 4 > limit {
+        return Err(Error::invalid(format!("{what}: {} bytes exceed the {limit}-byte storage binding limit", elems * 4)));
+    }
+    Ok(())
+}
+
+/// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
+/// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`.
+pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
+    if s.rows == 0 || s.cin == 0 || s.cout == 0 {
+        return Err(Error::invalid(format!("matmul: empty shape {s:?}")));
+    }
+    let (rows, cin, cout) = (s.rows as u64, s.cin as u64, s.cout as u64);
+    let cout4 = padded_cout(s.cout as usize) as u64 / 4;
+    check_len("matmul x", x, rows * cin)?;
+    check_len("matmul w (packed)", w_packed, cin * cout4 * 4)?;
+    check_len("matmul y", y, rows * cout)?;
+    if let Some(b) = bias {
+        check_len("matmul bias", b, cout)?;
+    }
+    for (what, b) in [("matmul x", x), ("matmul w", w_packed), ("matmul y", y)] {
+        check_binding(gpu, what, b.size() / 4)?;
+    }
+    let col_blocks = cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32;
+    let params = Params { rows: s.rows, cin: s.cin, cout: s.cout, cout4: cout4 as u32, col_blocks, has_bias: bias.is_some() as u32, _pad: [0; 2] };
+    let constants = [("RELU", s.relu as u32 as f64)];
+    let pipeline = gpu.pipeline("matmul", SHADER, "main", &constants)?;
+    // Without a bias the shader never reads binding 2; x stands in.
+    let b = bias.unwrap_or(x);
+    let invocations = s.rows.div_ceil(BLOCK_ROWS) as u64 * col_blocks as u64;
+    let invocations = u32::try_from(invocations).map_err(|_| Error::invalid(format!("matmul: shape {s:?} too large")))?;
+    Ok(Step::new(gpu, "matmul", pipeline, &[x, w_packed, b, y], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, WORKGROUP)))
+}
 
 /// CPU reference (f32 accumulation in input-channel order).
 pub fn matmul_cpu(x: &[f32], w: &[f32], bias: Option<&[f32]>, rows: usize, cin: usize, cout: usize, relu: bool) -> Vec<f32> {

@@ -12,6 +12,65 @@
 //! `out[b][q][j][ch] = act(a[b][q][ch] + p[b][idx][ch] + |xs[b][idx] - xq[b][q]| * wn[ch])`
 //! with `|d| = sqrt(dx² + dy² + dz² + 1e-20)` (the released graph's norm).
 
+use wgpu::Buffer;
+
+use super::check_len;
+use crate::gpu::{groups_1d, Gpu, Step};
+use crate::{Error, Result};
+
+
+pub const SHADER: &str = include_str!("../../shaders/pair_linear.wgsl");
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    batch: u32,
+    nq: u32,
+    ns: u32,
+    k: u32,
+    c: u32,
+    groups: u32,
+    with_norm: u32,
+    _pad: u32,
+}
+
+/// GPU launcher. `norm` is `(xq [b][nq][3], xs [b][ns][3], wn [c])` and must be
+/// given exactly when `s.with_norm`. Writes `out [b][nq][k][c]`.
+pub fn pair_linear(
+    gpu: &Gpu,
+    s: PairLinearShape,
+    a: &Buffer,
+    p: &Buffer,
+    idx: &Buffer,
+    norm: Option<(&Buffer, &Buffer, &Buffer)>,
+    out: &Buffer,
+) -> Result<Step> {
+    if s.with_norm != norm.is_some() {
+        return Err(Error::invalid(format!("pair_linear: with_norm is {} but norm buffers {} given", s.with_norm, if norm.is_some() { "are" } else { "are not" })));
+    }
+    if s.c == 0 || s.nq == 0 || s.k == 0 || s.batch == 0 {
+        return Err(Error::invalid(format!("pair_linear: empty shape {s:?}")));
+    }
+    let (b, nq, ns, k, c) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64, s.c as u64);
+    check_len("pair_linear a", a, b * nq * c)?;
+    check_len("pair_linear p", p, b * ns * c)?;
+    check_len("pair_linear idx", idx, b * nq * k)?;
+    check_len("pair_linear out", out, b * nq * k * c)?;
+    if let Some((xq, xs, wn)) = norm {
+        check_len("pair_linear xq", xq, b * nq * 3)?;
+        check_len("pair_linear xs", xs, b * ns * 3)?;
+        check_len("pair_linear wn", wn, c)?;
+    }
+    let groups = s.c.div_ceil(4);
+    let params = Params { batch: s.batch, nq: s.nq, ns: s.ns, k: s.k, c: s.c, groups, with_norm: s.with_norm as u32, _pad: 0 };
+    let pipeline = gpu.pipeline("pair_linear", SHADER, "main", &[("RELU", s.relu as u32 as f64)])?;
+    // Without the norm term the shader never reads bindings 3..5; `a` stands in.
+    let (xq, xs, wn) = norm.unwrap_or((a, a, a));
+    let invocations = u32::try_from(b * nq * k * groups as u64).map_err(|_| Error::invalid(format!("pair_linear: shape {s:?} too large")))?;
+    Ok(Step::new(gpu, "pair_linear", pipeline, &[a, p, idx, xq, xs, wn, out], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, 64)))
+}
+
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PairLinearShape {
     pub batch: u32,

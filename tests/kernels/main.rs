@@ -6,7 +6,12 @@ use std::sync::OnceLock;
 use halflow::gpu::{Gpu, GpuOptions};
 use halflow::rng::SplitMix64;
 
+mod attention;
+mod elementwise;
 mod gather;
+mod matmul;
+mod maxpool;
+mod pair_linear;
 
 pub fn gpu() -> &'static Gpu {
     static GPU: OnceLock<Gpu> = OnceLock::new();

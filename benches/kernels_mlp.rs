@@ -1,0 +1,142 @@
+//! Matmul and the other MLP-side kernels on the default adapter (lavapipe
+//! here), against a rayon CPU matmul on the same shapes.
+//! `cargo bench --bench kernels_mlp`; plain std::time: one warm-up, then the
+//! median of several runs, each a full submit + wait.
+
+use std::time::Instant;
+
+use halflow::gpu::{Gpu, GpuOptions, Step};
+use halflow::kernels::{attention, elementwise, matmul, maxpool, pair_linear};
+use halflow::rng::SplitMix64;
+use rayon::prelude::*;
+
+const RUNS: usize = 5;
+
+fn random(seed: u64, n: usize) -> Vec<f32> {
+    let mut r = SplitMix64::new(seed);
+    (0..n).map(|_| r.next_f64() as f32 * 2.0 - 1.0).collect()
+}
+
+fn median_secs(mut f: impl FnMut()) -> f64 {
+    f();
+    let mut t: Vec<f64> = (0..RUNS)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    t[RUNS / 2]
+}
+
+fn gpu_secs(gpu: &Gpu, step: &Step) -> f64 {
+    median_secs(|| gpu.run(&[step]).unwrap())
+}
+
+/// Rayon over blocks of rows, each block through the CPU reference loop.
+fn cpu_matmul(x: &[f32], w: &[f32], b: &[f32], rows: usize, cin: usize, cout: usize) -> Vec<f32> {
+    const BLOCK: usize = 64;
+    let mut y = vec![0f32; rows * cout];
+    y.par_chunks_mut(BLOCK * cout).zip(x.par_chunks(BLOCK * cin)).for_each(|(yb, xb)| {
+        let r = xb.len() / cin;
+        yb.copy_from_slice(&matmul::matmul_cpu(xb, w, Some(b), r, cin, cout, true));
+    });
+    y
+}
+
+fn bench_matmul(gpu: &Gpu) {
+    let shapes = [
+        (65536, 16, 16),
+        (65536, 16, 32),
+        (24576, 32, 32),
+        (24576, 32, 64),
+        (4096, 64, 64),
+        (8192, 266, 256),
+        (8192, 256, 128),
+        (8192, 128, 128),
+        (8192, 256, 256),
+        (1536, 512, 256),
+        (2048, 160, 256),
+    ];
+    println!("matmul (relu, bias)        GPU ms  GFLOP/s | CPU rayon ms  GFLOP/s ({} threads)", rayon::current_num_threads());
+    for (i, &(rows, cin, cout)) in shapes.iter().enumerate() {
+        let x = random(i as u64, rows * cin);
+        let w = random(100 + i as u64, cin * cout);
+        let b = random(200 + i as u64, cout);
+        let (bx, bw, bb) = (gpu.upload("x", &x), gpu.upload("w", &matmul::pack_weights(&w, cin, cout)), gpu.upload("b", &b));
+        let by = gpu.storage("y", (rows * cout * 4) as u64);
+        let s = matmul::MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu: true };
+        let step = matmul::matmul(gpu, s, &bx, &bw, Some(&bb), &by).unwrap();
+        let t_gpu = gpu_secs(gpu, &step);
+        let t_cpu = median_secs(|| {
+            std::hint::black_box(cpu_matmul(&x, &w, &b, rows, cin, cout));
+        });
+        let flop = 2.0 * (rows * cin * cout) as f64;
+        println!(
+            "{rows:>6} x {cin:>4} -> {cout:>4}    {:>8.2} {:>8.2} | {:>12.2} {:>8.2}",
+            t_gpu * 1e3,
+            flop / t_gpu * 1e-9,
+            t_cpu * 1e3,
+            flop / t_cpu * 1e-9
+        );
+    }
+}
+
+/// One row of the memory-bound table: bytes read + written per run.
+fn report(name: &str, secs: f64, bytes: usize) {
+    println!("{name:<44} {:>8.3} ms {:>7.2} GB/s", secs * 1e3, bytes as f64 / secs * 1e-9);
+}
+
+fn bench_others(gpu: &Gpu) {
+    println!("\nother kernels                                      ms    GB/s (bytes read + written)");
+    // pair_linear: level-2 cost volume first layer (1024 queries x K=32, 256 ch) with norm.
+    let s = pair_linear::PairLinearShape { batch: 1, nq: 1024, ns: 256, k: 32, c: 256, relu: true, with_norm: true };
+    let (nq, ns, k, c) = (1024usize, 256usize, 32usize, 256usize);
+    let bufs: Vec<_> = [nq * c, ns * c, nq * 3, ns * 3, c].iter().enumerate().map(|(i, &n)| gpu.upload("in", &random(300 + i as u64, n))).collect();
+    let mut r = SplitMix64::new(7);
+    let idx: Vec<u32> = (0..nq * k).map(|_| r.below(ns as u64) as u32).collect();
+    let bidx = gpu.upload("idx", &idx);
+    let out = gpu.storage("out", (nq * k * c * 4) as u64);
+    let step = pair_linear::pair_linear(gpu, s, &bufs[0], &bufs[1], &bidx, Some((&bufs[2], &bufs[3], &bufs[4])), &out).unwrap();
+    report("pair_linear 1024 x 32 x 256, norm", gpu_secs(gpu, &step), 4 * (nq * k * c * 3 + nq * k * 4));
+    // Layer-0 sized without the norm: 2 x 2048 x 32 pairs, 16 channels.
+    let s = pair_linear::PairLinearShape { batch: 2, nq: 2048, ns: 8192, k: 32, c: 16, relu: true, with_norm: false };
+    let a = gpu.upload("a", &random(310, 2 * 2048 * 16));
+    let p = gpu.upload("p", &random(311, 2 * 8192 * 16));
+    let idx: Vec<u32> = (0..2 * 2048 * 32).map(|_| r.below(8192) as u32).collect();
+    let bidx = gpu.upload("idx", &idx);
+    let out = gpu.storage("out", (2 * 2048 * 32 * 16 * 4) as u64);
+    let step = pair_linear::pair_linear(gpu, s, &a, &p, &bidx, None, &out).unwrap();
+    report("pair_linear 2 x 2048 x 32 x 16", gpu_secs(gpu, &step), 4 * 2 * 2048 * 32 * (16 * 3 + 1));
+
+    for &(g, k, c) in &[(4096usize, 32usize, 32usize), (2048, 24, 64), (512, 16, 128), (64, 16, 256)] {
+        let x = gpu.upload("x", &random(400, g * k * c));
+        let out = gpu.storage("out", (g * c * 4) as u64);
+        let step = maxpool::maxpool(gpu, g as u32, k as u32, c as u32, &x, &out).unwrap();
+        report(&format!("maxpool {g} x {k} x {c}"), gpu_secs(gpu, &step), 4 * (g * k * c + g * c));
+    }
+    for &(g, k, c) in &[(1024usize, 32usize, 128usize), (256, 4, 128), (1024, 6, 64)] {
+        let l = gpu.upload("l", &random(500, g * k * c));
+        let v = gpu.upload("v", &random(501, g * k * c));
+        let out = gpu.storage("out", (g * c * 4) as u64);
+        let step = attention::attention(gpu, g as u32, k as u32, c as u32, &l, &v, &out).unwrap();
+        report(&format!("attention {g} x {k} x {c}"), gpu_secs(gpu, &step), 4 * (2 * g * k * c + g * c));
+    }
+    let n = 2 * 8192 * 32 * 3;
+    let (a, b) = (gpu.upload("a", &random(600, n)), gpu.upload("b", &random(601, n)));
+    let out = gpu.storage("out", (n * 4) as u64);
+    report(&format!("add {n}"), gpu_secs(gpu, &elementwise::add(gpu, &a, &b, &out, n as u32).unwrap()), 12 * n);
+    let (rows, cs, cd) = (8192usize, 128usize, 387usize);
+    let src = gpu.upload("src", &random(602, rows * cs));
+    let dst = gpu.storage("dst", (rows * cd * 4) as u64);
+    let step = elementwise::copy_channels(gpu, &src, &dst, rows as u32, cs as u32, cd as u32, 131).unwrap();
+    report(&format!("copy_channels {rows} x {cs} into {cd}"), gpu_secs(gpu, &step), 8 * rows * cs);
+}
+
+fn main() {
+    let gpu = Gpu::new(&GpuOptions::default()).expect("a GPU adapter");
+    println!("adapter: {}", gpu.describe());
+    bench_matmul(&gpu);
+    bench_others(&gpu);
+}

@@ -1,0 +1,39 @@
+// elementwise: `add` (out = a + b) and `copy_channels` (dst[r][offset + ch] = src[r][ch]).
+// One invocation per element; the 2-D dispatch folds past 65,535 workgroups.
+
+struct Params {
+    n: u32,       // add: elements; copy_channels: rows * cs
+    cs: u32,
+    cd: u32,
+    offset: u32,
+}
+
+@group(0) @binding(0) var<storage, read> a: array<f32>;
+@group(0) @binding(1) var<storage, read> b: array<f32>;
+@group(0) @binding(2) var<storage, read_write> sum: array<f32>;
+@group(0) @binding(3) var<uniform> p: Params;
+
+@compute @workgroup_size(256)
+fn add(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let e = gid.x + gid.y * nwg.x * 256u;
+    if (e >= p.n) {
+        return;
+    }
+    sum[e] = a[e] + b[e];
+}
+
+// copy_channels binds its own pair of buffers (entry points get separate layouts).
+@group(0) @binding(0) var<storage, read> src: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(2) var<uniform> q: Params;
+
+@compute @workgroup_size(256)
+fn copy_channels(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let e = gid.x + gid.y * nwg.x * 256u;
+    if (e >= q.n) {
+        return;
+    }
+    let r = e / q.cs;
+    let ch = e % q.cs;
+    dst[r * q.cd + q.offset + ch] = src[e];
+}

@@ -1,0 +1,101 @@
+use halflow::kernels::matmul::{matmul, matmul_cpu, pack_weights, MatmulShape};
+
+use crate::{gpu, random_f32};
+
+/// Runs the GPU matmul and compares every output with the CPU reference. The
+/// output buffer starts as NaN and is one row longer than needed: an output the
+/// kernel skips stays NaN and fails, a write past the end changes the sentinel.
+fn check(rows: usize, cin: usize, cout: usize, relu: bool, with_bias: bool, seed: u64) {
+    let g = gpu();
+    let x = random_f32(seed, rows * cin, -1.0, 1.0);
+    let w = random_f32(seed + 1, cin * cout, -1.0, 1.0);
+    let b = random_f32(seed + 2, cout, -0.5, 0.5);
+    let (bx, bw, bb) = (g.upload("x", &x), g.upload("w", &pack_weights(&w, cin, cout)), g.upload("b", &b));
+    let n = rows * cout;
+    let by = g.upload("y", &vec![f32::NAN; n + cout]);
+    let s = MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu };
+    let step = matmul(g, s, &bx, &bw, with_bias.then_some(&bb), &by).unwrap();
+    g.run(&[&step]).unwrap();
+    let got: Vec<f32> = g.read(&by, n + cout).unwrap();
+    let bias = with_bias.then_some(&b[..]);
+    let want = matmul_cpu(&x, &w, bias, rows, cin, cout, relu);
+    // Error scale per output: the sum of |x_i w_i| (+|bias|); accumulation-order
+    // (and FMA) differences grow at most like sqrt(cin) ulps of it.
+    let ax: Vec<f32> = x.iter().map(|v| v.abs()).collect();
+    let aw: Vec<f32> = w.iter().map(|v| v.abs()).collect();
+    let ab: Vec<f32> = b.iter().map(|v| v.abs()).collect();
+    let scale = matmul_cpu(&ax, &aw, Some(&ab), rows, cin, cout, false);
+    let tol_per_unit = 4e-7 * (cin as f32).sqrt();
+    for i in 0..n {
+        let d = (got[i] - want[i]).abs();
+        assert!(
+            d <= tol_per_unit * (1.0 + scale[i]),
+            "matmul {s:?} bias={with_bias}: y[{}][{}] = {} want {} (|d| {d})",
+            i / cout,
+            i % cout,
+            got[i],
+            want[i]
+        );
+    }
+    assert!(got[n..].iter().all(|v| v.is_nan()), "matmul {s:?} wrote past rows x cout");
+}
+
+#[test]
+fn matmul_awkward_shapes() {
+    check(1, 1, 1, false, false, 1);
+    check(1, 1, 1, true, true, 2);
+    check(5, 3, 3, true, true, 3);
+    check(7, 1027, 3, false, true, 4);
+    check(13, 259, 5, true, false, 5);
+    check(9, 6, 12, false, true, 6); // cout4 = 3: odd number of vec4 columns
+    check(3, 2, 20, true, true, 7);
+    check(1, 1027, 512, true, true, 8);
+    check(33, 643, 256, false, false, 9);
+    check(30, 387, 129, true, true, 10);
+}
+
+#[test]
+fn matmul_relu_and_bias_combinations() {
+    for (i, (relu, bias)) in [(false, false), (false, true), (true, false), (true, true)].into_iter().enumerate() {
+        check(67, 35, 32, relu, bias, 20 + i as u64);
+    }
+}
+
+#[test]
+fn matmul_network_shapes() {
+    // (rows, cin, cout) of the set-conv, cost-volume and upconv layers (ft3d preset).
+    for (i, &(rows, cin, cout)) in [
+        (65536, 6, 16),
+        (65536, 16, 32),
+        (24576, 35, 32),
+        (24576, 32, 64),
+        (4096, 67, 64),
+        (8192, 266, 256),
+        (8192, 256, 128),
+        (1536, 515, 256),
+        (2048, 160, 256),
+        (64, 1027, 512),
+        (2048, 128, 3),
+    ]
+    .iter()
+    .enumerate()
+    {
+        check(rows, cin, cout, i % 3 != 2, i % 2 == 0, 100 + i as u64);
+    }
+}
+
+#[test]
+fn matmul_two_cloud_layer0_rows() {
+    // Both clouds' layer-0 groups at once: 2 x 8192 x 32 = 524,288 rows, 16 -> 32.
+    // (The 2-D fold needs over 4M blocks, more than a 128 MiB binding holds here.)
+    check(524_288, 16, 32, true, true, 200);
+}
+
+#[test]
+fn matmul_rejects_short_buffers() {
+    let g = gpu();
+    let small = g.storage("small", 16);
+    let s = MatmulShape { rows: 10, cin: 3, cout: 4, relu: false };
+    let err = matmul(g, s, &small, &small, None, &small).err().expect("short buffers must be refused");
+    assert!(err.to_string().contains("matmul x"), "{err}");
+}
