@@ -1,1 +1,23 @@
-//! See DESIGN.md.
+//! LiDAR odometry from scene flow: rigid fits (Kabsch, robust Cauchy IRLS), pose
+//! chaining and frame conversion, and the KITTI odometry devkit metric. No GPU.
+
+mod kabsch;
+mod metric;
+mod poses;
+mod rigid;
+
+pub use kabsch::{kabsch, residuals, solve, solve_weighted, Solver};
+pub use metric::{
+    kitti_metric, short_length_metric, short_lengths, trajectory_distances, LengthError, MetricKind,
+    MetricResult, KITTI_LENGTHS, KITTI_STEP,
+};
+pub use poses::{
+    chain_increments, increment_from_fit, increment_from_flow, increments_of, positions, relative_to_first,
+    to_camera_frame, to_sensor_frame,
+};
+pub use rigid::Rigid;
+
+#[cfg(test)]
+mod tests;
+#[cfg(test)]
+mod tests_metric;

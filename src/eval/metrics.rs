@@ -1,0 +1,183 @@
+//! Scene flow metrics of the paper (NETWORK.md "Metrics", HPLFlowNet's evaluation).
+
+use crate::{Error, Result};
+use serde::Serialize;
+
+/// Relative errors divide by |gt| + this (3D) as HPLFlowNet's evaluate_3d does, so a
+/// zero ground-truth flow does not give 0/0. NETWORK.md writes plain e / |gt|.
+pub const REL_EPS_3D: f64 = 1e-4;
+/// The same for 2D (HPLFlowNet's evaluate_2d).
+pub const REL_EPS_2D: f64 = 1e-5;
+
+/// Pinhole projection of network-frame points (x left, y up, z forward):
+/// `u = (x f + cx z) / z`, `v = (−y f + cy z) / z`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Camera {
+    pub f: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Camera {
+    /// FlyingThings3D constants used by HPLFlowNet and the paper.
+    pub const FLYINGTHINGS3D: Camera = Camera { f: -1050.0, cx: 479.5, cy: 269.5 };
+
+    /// From a KITTI rectified projection matrix P_rect_02 (3×4, row-major):
+    /// f = P[0][0], cx = P[0][2], cy = P[1][2]. The P[·][3] offsets (stereo baseline
+    /// terms) are not used.
+    pub fn from_p_rect(p: &[[f64; 4]; 3]) -> Camera {
+        Camera { f: p[0][0], cx: p[0][2], cy: p[1][2] }
+    }
+
+    /// From the text of a KITTI `calib_cam_to_cam.txt`: its `P_rect_02:` line.
+    pub fn from_kitti_calib(text: &str) -> Result<Camera> {
+        let line = text
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("P_rect_02:"))
+            .ok_or_else(|| Error::invalid("calibration: no P_rect_02 line"))?;
+        let v: Vec<f64> = line.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+        if v.len() != 12 {
+            return Err(Error::invalid(format!("calibration: P_rect_02 has {} numbers, expected 12", v.len())));
+        }
+        Ok(Camera::from_p_rect(&[
+            [v[0], v[1], v[2], v[3]],
+            [v[4], v[5], v[6], v[7]],
+            [v[8], v[9], v[10], v[11]],
+        ]))
+    }
+
+    /// Pixel coordinates, or None for points not in front of the camera (z ≤ 0).
+    pub fn project(&self, p: [f64; 3]) -> Option<[f64; 2]> {
+        let z = p[2];
+        if !(z > 0.0) {
+            return None;
+        }
+        Some([(p[0] * self.f + self.cx * z) / z, (-p[1] * self.f + self.cy * z) / z])
+    }
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera::FLYINGTHINGS3D
+    }
+}
+
+/// Metrics of one pair (per-point means) or their mean over pairs.
+/// Shares are fractions in [0, 1]. NaN where no point counted.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FlowMetrics {
+    /// Mean |pred − gt| in metres.
+    pub epe3d: f64,
+    /// Share with e < 0.05 m or e/|gt| < 0.05.
+    pub acc3d_strict: f64,
+    /// Share with e < 0.1 m or e/|gt| < 0.1.
+    pub acc3d_relax: f64,
+    /// Share with e > 0.3 m or e/|gt| > 0.1.
+    pub outliers3d: f64,
+    /// Mean 2D end-point error in pixels.
+    pub epe2d: f64,
+    /// Share with e2 < 3 px or e2/|gt2| < 0.05.
+    pub acc2d: f64,
+    /// Points counted in the 3D metrics (summed over pairs for a mean).
+    pub n: usize,
+    /// Points counted in the 2D metrics: those with pc1, pc1+gt and pc1+pred all at z > 0.
+    pub n2d: usize,
+}
+
+fn add(a: [f32; 3], b: [f32; 3]) -> [f64; 3] {
+    [a[0] as f64 + b[0] as f64, a[1] as f64 + b[1] as f64, a[2] as f64 + b[2] as f64]
+}
+
+fn norm3(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// Metrics of one pair: predicted and ground-truth flow for the points `pc1` (all in the
+/// network frame, same row order). Fails on length mismatch.
+pub fn flow_metrics(pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera: &Camera) -> Result<FlowMetrics> {
+    if pred.len() != gt.len() || pc1.len() != gt.len() {
+        return Err(Error::invalid(format!(
+            "flow metrics: {} predicted, {} ground-truth flows for {} points",
+            pred.len(),
+            gt.len(),
+            pc1.len()
+        )));
+    }
+    let (mut epe, mut strict, mut relax, mut outl) = (0.0, 0usize, 0usize, 0usize);
+    let (mut epe2, mut acc2, mut n2) = (0.0, 0usize, 0usize);
+    for i in 0..pc1.len() {
+        let d = [0, 1, 2].map(|k| pred[i][k] as f64 - gt[i][k] as f64);
+        let e = norm3(d);
+        let r = e / (norm3(gt[i].map(|v| v as f64)) + REL_EPS_3D);
+        epe += e;
+        strict += (e < 0.05 || r < 0.05) as usize;
+        relax += (e < 0.1 || r < 0.1) as usize;
+        outl += (e > 0.3 || r > 0.1) as usize;
+        let p1 = pc1[i].map(|v| v as f64);
+        let (Some(u1), Some(ug), Some(up)) =
+            (camera.project(p1), camera.project(add(pc1[i], gt[i])), camera.project(add(pc1[i], pred[i])))
+        else {
+            continue;
+        };
+        let e2 = ((up[0] - ug[0]).powi(2) + (up[1] - ug[1]).powi(2)).sqrt();
+        let gt2 = ((ug[0] - u1[0]).powi(2) + (ug[1] - u1[1]).powi(2)).sqrt();
+        epe2 += e2;
+        acc2 += (e2 < 3.0 || e2 / (gt2 + REL_EPS_2D) < 0.05) as usize;
+        n2 += 1;
+    }
+    let n = pc1.len();
+    let share = |c: usize, n: usize| if n == 0 { f64::NAN } else { c as f64 / n as f64 };
+    Ok(FlowMetrics {
+        epe3d: if n == 0 { f64::NAN } else { epe / n as f64 },
+        acc3d_strict: share(strict, n),
+        acc3d_relax: share(relax, n),
+        outliers3d: share(outl, n),
+        epe2d: if n2 == 0 { f64::NAN } else { epe2 / n2 as f64 },
+        acc2d: share(acc2, n2),
+        n,
+        n2d: n2,
+    })
+}
+
+/// Metrics of one named pair.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PairResult {
+    pub name: String,
+    pub metrics: FlowMetrics,
+}
+
+/// Mean over pairs of the per-pair means (each pair weighs the same, whatever its point
+/// count: the HPLFlowNet-style evaluation the paper reports). Pairs with no counted
+/// point are listed but left out of the mean (`pairs_empty`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EvalSummary {
+    pub mean: FlowMetrics,
+    pub pairs: usize,
+    pub pairs_empty: usize,
+    pub per_pair: Vec<PairResult>,
+}
+
+impl EvalSummary {
+    pub fn from_pairs(per_pair: Vec<PairResult>) -> EvalSummary {
+        let used: Vec<&FlowMetrics> = per_pair.iter().map(|p| &p.metrics).filter(|m| m.n > 0).collect();
+        let used2: Vec<&FlowMetrics> = used.iter().copied().filter(|m| m.n2d > 0).collect();
+        let mean = |v: &[&FlowMetrics], f: fn(&FlowMetrics) -> f64| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().map(|m| f(m)).sum::<f64>() / v.len() as f64
+            }
+        };
+        let m = FlowMetrics {
+            epe3d: mean(&used, |m| m.epe3d),
+            acc3d_strict: mean(&used, |m| m.acc3d_strict),
+            acc3d_relax: mean(&used, |m| m.acc3d_relax),
+            outliers3d: mean(&used, |m| m.outliers3d),
+            epe2d: mean(&used2, |m| m.epe2d),
+            acc2d: mean(&used2, |m| m.acc2d),
+            n: used.iter().map(|m| m.n).sum(),
+            n2d: used.iter().map(|m| m.n2d).sum(),
+        };
+        EvalSummary { mean: m, pairs: per_pair.len(), pairs_empty: per_pair.len() - used.len(), per_pair }
+    }
+}
