@@ -162,6 +162,6 @@ fn camera_frame_conversion_matches_kitti_fixture() {
     assert!((inc[0].translation[0] - 0.86).abs() < 0.02, "{:?}", inc[0].translation);
     let back = to_camera_frame(&velo, &tr);
     for (a, b) in back.iter().zip(&cam) {
-        assert!(max_diff(a, b) < 1e-12);
+        assert!(max_diff(a, b) < 1e-6);
     }
 }

@@ -1,0 +1,249 @@
+//! Finding and loading scene-flow pairs with ground truth.
+//!
+//! Layouts (see [`discover_pairs`]):
+//! - HPLFlowNet processed FlyingThings3D / KITTI: `<dir>/**/<pair>/pc1.npy`, `pc2.npy`,
+//!   rows corresponding, flow = pc2 − pc1, network frame.
+//! - FlowNet3D `.npz`: `pos1`/`points1`, `pos2`/`points2`, `gt`/`flow`, optional
+//!   `valid_mask1`; taken as already in the network frame.
+//! - `halflow simulate`: `velodyne/%06d.bin` with `flow/%06d.npy` (or `flow/%06d.bin`,
+//!   float32 N×3): pair (k, k+1), flow for every point of k, Velodyne frame.
+
+use crate::{Error, Result};
+use npyz::NpyFile;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// Coordinate frame of loaded points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Frame {
+    /// x left, y up, z forward (what the network and the metrics use).
+    Network,
+    /// KITTI Velodyne: x forward, y left, z up.
+    Velodyne,
+}
+
+/// One evaluation pair: PC1, PC2 and the ground-truth flow of every PC1 point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairData {
+    pub name: String,
+    pub pc1: Vec<[f32; 3]>,
+    pub pc2: Vec<[f32; 3]>,
+    /// Ground-truth flow, one row per PC1 point.
+    pub flow: Vec<[f32; 3]>,
+    /// Per-PC1-point validity (FlowNet3D's `valid_mask1`), if the file had one.
+    pub valid: Option<Vec<bool>>,
+    /// Whether PC2 row i is the partner of PC1 row i (HPLFlowNet layout).
+    pub pc2_corresponds: bool,
+    pub frame: Frame,
+}
+
+impl PairData {
+    /// The pair in the network frame: Velodyne (x, y, z) → (y, z, x), a rotation.
+    pub fn to_network_frame(mut self) -> PairData {
+        if self.frame == Frame::Velodyne {
+            let rot = |v: &mut Vec<[f32; 3]>| v.iter_mut().for_each(|p| *p = [p[1], p[2], p[0]]);
+            rot(&mut self.pc1);
+            rot(&mut self.pc2);
+            rot(&mut self.flow);
+            self.frame = Frame::Network;
+        }
+        self
+    }
+}
+
+/// Where one pair's files are.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PairSource {
+    Hpl { name: String, pc1: PathBuf, pc2: PathBuf },
+    Npz { name: String, path: PathBuf },
+    Simulated { name: String, scan1: PathBuf, scan2: PathBuf, flow: PathBuf },
+}
+
+impl PairSource {
+    pub fn name(&self) -> &str {
+        match self {
+            PairSource::Hpl { name, .. } | PairSource::Npz { name, .. } | PairSource::Simulated { name, .. } => name,
+        }
+    }
+
+    /// Read the pair's files (in their own frame; see [`PairData::to_network_frame`]).
+    pub fn load(&self) -> Result<PairData> {
+        match self {
+            PairSource::Hpl { name, pc1, pc2 } => {
+                let (a, b) = (read_npy_points(pc1)?, read_npy_points(pc2)?);
+                if a.len() != b.len() {
+                    return Err(Error::file(pc2, format!("{} rows but pc1.npy has {}", b.len(), a.len())));
+                }
+                let flow = a.iter().zip(&b).map(|(p, q)| [q[0] - p[0], q[1] - p[1], q[2] - p[2]]).collect();
+                Ok(PairData { name: name.clone(), pc1: a, pc2: b, flow, valid: None, pc2_corresponds: true, frame: Frame::Network })
+            }
+            PairSource::Npz { name, path } => load_npz(name, path),
+            PairSource::Simulated { name, scan1, scan2, flow } => {
+                let pc1 = read_bin_points(scan1)?;
+                let pc2 = read_bin_points(scan2)?;
+                let f = if flow.extension().is_some_and(|e| e == "npy") { read_npy_points(flow)? } else { read_raw_xyz(flow)? };
+                if f.len() != pc1.len() {
+                    return Err(Error::file(flow, format!("{} flow rows but {} has {} points", f.len(), scan1.display(), pc1.len())));
+                }
+                Ok(PairData { name: name.clone(), pc1, pc2, flow: f, valid: None, pc2_corresponds: false, frame: Frame::Velodyne })
+            }
+        }
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |e| Error::io(path, e)
+}
+
+/// Rows of an (N, ≥3) float32/float64 array, C or Fortran order; first 3 columns.
+fn points_from_npy<R: Read>(npy: NpyFile<R>, path: &Path) -> Result<Vec<[f32; 3]>> {
+    let shape = npy.shape().to_vec();
+    if shape.len() != 2 || shape[1] < 3 {
+        return Err(Error::file(path, format!("array shape {shape:?} is not (N, >=3)")));
+    }
+    let (rows, cols) = (shape[0] as usize, shape[1] as usize);
+    let fortran = npy.order() == npyz::Order::Fortran;
+    let flat: Vec<f64> = match npy.try_data::<f32>() {
+        Ok(r) => r.into_iter().map(|v| v.map(|x| x as f64)).collect::<std::io::Result<_>>(),
+        Err(npy) => match npy.try_data::<f64>() {
+            Ok(r) => r.into_iter().collect::<std::io::Result<_>>(),
+            Err(npy) => return Err(Error::file(path, format!("dtype {} is not float32 or float64", npy.dtype().descr()))),
+        },
+    }
+    .map_err(io_err(path))?;
+    let at = |i: usize, j: usize| if fortran { flat[j * rows + i] } else { flat[i * cols + j] };
+    Ok((0..rows).map(|i| [at(i, 0) as f32, at(i, 1) as f32, at(i, 2) as f32]).collect())
+}
+
+/// Points of an `.npy` file of shape (N, ≥3), float32 or float64.
+pub fn read_npy_points(path: &Path) -> Result<Vec<[f32; 3]>> {
+    let file = std::fs::File::open(path).map_err(io_err(path))?;
+    let npy = NpyFile::new(std::io::BufReader::new(file)).map_err(|e| Error::file(path, format!("not an .npy file: {e}")))?;
+    points_from_npy(npy, path)
+}
+
+fn read_f32s(path: &Path, record: usize) -> Result<Vec<f32>> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    if bytes.len() % record != 0 {
+        return Err(Error::file(path, format!("size {} is not a multiple of {record} bytes", bytes.len())));
+    }
+    Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+}
+
+/// KITTI Velodyne `.bin` (float32 LE x, y, z, reflectance): the xyz of each point.
+pub fn read_bin_points(path: &Path) -> Result<Vec<[f32; 3]>> {
+    Ok(read_f32s(path, 16)?.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+/// Raw float32 LE N×3 (the simulator's `flow/%06d.bin`).
+pub fn read_raw_xyz(path: &Path) -> Result<Vec<[f32; 3]>> {
+    Ok(read_f32s(path, 12)?.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+fn load_npz(name: &str, path: &Path) -> Result<PairData> {
+    let mut npz = npyz::npz::NpzArchive::open(path).map_err(|e| Error::file(path, format!("not an .npz file: {e}")))?;
+    let mut points = |names: &[&str]| -> Result<Vec<[f32; 3]>> {
+        for n in names {
+            if let Some(npy) = npz.by_name(n).map_err(io_err(path))? {
+                return points_from_npy(npy, &path.join(n));
+            }
+        }
+        Err(Error::file(path, format!("no array named {}", names.join(" or "))))
+    };
+    let pc1 = points(&["pos1", "points1"])?;
+    let pc2 = points(&["pos2", "points2"])?;
+    let flow = points(&["gt", "flow"])?;
+    if flow.len() != pc1.len() {
+        return Err(Error::file(path, format!("{} flow rows for {} points", flow.len(), pc1.len())));
+    }
+    let valid = match npz.by_name("valid_mask1").map_err(io_err(path))? {
+        None => None,
+        Some(npy) => {
+            let v: Vec<bool> = match npy.try_data::<bool>() {
+                Ok(r) => r.into_iter().collect::<std::io::Result<_>>(),
+                Err(npy) => npy.try_data::<f64>().map_err(|_| Error::file(path, "valid_mask1 is not bool or float"))?
+                    .into_iter().map(|x| x.map(|x| x != 0.0)).collect(),
+            }
+            .map_err(io_err(path))?;
+            if v.len() != pc1.len() {
+                return Err(Error::file(path, format!("valid_mask1 has {} entries for {} points", v.len(), pc1.len())));
+            }
+            Some(v)
+        }
+    };
+    Ok(PairData { name: name.to_string(), pc1, pc2, flow, valid, pc2_corresponds: false, frame: Frame::Network })
+}
+
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(io_err(dir))?
+        .map(|e| e.map(|e| e.path()))
+        .collect::<std::io::Result<_>>()
+        .map_err(io_err(dir))?;
+    v.sort();
+    Ok(v)
+}
+
+fn find_hpl(dir: &Path, root: &Path, out: &mut Vec<PairSource>) -> Result<()> {
+    let (pc1, pc2) = (dir.join("pc1.npy"), dir.join("pc2.npy"));
+    if pc1.is_file() && pc2.is_file() {
+        let name = dir.strip_prefix(root).unwrap_or(dir).display().to_string();
+        let name = if name.is_empty() { dir.file_name().map_or(".".into(), |n| n.to_string_lossy().into_owned()) } else { name };
+        out.push(PairSource::Hpl { name, pc1, pc2 });
+        return Ok(());
+    }
+    for p in sorted_entries(dir)? {
+        if p.is_dir() {
+            find_hpl(&p, root, out)?;
+        }
+    }
+    Ok(())
+}
+
+fn frame_index(p: &Path, ext: &str) -> Option<u64> {
+    if p.extension()? != ext {
+        return None;
+    }
+    p.file_stem()?.to_str()?.parse().ok()
+}
+
+/// Find every pair under `dir`, in sorted order. Tried in turn: a simulated sequence
+/// (`dir/velodyne/` exists), `*.npz` files directly in `dir`, then directories holding
+/// `pc1.npy` + `pc2.npy` (searched recursively). Fails when none is found.
+pub fn discover_pairs(dir: &Path) -> Result<Vec<PairSource>> {
+    if !dir.is_dir() {
+        return Err(Error::file(dir, "not a directory"));
+    }
+    let velodyne = dir.join("velodyne");
+    let mut out = Vec::new();
+    if velodyne.is_dir() {
+        let scans: Vec<(u64, PathBuf)> =
+            sorted_entries(&velodyne)?.into_iter().filter_map(|p| frame_index(&p, "bin").map(|k| (k, p))).collect();
+        for w in scans.windows(2) {
+            let ((k, scan1), (k1, scan2)) = (&w[0], &w[1]);
+            let npy = dir.join("flow").join(format!("{k:06}.npy"));
+            let bin = dir.join("flow").join(format!("{k:06}.bin"));
+            let flow = if npy.is_file() { npy } else if bin.is_file() { bin } else { continue };
+            if *k1 == k + 1 {
+                out.push(PairSource::Simulated { name: format!("{k:06}"), scan1: scan1.clone(), scan2: scan2.clone(), flow });
+            }
+        }
+        if out.is_empty() {
+            return Err(Error::file(dir, "velodyne/ has no consecutive scans k, k+1 with flow/k.npy or flow/k.bin"));
+        }
+        return Ok(out);
+    }
+    for p in sorted_entries(dir)? {
+        if p.is_file() && p.extension().is_some_and(|e| e == "npz") {
+            let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+            out.push(PairSource::Npz { name, path: p });
+        }
+    }
+    if out.is_empty() {
+        find_hpl(dir, dir, &mut out)?;
+    }
+    if out.is_empty() {
+        return Err(Error::file(dir, "no scene-flow pairs found (looked for velodyne/ + flow/, *.npz, */pc1.npy + pc2.npy)"));
+    }
+    Ok(out)
+}

@@ -1,0 +1,72 @@
+//! The paper's evaluation protocol (NETWORK.md "Input preparation" 5): depth limit in
+//! both frames, and for KITTI ground removal, in the network frame (x left, y up,
+//! z forward).
+
+use super::PairData;
+
+/// Which points of a pair count.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Protocol {
+    /// Keep a point only if pc1.z < max_depth and (pc1 + gt).z < max_depth.
+    pub max_depth: Option<f64>,
+    /// Drop a point as ground if pc1.y < ground_y and (pc1 + gt).y < ground_y.
+    pub ground_y: Option<f64>,
+}
+
+impl Protocol {
+    /// No filtering.
+    pub const NONE: Protocol = Protocol { max_depth: None, ground_y: None };
+    /// FlyingThings3D: depth < 35 m in both frames.
+    pub const FT3D: Protocol = Protocol { max_depth: Some(35.0), ground_y: None };
+    /// KITTI: depth < 35 m and ground removed below net-frame y = −1.35 m, the value of
+    /// NETWORK.md. (HPLFlowNet's code uses −1.4 on its processed KITTI frame, and the
+    /// official-graph fixture kept y > −1.4; pass `ground_y: Some(-1.4)` to match those.)
+    pub const KITTI: Protocol = Protocol { max_depth: Some(35.0), ground_y: Some(-1.35) };
+
+    /// Whether a point p of PC1 with ground-truth destination q = p + gt counts. As in
+    /// HPLFlowNet, "ground" needs both p and q below the threshold; depth needs both near.
+    pub fn keeps(&self, p: [f32; 3], q: [f32; 3]) -> bool {
+        let near = self.max_depth.is_none_or(|d| (p[2] as f64) < d && (q[2] as f64) < d);
+        let ground = self.ground_y.is_some_and(|h| (p[1] as f64) < h && (q[1] as f64) < h);
+        near && !ground
+    }
+
+    /// Whether a point of an uncorresponded PC2 counts (its own depth and height only).
+    pub fn keeps_single(&self, p: [f32; 3]) -> bool {
+        self.keeps(p, p)
+    }
+
+    /// Indices of PC1 rows that count (ground-truth flow `gt`, same rows; rows marked
+    /// invalid in `valid` are dropped too).
+    pub fn keep_indices(&self, pc1: &[[f32; 3]], gt: &[[f32; 3]], valid: Option<&[bool]>) -> Vec<usize> {
+        (0..pc1.len().min(gt.len()))
+            .filter(|&i| valid.is_none_or(|v| v[i]))
+            .filter(|&i| {
+                let (p, f) = (pc1[i], gt[i]);
+                self.keeps(p, [p[0] + f[0], p[1] + f[1], p[2] + f[2]])
+            })
+            .collect()
+    }
+
+    /// The pair with the protocol applied: PC1 rows (and their flow; PC2 rows too when
+    /// they correspond) filtered by [`Self::keep_indices`], an uncorresponded PC2 by
+    /// [`Self::keeps_single`]. The pair must already be in the network frame.
+    pub fn apply(&self, pair: &PairData) -> PairData {
+        let idx = self.keep_indices(&pair.pc1, &pair.flow, pair.valid.as_deref());
+        let pick = |v: &[[f32; 3]]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let pc2 = if pair.pc2_corresponds {
+            pick(&pair.pc2)
+        } else {
+            pair.pc2.iter().copied().filter(|p| self.keeps_single(*p)).collect()
+        };
+        PairData {
+            name: pair.name.clone(),
+            pc1: pick(&pair.pc1),
+            pc2,
+            flow: pick(&pair.flow),
+            valid: None,
+            pc2_corresponds: pair.pc2_corresponds,
+            frame: pair.frame,
+        }
+    }
+}

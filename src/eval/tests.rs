@@ -1,0 +1,160 @@
+use super::*;
+use npyz::WriterBuilder;
+use std::path::Path;
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() < 1e-6
+}
+
+#[test]
+fn thresholds_absolute_and_relative() {
+    let pc1 = vec![[0.0f32, 0.0, 10.0]; 5];
+    // (gt along x, error along y): A strict by e; B relax only; C strict by ratio but an
+    // outlier by e > 0.3; D neither (r = 0.4); E relax by e yet an outlier by r.
+    let cases = [(1.0f32, 0.04f32), (1.0, 0.07), (10.0, 0.4), (0.5, 0.2), (0.01, 0.06)];
+    let gt: Vec<[f32; 3]> = cases.iter().map(|(g, _)| [*g, 0.0, 0.0]).collect();
+    let pred: Vec<[f32; 3]> = cases.iter().map(|(g, e)| [*g, *e, 0.0]).collect();
+    let m = flow_metrics(&pred, &gt, &pc1, &Camera::default()).unwrap();
+    assert_eq!(m.n, 5);
+    assert!(close(m.epe3d, (0.04 + 0.07 + 0.4 + 0.2 + 0.06) / 5.0), "{}", m.epe3d);
+    assert!(close(m.acc3d_strict, 2.0 / 5.0), "{m:?}");
+    assert!(close(m.acc3d_relax, 4.0 / 5.0), "{m:?}");
+    assert!(close(m.outliers3d, 3.0 / 5.0), "{m:?}");
+    assert!(flow_metrics(&pred[..4], &gt, &pc1, &Camera::default()).is_err());
+}
+
+#[test]
+fn projection_and_2d_metrics() {
+    let cam = Camera::FLYINGTHINGS3D;
+    let uv = cam.project([1.0, 2.0, 10.0]).unwrap();
+    assert!(close(uv[0], 374.5) && close(uv[1], 479.5), "{uv:?}");
+    assert!(cam.project([1.0, 2.0, 0.0]).is_none());
+    // gt 2D flow is 105 px (x 1 m at 10 m) and 1050 px (x 10 m).
+    let pc1 = vec![[0.0f32, 0.0, 10.0], [0.0, 0.0, 10.0], [0.0, 0.0, 10.0], [0.0, 0.0, -1.0]];
+    let gt = vec![[1.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [10.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
+    let pred = vec![[1.02f32, 0.0, 0.0], [1.1, 0.0, 0.0], [10.4, 0.0, 0.0], [1.0, 0.0, 0.0]];
+    let m = flow_metrics(&pred, &gt, &pc1, &cam).unwrap();
+    assert_eq!((m.n, m.n2d), (4, 3)); // the point behind the camera has no 2D error
+    // e2 = 2.1 px (acc), 10.5 px with r2 = 0.1 (not), 42 px with r2 = 0.04 (acc).
+    assert!((m.epe2d - (2.1 + 10.5 + 42.0) / 3.0).abs() < 1e-3, "{}", m.epe2d);
+    assert!(close(m.acc2d, 2.0 / 3.0));
+}
+
+#[test]
+fn kitti_camera_from_calibration() {
+    let text = "S_02: 1 2\nP_rect_02: 721.5 0 609.5 44.8 0 721.5 172.8 0.2 0 0 1 0.003\n";
+    let cam = Camera::from_kitti_calib(text).unwrap();
+    assert_eq!(cam, Camera { f: 721.5, cx: 609.5, cy: 172.8 });
+    assert!(Camera::from_kitti_calib("P_rect_02: 1 2 3").is_err());
+}
+
+#[test]
+fn summary_is_mean_of_pair_means() {
+    let pc1 = vec![[0.0f32, 0.0, 10.0]; 3];
+    let a = flow_metrics(&[[0.0, 0.0, 0.0]], &[[0.0, 0.0, 0.0]], &pc1[..1], &Camera::default()).unwrap();
+    let b = flow_metrics(&[[1.0, 0.0, 0.0]; 3], &[[0.0, 0.0, 0.0]; 3], &pc1, &Camera::default()).unwrap();
+    let empty = flow_metrics(&[], &[], &[], &Camera::default()).unwrap();
+    assert!(empty.epe3d.is_nan());
+    let s = EvalSummary::from_pairs(vec![
+        PairResult { name: "a".into(), metrics: a },
+        PairResult { name: "b".into(), metrics: b },
+        PairResult { name: "c".into(), metrics: empty },
+    ]);
+    assert_eq!((s.pairs, s.pairs_empty, s.mean.n), (3, 1, 4));
+    assert!(close(s.mean.epe3d, 0.5)); // pooled per point would be 0.75
+    assert!(close(s.mean.acc3d_relax, 0.5));
+    let table = format_summary("test", &s);
+    assert!(table.contains("EPE3D(m)") && table.contains("0.5000") && table.contains("mean over 2 pairs"), "{table}");
+    let v: serde_json::Value = serde_json::from_str(&to_json(&s).unwrap()).unwrap();
+    assert_eq!(v["mean"]["epe3d"], 0.5);
+    assert!(v["per_pair"][2]["metrics"]["epe3d"].is_null());
+}
+
+#[test]
+fn protocol_depth_and_ground() {
+    let pc1 = vec![[0.0f32, 0.0, 34.0], [0.0, 0.0, 34.0], [0.0, -1.5, 10.0], [0.0, -1.5, 10.0], [0.0, 0.0, 36.0]];
+    let gt = vec![[0.0f32, 0.0, 0.5], [0.0, 0.0, 1.5], [0.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, -2.0]];
+    assert_eq!(Protocol::FT3D.keep_indices(&pc1, &gt, None), vec![0, 2, 3]);
+    // Ground needs both ends below −1.35 (row 3 ends at y = −1.0).
+    assert_eq!(Protocol::KITTI.keep_indices(&pc1, &gt, None), vec![0, 3]);
+    assert_eq!(Protocol::NONE.keep_indices(&pc1, &gt, Some(&[true, false, true, true, true])), vec![0, 2, 3, 4]);
+}
+
+fn write_npy(path: &Path, pts: &[[f32; 3]]) {
+    let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = npyz::WriteOptions::new().default_dtype().shape(&[pts.len() as u64, 3]).writer(file).begin_nd().unwrap();
+    w.extend(pts.iter().flatten().copied()).unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn discovers_hplflownet_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, dz) in [("0000001", 1.0f32), ("0000000", 0.5)] {
+        let d = dir.path().join("val").join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        let pc1 = [[0.0f32, 0.0, 5.0], [1.0, 2.0, 3.0]];
+        write_npy(&d.join("pc1.npy"), &pc1);
+        write_npy(&d.join("pc2.npy"), &pc1.map(|p| [p[0], p[1], p[2] + dz]));
+    }
+    let pairs = discover_pairs(dir.path()).unwrap();
+    assert_eq!(pairs.iter().map(|p| p.name()).collect::<Vec<_>>(), ["val/0000000", "val/0000001"]);
+    let p = pairs[1].load().unwrap();
+    assert_eq!(p.flow, vec![[0.0, 0.0, 1.0]; 2]);
+    assert!(p.pc2_corresponds && p.frame == Frame::Network);
+    let empty = tempfile::tempdir().unwrap();
+    let msg = discover_pairs(empty.path()).unwrap_err().to_string();
+    assert!(msg.contains("no scene-flow pairs found"), "{msg}");
+}
+
+#[test]
+fn discovers_flownet3d_npz() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("000007.npz");
+    let mut npz = npyz::npz::NpzWriter::create(&path).unwrap();
+    let arrays: [(&str, Vec<f64>); 3] =
+        [("pos1", vec![0.0, 0.0, 5.0, 1.0, 1.0, 6.0]), ("pos2", vec![0.0, 0.0, 5.5]), ("gt", vec![0.0, 0.0, 0.5, 0.1, 0.0, 0.0])];
+    for (name, data) in arrays {
+        let rows = data.len() as u64 / 3;
+        let mut w = npz.array::<f64>(name, Default::default()).unwrap().default_dtype().shape(&[rows, 3]).begin_nd().unwrap();
+        w.extend(data).unwrap();
+        w.finish().unwrap();
+    }
+    let mut w = npz.array::<bool>("valid_mask1", Default::default()).unwrap().default_dtype().shape(&[2]).begin_nd().unwrap();
+    w.extend([true, false]).unwrap();
+    w.finish().unwrap();
+    drop(npz);
+    let pairs = discover_pairs(dir.path()).unwrap();
+    assert_eq!(pairs.len(), 1);
+    let p = pairs[0].load().unwrap();
+    assert_eq!((p.pc1.len(), p.pc2.len()), (2, 1));
+    assert_eq!(p.flow[1], [0.1, 0.0, 0.0]);
+    assert_eq!(p.valid, Some(vec![true, false]));
+    assert_eq!(Protocol::FT3D.apply(&p).pc1.len(), 1);
+}
+
+#[test]
+fn discovers_simulated_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    let (velo, flow) = (dir.path().join("velodyne"), dir.path().join("flow"));
+    std::fs::create_dir_all(&velo).unwrap();
+    std::fs::create_dir_all(&flow).unwrap();
+    let scan: Vec<u8> = [10.0f32, 2.0, -1.0, 0.5, 20.0, -3.0, 0.5, 0.1].iter().flat_map(|v| v.to_le_bytes()).collect();
+    for k in 0..3 {
+        std::fs::write(velo.join(format!("{k:06}.bin")), &scan).unwrap();
+    }
+    write_npy(&flow.join("000000.npy"), &[[1.0, 0.0, 0.0], [1.0, 0.1, 0.0]]);
+    let raw: Vec<u8> = [1.0f32, 0.0, 0.0, 2.0, 0.0, 0.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(flow.join("000001.bin"), raw).unwrap();
+    let pairs = discover_pairs(dir.path()).unwrap();
+    assert_eq!(pairs.iter().map(|p| p.name()).collect::<Vec<_>>(), ["000000", "000001"]);
+    let p = pairs[0].load().unwrap();
+    assert_eq!((p.frame, p.pc1[0]), (Frame::Velodyne, [10.0, 2.0, -1.0]));
+    let n = p.to_network_frame();
+    assert_eq!((n.pc1[0], n.flow[1]), ([2.0, -1.0, 10.0], [0.1, 0.0, 1.0]));
+    assert_eq!(pairs[1].load().unwrap().flow[1], [2.0, 0.0, 0.0]);
+    // A bad .bin names the file and the cause.
+    std::fs::write(velo.join("000000.bin"), [0u8; 1001]).unwrap();
+    let msg = pairs[0].load().unwrap_err().to_string();
+    assert!(msg.contains("000000.bin") && msg.contains("not a multiple of 16"), "{msg}");
+}
