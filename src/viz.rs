@@ -1,1 +1,0 @@
-//! Pictures (PNG) of clouds, flow and trajectories. No GPU.
