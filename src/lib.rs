@@ -8,6 +8,7 @@
 pub mod error;
 pub mod rng;
 
+pub mod default_weights;
 pub mod engine;
 pub mod prepare;
 pub mod scan_flow;
@@ -27,4 +28,6 @@ pub mod viz;
 
 pub use engine::{Engine, EngineOptions, FlowOptions, FlowResult, Level, Sampling};
 pub use error::{Error, Result};
+pub use default_weights::default_weights;
 pub use model::Preset;
+pub use weights::Weights;

@@ -148,3 +148,32 @@ mod tests {
         assert!(f[2] < f[0]);
     }
 }
+
+/// The pose of frame k+1 in frame k's coordinates from one network pass over
+/// a pair (both in the network frame): a rigid fit of the network's points
+/// `p → p + f` (plain Kabsch or robust), inverted. The result is in the
+/// network frame; see [`net_to_velodyne`].
+pub fn pair_increment(
+    engine: &Engine,
+    pc1: &[[f32; 3]],
+    pc2: &[[f32; 3]],
+    region: Region,
+    solver: crate::odometry::Solver,
+    seed: u64,
+) -> Result<crate::odometry::Rigid> {
+    let k1: Vec<[f32; 3]> = pc1.iter().copied().filter(|p| region.keeps(*p)).collect();
+    let k2: Vec<[f32; 3]> = pc2.iter().copied().filter(|p| region.keeps(*p)).collect();
+    if k1.len() < 3 || k2.len() < 3 {
+        return Err(Error::invalid(format!("only {} and {} points inside the region", k1.len(), k2.len())));
+    }
+    let r = engine.flow(&k1, &k2, &FlowOptions { sampling: Sampling::Random { seed }, all_levels: false })?;
+    crate::odometry::increment_from_flow(&r.points, &r.flow, None, solver)
+}
+
+/// A rigid transform expressed in the network frame, re-expressed in the
+/// Velodyne frame (`net = M velo` with `M` the axis permutation `(y, z, x)`).
+pub fn net_to_velodyne(t: &crate::odometry::Rigid) -> crate::odometry::Rigid {
+    // Columns of M^-1: net x (left) is velo y, net y (up) is velo z, net z (forward) is velo x.
+    let m_inv = crate::odometry::Rigid::new([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [0.0; 3]);
+    t.conjugate(&m_inv)
+}

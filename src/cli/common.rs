@@ -57,3 +57,69 @@ pub fn check_writable(path: &Path) -> Result<()> {
     }
     tempfile::NamedTempFile::new_in(dir).map(drop).map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
+
+/// Bird's-eye PNG of PC1 (blue), PC2 (green) and PC1 + flow (red), network
+/// frame, rows with NaN flow left out.
+pub fn write_viz(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32; 3]]) -> Result<()> {
+    use halflow::viz::{bird_eye_flow, BirdEyeOptions};
+    let (p1, moved): (Vec<[f32; 3]>, Vec<[f32; 3]>) = pc1
+        .iter()
+        .zip(flow)
+        .filter(|(_, f)| f[0].is_finite())
+        .map(|(p, f)| (*p, [p[0] + f[0], p[1] + f[1], p[2] + f[2]]))
+        .unzip();
+    bird_eye_flow(&p1, pc2, &moved, &BirdEyeOptions::default())?.save_png(path)
+}
+
+/// Rows of `cols` floats to `.npy` (N, cols) or raw `.bin`; `.ply` takes the first 3 as points.
+pub fn write_rows(path: &Path, rows: &[[f32; 6]], cols: usize, _frame: Frame) -> Result<()> {
+    let flat: Vec<f32> = rows.iter().flat_map(|r| r[..cols].to_vec()).collect();
+    match ext(path).as_str() {
+        "npy" => io::write_npy_f32_matrix(path, &flat, cols),
+        "bin" => io::write_bin_f32(path, &flat),
+        _ => {
+            let pts: Vec<[f32; 3]> = rows.iter().map(|r| [r[0], r[1], r[2]]).collect();
+            let flow: Vec<[f32; 3]> = rows.iter().map(|r| [r[3], r[4], r[5]]).collect();
+            write_flow(path, &pts, &[], &flow, false)
+        }
+    }
+}
+
+fn ext(path: &Path) -> String {
+    path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase()
+}
+
+/// Flow per PC1 row to `.npy` (N, 3), `.bin` (raw f32) or `.ply` (PC1 + flow
+/// coloured by magnitude; with `layers` also PC1 blue and PC2 green).
+pub fn write_flow(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32; 3]], layers: bool) -> Result<()> {
+    match ext(path).as_str() {
+        "npy" => io::write_npy_f32(path, flow),
+        "bin" => io::write_bin_f32(path, flow.as_flattened()),
+        _ => {
+            let (moved, colors): (Vec<[f32; 3]>, Vec<[u8; 3]>) = pc1
+                .iter()
+                .zip(flow)
+                .filter(|(_, f)| f[0].is_finite())
+                .map(|(p, f)| {
+                    let m = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+                    ([p[0] + f[0], p[1] + f[1], p[2] + f[2]], magnitude_color(m))
+                })
+                .unzip();
+            let blue = vec![[20u8, 60, 230]; pc1.len()];
+            let green = vec![[20u8, 160, 40]; pc2.len()];
+            let mut l = vec![io::PlyLayer { points: &moved, colors: &colors }];
+            if layers {
+                l.push(io::PlyLayer { points: pc1, colors: &blue });
+                l.push(io::PlyLayer { points: pc2, colors: &green });
+            }
+            io::write_ply(path, &l)
+        }
+    }
+}
+
+/// Flow magnitude to colour: 0 m dark blue → 1 m and above yellow (viridis-like ramp).
+fn magnitude_color(m: f32) -> [u8; 3] {
+    let t = m.clamp(0.0, 1.0);
+    let lerp = |a: f32, b: f32| (a + (b - a) * t) as u8;
+    [lerp(68.0, 253.0), lerp(1.0, 231.0), lerp(84.0, 37.0)]
+}

@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod common;
 mod info;
 mod flow;
 mod bench;

@@ -63,10 +63,19 @@ impl GpuGraph {
             .iter()
             .flat_map(|&i| graph.ops[i].inputs().into_iter().map(|(t, _)| t))
             .collect();
+        // Matmul weights are stored in the kernel's packed layout.
+        let matmul_weights: HashMap<usize, (usize, usize)> = graph
+            .ops
+            .iter()
+            .filter_map(|op| match op {
+                Op::Matmul { w, cin, cout, .. } => Some((*w, (*cin, *cout))),
+                _ => None,
+            })
+            .collect();
         for (t, info) in graph.tensors.iter().enumerate() {
             match &info.kind {
                 TensorKind::Const(data) if needed.contains(&t) => {
-                    let data = prepare_const(&graph, t, data);
+                    let data = prepare_const(data, matmul_weights.get(&t).copied());
                     const_bytes += data.len() as u64 * 4;
                     buffers.push(gpu.upload(&info.name, &data));
                     buffer_of[t] = Some(buffers.len() - 1);
@@ -129,6 +138,31 @@ impl GpuGraph {
         match op {
             Op::Gather { src, idx, center, out, shape } => {
                 k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(|c| b(c)), b(*out))?)
+            }
+            Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
+                let shape = kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
+                k(kernels::matmul::matmul(gpu, shape, b(*x), b(*w), bias.map(|t| b(t)), b(*out))?)
+            }
+            Op::PairLinear { a, p, idx, norm, out, shape } => {
+                let norm = norm.map(|(q, s, w)| (b(q), b(s), b(w)));
+                k(kernels::pair_linear::pair_linear(gpu, *shape, b(*a), b(*p), b(*idx), norm, b(*out))?)
+            }
+            Op::MaxPool { x, out, g, k: kk, c } => k(kernels::maxpool::maxpool(gpu, *g as u32, *kk as u32, *c as u32, b(*x), b(*out))?),
+            Op::Attention { logits, values, out, g, k: kk, c } => {
+                k(kernels::attention::attention(gpu, *g as u32, *kk as u32, *c as u32, b(*logits), b(*values), b(*out))?)
+            }
+            Op::Add { a, b: bb, out, n } => k(kernels::elementwise::add(gpu, b(*a), b(*bb), b(*out), *n as u32)?),
+            Op::Concat { parts, out, rows } => {
+                let cd: usize = parts.iter().map(|p| p.1).sum();
+                let mut offset = 0;
+                let mut steps = Vec::new();
+                for (t, cs) in parts {
+                    steps.push(Action::Kernel(kernels::elementwise::copy_channels(
+                        gpu, b(*t), b(*out), *rows as u32, *cs as u32, cd as u32, offset as u32,
+                    )?));
+                    offset += cs;
+                }
+                Ok(steps)
             }
             Op::Slice { src, out, start, len } => Ok(vec![Action::Copy {
                 src: self.buffer_of[*src].unwrap(),
@@ -238,11 +272,12 @@ impl GpuGraph {
     }
 }
 
-/// Constants as the kernels want them on the device (e.g. packed weights).
-fn prepare_const(_graph: &Graph, _t: usize, data: &ConstData) -> Vec<u32> {
-    match data {
-        ConstData::F32(v) => bytemuck::cast_slice(v).to_vec(),
-        ConstData::U32(v) => v.clone(),
+/// Constants as the kernels want them on the device (matmul weights packed).
+fn prepare_const(data: &ConstData, matmul: Option<(usize, usize)>) -> Vec<u32> {
+    match (data, matmul) {
+        (ConstData::F32(v), Some((cin, cout))) => bytemuck::cast_slice(&kernels::matmul::pack_weights(v, cin, cout)).to_vec(),
+        (ConstData::F32(v), None) => bytemuck::cast_slice(v).to_vec(),
+        (ConstData::U32(v), _) => v.clone(),
     }
 }
 

@@ -22,7 +22,7 @@ mod scalar;
 
 pub use frame::{net_to_velo, velo_to_net, Frame};
 pub use kitti_bin::write_bin_f32;
-pub use npy::write_npy_f32;
+pub use npy::{write_npy_f32, write_npy_f32_matrix};
 pub use ply::{write_ply, PlyLayer};
 pub use poses::{read_calib_matrix, read_calib_tr, read_poses, write_poses, Pose};
 

@@ -34,13 +34,18 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
 
 /// Writes an `(N, 3)` float32 C-order `.npy` (e.g. scene flow), atomically.
 pub fn write_npy_f32(path: &Path, rows: &[[f32; 3]]) -> Result<()> {
+    write_npy_f32_matrix(path, rows.as_flattened(), 3)
+}
+
+/// Writes row-major `data` as an `(len / cols, cols)` float32 `.npy`, atomically.
+pub fn write_npy_f32_matrix(path: &Path, data: &[f32], cols: usize) -> Result<()> {
     atomic_write(path, |w| {
         let mut writer = npyz::WriteOptions::<f32>::new()
             .default_dtype()
-            .shape(&[rows.len() as u64, 3])
+            .shape(&[(data.len() / cols.max(1)) as u64, cols as u64])
             .writer(w)
             .begin_nd()?;
-        writer.extend(rows.iter().flatten().copied())?;
+        writer.extend(data.iter().copied())?;
         writer.finish()
     })
 }

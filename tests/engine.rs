@@ -1,0 +1,193 @@
+//! The whole network on the GPU (lavapipe in CI) against golden outputs:
+//! the Python float64 reference (tests/golden, synthetic weights seed 1) and
+//! the authors' own TF graph (../shared/fixtures/official-graph-ft3d).
+//! One device for the binary; each test builds its own engine on it.
+
+use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
+
+use halflow::gpu::{Gpu, GpuOptions};
+use halflow::{Engine, FlowOptions, Preset, Sampling, Weights};
+
+const OFFICIAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/official-graph-ft3d");
+const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden");
+
+/// Engines need their own `Gpu` (they own it); tests run one engine at a
+/// time so lavapipe's two cores are not oversubscribed.
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn gpu() -> Gpu {
+    Gpu::new(&GpuOptions { timeout: std::time::Duration::from_secs(600), ..Default::default() }).expect("a GPU adapter (lavapipe)")
+}
+
+fn synthetic_weights() -> &'static Weights {
+    static W: OnceLock<Weights> = OnceLock::new();
+    W.get_or_init(|| Weights::random(1))
+}
+
+/// Tensors of a golden safetensors file as f32 (I32 indices converted).
+fn load_golden(path: &str) -> HashMap<String, Vec<f32>> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    st.tensors()
+        .into_iter()
+        .map(|(name, v)| {
+            let data = match v.dtype() {
+                safetensors::Dtype::F32 => bytemuck::pod_collect_to_vec::<u8, f32>(v.data()),
+                safetensors::Dtype::I32 => bytemuck::pod_collect_to_vec::<u8, i32>(v.data()).into_iter().map(|x| x as f32).collect(),
+                d => panic!("{name}: dtype {d:?}"),
+            };
+            (name.to_string(), data)
+        })
+        .collect()
+}
+
+fn rows3(v: &[f32]) -> Vec<[f32; 3]> {
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+struct Err {
+    max: f32,
+    mean: f32,
+    share_within_1e4: f64,
+}
+
+fn compare(got: &[f32], want: &[f32]) -> Err {
+    assert_eq!(got.len(), want.len());
+    let d: Vec<f32> = got.iter().zip(want).map(|(a, b)| (a - b).abs()).collect();
+    // Per point (3 values) for the share.
+    let within = d.chunks(3).filter(|p| p.iter().all(|&e| e <= 1e-4)).count();
+    Err {
+        max: d.iter().copied().fold(0.0, f32::max),
+        mean: d.iter().sum::<f32>() / d.len() as f32,
+        share_within_1e4: within as f64 / (d.len() / 3) as f64,
+    }
+}
+
+/// Runs the engine "as given" on a golden case and checks FPS lists and flows.
+fn check_case(engine: &Engine, golden: &HashMap<String, Vec<f32>>, fps_names: &[(&str, &str)], flows: &[(&str, &str)], all_within: f32) {
+    let (pc1, pc2) = (rows3(&golden["pc1"]), rows3(&golden["pc2"]));
+    let (xyz, centres0, _, center) = engine.prepare(&pc1, &pc2, Sampling::AsGiven).unwrap();
+    if let Some(c) = golden.get("center") {
+        assert_eq!(&center[..], &c[..], "centroid differs from the reference's");
+    }
+    let names: Vec<&str> = fps_names.iter().map(|p| p.0).chain(flows.iter().map(|p| p.0)).collect();
+    let out = engine.run_raw(&xyz, &centres0, &names).unwrap();
+    for (ours, theirs) in fps_names {
+        let got: Vec<f32> = out[*ours].u32().unwrap().iter().map(|&v| v as f32).collect();
+        assert_eq!(got, golden[*theirs], "FPS list {ours} differs");
+    }
+    for (ours, theirs) in flows {
+        let e = compare(out[*ours].f32().unwrap(), &golden[*theirs]);
+        eprintln!("{ours}: max {:.3e} m, mean {:.3e} m, {:.2}% of points within 1e-4 m", e.max, e.mean, 100.0 * e.share_within_1e4);
+        assert!(e.share_within_1e4 >= 0.999, "{ours}: only {:.3}% within 1e-4 m", 100.0 * e.share_within_1e4);
+        assert!(e.max <= all_within, "{ours}: max error {} > {all_within}", e.max);
+    }
+}
+
+const FLOWS: [(&str, &str); 4] = [("flow_l0", "flow_l0"), ("flow_l1", "flow_l1"), ("flow_l2", "flow_l2"), ("flow_l3", "flow_l3")];
+const FPS: [(&str, &str); 7] = [
+    ("fps.pc1.l1", "fps.pc1.l1"),
+    ("fps.pc1.l2", "fps.pc1.l2"),
+    ("fps.pc2.l1", "fps.pc2.l1"),
+    ("fps.pc2.l2", "fps.pc2.l2"),
+    ("fps.pc2.l3", "fps.pc2.l3"),
+    ("fps.l3_flow", "fps.l3_flow"),
+    ("fps.l4", "fps.l4"),
+];
+
+#[test]
+fn small_preset_matches_python_reference() {
+    let _s = serial();
+    let golden = load_golden(&format!("{GOLDEN}/small.safetensors"));
+    let engine = Engine::with_gpu(gpu(), synthetic_weights(), Preset::custom(4096).unwrap()).unwrap();
+    check_case(&engine, &golden, &FPS, &FLOWS, 1e-3);
+}
+
+#[test]
+fn ft3d_preset_matches_python_reference_and_repeats_bit_exactly() {
+    let _s = serial();
+    let golden = load_golden(&format!("{GOLDEN}/ft3d.safetensors"));
+    let engine = Engine::with_gpu(gpu(), synthetic_weights(), Preset::FT3D).unwrap();
+    check_case(&engine, &golden, &FPS, &FLOWS, 1e-3);
+    // A second call: same bits, and no new device buffers.
+    let (pc1, pc2) = (rows3(&golden["pc1"]), rows3(&golden["pc2"]));
+    let opts = FlowOptions { sampling: Sampling::AsGiven, all_levels: true };
+    let a = engine.flow(&pc1, &pc2, &opts).unwrap();
+    let allocs = engine.gpu().pool.stats().allocations;
+    let b = engine.flow(&pc1, &pc2, &opts).unwrap();
+    assert_eq!(engine.gpu().pool.stats().allocations, allocs, "second run allocated pooled buffers");
+    assert_eq!(a.flow, b.flow);
+    assert_eq!(a.coarse[2].flow, b.coarse[2].flow);
+}
+
+/// The authors' graph (issue: match the official graph through `convert`).
+#[test]
+fn ft3d_matches_the_official_tf_graph() {
+    let _s = serial();
+    let weights = halflow::weights::convert_checkpoint(std::path::Path::new(&format!("{OFFICIAL}/weights-tfnames.safetensors"))).unwrap();
+    let engine = Engine::with_gpu(gpu(), &weights, Preset::FT3D).unwrap();
+    let npy = |name: &str| -> Vec<f32> {
+        let bytes = std::fs::read(format!("{OFFICIAL}/{name}")).unwrap();
+        npyz::NpyFile::new(&bytes[..]).unwrap().into_vec::<f32>().unwrap()
+    };
+    let mut golden = HashMap::from([("pc1".to_string(), npy("pc1.npy")), ("pc2".to_string(), npy("pc2.npy"))]);
+    let file = std::fs::File::open(format!("{OFFICIAL}/expected.npz")).unwrap();
+    let mut npz = npyz::npz::NpzArchive::new(std::io::BufReader::new(file)).unwrap();
+    let names: Vec<String> = npz.array_names().map(|s| s.to_string()).collect();
+    for name in names {
+        let arr = npz.by_name(&name).unwrap().unwrap();
+        let v: Vec<f32> = if name.starts_with("fps_idx") {
+            arr.into_vec::<i32>().unwrap().into_iter().map(|x| x as f32).collect()
+        } else {
+            arr.into_vec::<f32>().unwrap()
+        };
+        golden.insert(name, v);
+    }
+    let fps = [
+        ("fps.pc1.l1", "fps_idx.sa1.layer1"),
+        ("fps.pc1.l2", "fps_idx.sa1.layer2"),
+        ("fps.pc2.l1", "fps_idx.sa1.layer1.pc2"),
+        ("fps.pc2.l2", "fps_idx.sa1.layer2.pc2"),
+        ("fps.pc2.l3", "fps_idx.sa1.layer3.pc2"),
+        ("fps.l3_flow", "fps_idx.layer3_flow"),
+        ("fps.l4", "fps_idx.layer4"),
+    ];
+    check_case(&engine, &golden, &fps, &FLOWS, 1e-3);
+}
+
+#[test]
+fn wrong_weights_are_named() {
+    let mut tensors: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
+    let w = synthetic_weights();
+    for name in w.names() {
+        let t = w.get(name);
+        tensors.push((name.to_string(), t.shape.clone(), t.data.clone()));
+    }
+    // Missing tensor.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("w.safetensors");
+    let keep: Vec<_> = tensors.iter().filter(|t| t.0 != "flow3.bias").collect();
+    write_st(&path, &keep);
+    let err = Weights::load(&path).unwrap_err().to_string();
+    assert!(err.contains("missing tensor flow3.bias"), "{err}");
+    // Wrong shape.
+    let mut bad: Vec<(String, Vec<usize>, Vec<f32>)> = tensors.clone();
+    let t = bad.iter_mut().find(|t| t.0 == "sa1.layer0.conv0.weight").unwrap();
+    t.1 = vec![6, 8];
+    t.2.truncate(48);
+    write_st(&path, &bad.iter().collect::<Vec<_>>());
+    let err = Weights::load(&path).unwrap_err().to_string();
+    assert!(err.contains("sa1.layer0.conv0.weight") && err.contains("shape"), "{err}");
+}
+
+fn write_st(path: &std::path::Path, tensors: &[&(String, Vec<usize>, Vec<f32>)]) {
+    let views: Vec<(String, safetensors::tensor::TensorView)> = tensors
+        .iter()
+        .map(|(n, s, d)| (n.clone(), safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), bytemuck::cast_slice(d)).unwrap()))
+        .collect();
+    safetensors::serialize_to_file(views, None, path).unwrap();
+}
