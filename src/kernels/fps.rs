@@ -2,9 +2,61 @@
 //!
 //! `xyz [b][n][3]` → `idx [b][m]`: start at index 0, then repeatedly take the
 //! point whose squared distance to the chosen set is largest (the lower index
-//! on ties). Requires `1 <= m <= n`.
+//! on ties). Requires `1 <= m <= n`; the GPU kernel also `n <= 8192`.
+//!
+//! GPU: one workgroup of 256 invocations per cloud (clouds run in parallel),
+//! two barriers per sampled point. Loop iterations per invocation are at most
+//! `(m - 1) * 17` (34,799 for 8192 -> 2048), under Mesa 22.3's silent 65,535 cut.
 
+use wgpu::Buffer;
+
+use super::check_len;
+use crate::gpu::{Gpu, Step};
 use crate::{Error, Result};
+
+pub const SHADER: &str = include_str!("../../shaders/fps.wgsl");
+
+/// Most points one cloud may have on the GPU: 256 invocations x 32 points each.
+pub const FPS_MAX_POINTS: u32 = 8192;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FpsShape {
+    /// Clouds.
+    pub batch: u32,
+    /// Points per cloud.
+    pub n: u32,
+    /// Points to sample per cloud.
+    pub m: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    n: u32,
+    m: u32,
+    _pad: [u32; 2],
+}
+
+/// Farthest point sampling of `xyz [b][n][3]` into `idx [b][m]` (u32, local to each cloud).
+pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
+    if s.m == 0 || s.m > s.n {
+        return Err(Error::invalid(format!("fps: cannot sample {} of {} points", s.m, s.n)));
+    }
+    if s.n > FPS_MAX_POINTS {
+        return Err(Error::invalid(format!("fps: {} points per cloud, the GPU kernel takes at most {FPS_MAX_POINTS}", s.n)));
+    }
+    if s.batch == 0 {
+        return Err(Error::invalid("fps: batch of 0 clouds"));
+    }
+    let (b, n, m) = (s.batch as u64, s.n as u64, s.m as u64);
+    check_len("fps xyz", xyz, b * n * 3)?;
+    check_len("fps idx", idx, b * m)?;
+    // Groups of 4 owned points per invocation; a constant lets the driver unroll.
+    let chunks = s.n.div_ceil(256).div_ceil(4);
+    let pipeline = gpu.pipeline("fps", SHADER, "main", &[("CHUNKS", chunks as f64)])?;
+    let params = Params { n: s.n, m: s.m, _pad: [0; 2] };
+    Ok(Step::new(gpu, "fps", pipeline, &[xyz, idx], Some(bytemuck::bytes_of(&params)), [s.batch, 1, 1]))
+}
 
 /// CPU reference.
 pub fn fps_cpu(xyz: &[f32], batch: usize, n: usize, m: usize) -> Result<Vec<u32>> {

@@ -4,6 +4,54 @@
 //! `idx [b][nq][3]`, `dist2 [b][nq][3]`, `feats [b][ns][c]` → `[b][nq][c]`,
 //! weights `1 / max(d², 1e-10)` normalised to sum 1.
 
+use wgpu::Buffer;
+
+use super::check_len;
+use crate::gpu::{groups_1d, Gpu, Step};
+use crate::{Error, Result};
+
+pub const SHADER: &str = include_str!("../../shaders/interp3.wgsl");
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Interp3Shape {
+    pub batch: u32,
+    /// Query (output) points per cloud.
+    pub nq: u32,
+    /// Source points per cloud (rows of `feats`).
+    pub ns: u32,
+    /// Channels.
+    pub c: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    total: u32,
+    nq: u32,
+    ns: u32,
+    c: u32,
+}
+
+/// Interpolates `feats [b][ns][c]` onto the queries of `idx`/`dist2 [b][nq][3]`
+/// (from `knn` with K = 3) into `out [b][nq][c]`. Indices must be below `ns`.
+pub fn interp3(gpu: &Gpu, s: Interp3Shape, idx: &Buffer, dist2: &Buffer, feats: &Buffer, out: &Buffer) -> Result<Step> {
+    if s.ns == 0 {
+        return Err(Error::invalid("interp3: no source points"));
+    }
+    let (b, nq, ns, c) = (s.batch as u64, s.nq as u64, s.ns as u64, s.c as u64);
+    check_len("interp3 idx", idx, b * nq * 3)?;
+    check_len("interp3 dist2", dist2, b * nq * 3)?;
+    check_len("interp3 feats", feats, b * ns * c)?;
+    check_len("interp3 out", out, b * nq * c)?;
+    let total = b * nq * c;
+    if total > u32::MAX as u64 {
+        return Err(Error::invalid(format!("interp3: {total} outputs exceed the kernel's 32-bit indexing")));
+    }
+    let params = Params { total: total as u32, nq: s.nq, ns: s.ns, c: s.c };
+    let pipeline = gpu.pipeline("interp3", SHADER, "main", &[])?;
+    Ok(Step::new(gpu, "interp3", pipeline, &[idx, dist2, feats, out], Some(bytemuck::bytes_of(&params)), groups_1d(total as u32, 256)))
+}
+
 /// CPU reference.
 pub fn interp3_cpu(idx: &[u32], dist2: &[f32], feats: &[f32], batch: usize, nq: usize, ns: usize, c: usize) -> Vec<f32> {
     let mut out = vec![0f32; batch * nq * c];

@@ -3,8 +3,91 @@
 //! `query [b][nq][3]`, `source [b][ns][3]` → `idx [b][nq][k]` (local to batch
 //! b) and `dist2 [b][nq][k]`, nearest first, ties to the lower index.
 //! `k <= ns` is required (fewer sources than K is an error, not padding).
+//!
+//! GPU: brute force; each query's sources are split over `S` invocations
+//! (chosen by [`knn_splits`]) whose sorted partial top-K lists are merged in
+//! workgroup memory. `S` keeps every invocation under Mesa 22.3's silent cut
+//! at 65,535 loop iterations even in the worst case (every source inserted).
 
+use wgpu::Buffer;
+
+use super::check_len;
+use crate::gpu::{groups_1d, Gpu, Step};
 use crate::{Error, Result};
+
+pub const SHADER: &str = include_str!("../../shaders/knn.wgsl");
+
+/// Largest K the kernel keeps (its private list length).
+pub const KNN_MAX_K: u32 = 64;
+/// Entries of workgroup memory for partial lists (16 KiB of distance + index).
+const SHARED_ENTRIES: u32 = 2048;
+/// Budget of loop iterations per invocation, below Mesa 22.3's 65,535.
+const LOOP_BUDGET: u64 = 60_000;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct KnnShape {
+    pub batch: u32,
+    /// Queries per cloud.
+    pub nq: u32,
+    /// Sources per cloud.
+    pub ns: u32,
+    pub k: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    total_queries: u32,
+    nq: u32,
+    ns: u32,
+    slice: u32,
+}
+
+/// Worst-case loop iterations of one invocation with `splits` slices (see shaders/knn.wgsl).
+pub fn knn_loop_bound(ns: u32, k: u32, splits: u32) -> u64 {
+    let (ns, k, s) = (ns as u64, k as u64, splits as u64);
+    let slice = ns.div_ceil(s);
+    let merge = if s > 1 { k * (1 + (s - 1) * 7) } else { 0 };
+    slice * (1 + k.div_ceil(8)) + k + merge
+}
+
+/// The fewest source slices per query that keep [`knn_loop_bound`] under budget.
+pub fn knn_splits(ns: u32, k: u32) -> Result<u32> {
+    let mut s = 1;
+    while s * k <= SHARED_ENTRIES && s <= 64 {
+        if knn_loop_bound(ns, k, s) < LOOP_BUDGET {
+            return Ok(s);
+        }
+        s *= 2;
+    }
+    Err(Error::invalid(format!("knn: {ns} sources with K = {k} exceed the kernel's loop budget")))
+}
+
+/// The `k` nearest of `source [b][ns][3]` for each of `query [b][nq][3]`, into
+/// `idx [b][nq][k]` (u32, local to the cloud) and `dist2 [b][nq][k]`.
+pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer, dist2: &Buffer) -> Result<Step> {
+    if s.k == 0 || s.k > s.ns {
+        return Err(Error::invalid(format!("knn: K = {} needs at least K source points, got {}", s.k, s.ns)));
+    }
+    if s.k > KNN_MAX_K {
+        return Err(Error::invalid(format!("knn: K = {} is above the kernel's maximum of {KNN_MAX_K}", s.k)));
+    }
+    let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
+    check_len("knn query", query, b * nq * 3)?;
+    check_len("knn source", source, b * ns * 3)?;
+    check_len("knn idx", idx, b * nq * k)?;
+    check_len("knn dist2", dist2, b * nq * k)?;
+    let splits = knn_splits(s.ns, s.k)?;
+    // Queries per workgroup: as many as the partial lists fit, at most 64 and 256 invocations.
+    let fit = (SHARED_ENTRIES / (splits * s.k)).min(64).min(256 / splits).max(1);
+    let per_group = 1u32 << fit.ilog2();
+    let constants = [("K", s.k as f64), ("S", splits as f64), ("Q", per_group as f64)];
+    let pipeline = gpu.pipeline("knn", SHADER, "main", &constants)?;
+    let total = s.batch * s.nq;
+    let params = Params { total_queries: total, nq: s.nq, ns: s.ns, slice: s.ns.div_ceil(splits) };
+    let groups = groups_1d(total, per_group);
+    Ok(Step::new(gpu, "knn", pipeline, &[query, source, idx, dist2], Some(bytemuck::bytes_of(&params)), groups))
+}
 
 /// CPU reference.
 pub fn knn_cpu(query: &[f32], source: &[f32], batch: usize, nq: usize, ns: usize, k: usize) -> Result<(Vec<u32>, Vec<f32>)> {

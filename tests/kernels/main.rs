@@ -6,7 +6,10 @@ use std::sync::OnceLock;
 use halflow::gpu::{Gpu, GpuOptions};
 use halflow::rng::SplitMix64;
 
+mod fps;
 mod gather;
+mod interp3;
+mod knn;
 
 pub fn gpu() -> &'static Gpu {
     static GPU: OnceLock<Gpu> = OnceLock::new();

@@ -1,0 +1,155 @@
+// knn: the K nearest sources of each query, nearest first, ties to the lower index.
+// A workgroup holds Q queries x S splits (WG = Q * S invocations). Invocation
+// (q, s) scans the s-th contiguous slice of its cloud's sources, keeping a sorted
+// private top-K (insertion with early reject against the current K-th distance);
+// with S > 1 the S partial lists then meet in workgroup memory and every element
+// finds its final rank by binary search in the other lists (ranks are unique:
+// the order is (dist2, index) and indices are distinct).
+//
+// Loop iterations per invocation (Mesa 22.3 silently stops a shader after 65,535),
+// worst case (every source inserted, each shifting the whole list):
+//   L * (1 + ceil(K / 8)) + K + [S > 1] K * (1 + (S - 1) * 7),  L = ceil(ns / S).
+// The launcher picks S so this stays under 60,000 (ns = 16384, K = 64: S = 4, 38,336).
+
+struct Params {
+    total_queries: u32, // batch * nq
+    nq: u32,
+    ns: u32,
+    slice: u32,         // L, sources per split
+}
+
+override K: u32 = 16u;
+override S: u32 = 1u;
+override Q: u32 = 64u;
+
+const NONE: u32 = 0xffffffffu;
+
+@group(0) @binding(0) var<storage, read> query: array<f32>;
+@group(0) @binding(1) var<storage, read> source: array<f32>;
+@group(0) @binding(2) var<storage, read_write> out_idx: array<u32>;
+@group(0) @binding(3) var<storage, read_write> out_d2: array<f32>;
+@group(0) @binding(4) var<uniform> p: Params;
+
+var<private> ld: array<f32, 64>;
+var<private> li: array<u32, 64>;
+
+// Partial lists of the workgroup, K entries per invocation (Q * S * K <= 2048: 16 KiB).
+var<workgroup> sh_d: array<f32, 2048>;
+var<workgroup> sh_i: array<u32, 2048>;
+
+// One step of the insertion: moves the entry above `*pos` down if it is farther than `d`.
+fn shift_down(pos: ptr<function, u32>, d: f32) -> bool {
+    let q = *pos;
+    if (q == 0u || ld[q - 1u] <= d) {
+        return false;
+    }
+    ld[q] = ld[q - 1u];
+    li[q] = li[q - 1u];
+    *pos = q - 1u;
+    return true;
+}
+
+// Insert (d, j), known to beat the current K-th entry; j exceeds every index in the list.
+fn insert(d: f32, j: u32) {
+    var pos = K - 1u;
+    // Unrolled by 8: at most ceil(K / 8) loop iterations per insertion.
+    loop {
+        if (!shift_down(&pos, d)) { break; }
+        if (!shift_down(&pos, d)) { break; }
+        if (!shift_down(&pos, d)) { break; }
+        if (!shift_down(&pos, d)) { break; }
+        if (!shift_down(&pos, d)) { break; }
+        if (!shift_down(&pos, d)) { break; }
+        if (!shift_down(&pos, d)) { break; }
+        if (!shift_down(&pos, d)) { break; }
+    }
+    ld[pos] = d;
+    li[pos] = j;
+}
+
+fn before(da: f32, ia: u32, db: f32, ib: u32) -> bool {
+    return da < db || (da == db && ia < ib);
+}
+
+// Entries of the sorted list starting at `start` that come before (d, i).
+fn count_before(start: u32, d: f32, i: u32) -> u32 {
+    var lo = 0u;
+    var hi = K;
+    while (lo < hi) {
+        let mid = (lo + hi) / 2u;
+        if (before(sh_d[start + mid], sh_i[start + mid], d, i)) {
+            lo = mid + 1u;
+        } else {
+            hi = mid;
+        }
+    }
+    return lo;
+}
+
+@compute @workgroup_size(Q * S)
+fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let ql = t % Q;
+    let split = t / Q;
+    let qg = (wid.x + wid.y * nwg.x) * Q + ql;
+    let valid = qg < p.total_queries;
+    let cloud = qg / p.nq;
+    for (var r = 0u; r < K; r++) {
+        ld[r] = bitcast<f32>(0x7f800000u);
+        li[r] = NONE;
+    }
+    if (valid) {
+        let qp = vec3<f32>(query[qg * 3u], query[qg * 3u + 1u], query[qg * 3u + 2u]);
+        let first = split * p.slice;
+        let end = min(first + p.slice, p.ns);
+        let sbase = cloud * p.ns;
+        var worst = ld[K - 1u];
+        for (var j = first; j < end; j++) {
+            let o = (sbase + j) * 3u;
+            let dx = source[o] - qp.x;
+            let dy = source[o + 1u] - qp.y;
+            let dz = source[o + 2u] - qp.z;
+            let d = dx * dx + dy * dy + dz * dz;
+            // An equal distance never enters: every listed index is lower.
+            // (Distances must be finite: coordinates below ~1e19.)
+            if (d < worst) {
+                insert(d, j);
+                worst = ld[K - 1u];
+            }
+        }
+    }
+    let row = qg * K;
+    if (S == 1u) {
+        if (valid) {
+            for (var r = 0u; r < K; r++) {
+                out_idx[row + r] = li[r];
+                out_d2[row + r] = ld[r];
+            }
+        }
+        return;
+    }
+    for (var r = 0u; r < K; r++) {
+        sh_d[t * K + r] = ld[r];
+        sh_i[t * K + r] = li[r];
+    }
+    workgroupBarrier();
+    if (!valid) {
+        return;
+    }
+    for (var r = 0u; r < K; r++) {
+        let i = li[r];
+        if (i == NONE) {
+            break; // padding of a slice shorter than K: never among the K nearest
+        }
+        let d = ld[r];
+        var rank = r;
+        for (var o = 1u; o < S; o++) {
+            let other = ql + ((split + o) % S) * Q;
+            rank += count_before(other * K, d, i);
+        }
+        if (rank >= K) {
+            break; // later entries of this list rank even lower
+        }
+        out_idx[row + rank] = i;
+        out_d2[row + rank] = d;
+    }
+}
