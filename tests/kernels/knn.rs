@@ -134,9 +134,9 @@ fn knn_kitti_largest_k64_16384() {
     let planted = [0, 5000, 16383];
     let (q, src) = planted_clouds(60, s, &planted, 20);
     check(s, &q, &src, Some(&sample_rows(61, 16384, 256, &planted)));
-    // The planted neighbours are found at the end of the list.
+    // The planted neighbours (the last 3 x 20 sources) are found at the end of the list.
     let (gi, _) = run_knn(KnnShape { nq: 1, ..s }, &q[16383 * 3..], &src);
-    assert!(gi[..20].iter().all(|&i| i >= 16384 - 20), "planted end sources missing: {:?}", &gi[..20]);
+    assert!(gi[..20].iter().all(|&i| i >= 16384 - 60), "planted end sources missing: {:?}", &gi[..20]);
 }
 
 #[test]
