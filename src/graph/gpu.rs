@@ -136,6 +136,18 @@ impl GpuGraph {
         let b = |t: usize| self.buf(t);
         let k = |s: Step| Ok(vec![Action::Kernel(s)]);
         match op {
+            Op::Fps { xyz, out, batch, n, m } => {
+                let shape = kernels::fps::FpsShape { batch: *batch as u32, n: *n as u32, m: *m as u32 };
+                k(kernels::fps::fps(gpu, shape, b(*xyz), b(*out))?)
+            }
+            Op::Knn { query, source, idx, dist2, batch, nq, ns, k: kk } => {
+                let shape = kernels::knn::KnnShape { batch: *batch as u32, nq: *nq as u32, ns: *ns as u32, k: *kk as u32 };
+                k(kernels::knn::knn(gpu, shape, b(*query), b(*source), b(*idx), b(*dist2))?)
+            }
+            Op::Interp3 { idx, dist2, feats, out, batch, nq, ns, c } => {
+                let shape = kernels::interp3::Interp3Shape { batch: *batch as u32, nq: *nq as u32, ns: *ns as u32, c: *c as u32 };
+                k(kernels::interp3::interp3(gpu, shape, b(*idx), b(*dist2), b(*feats), b(*out))?)
+            }
             Op::Gather { src, idx, center, out, shape } => {
                 k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(|c| b(c)), b(*out))?)
             }
@@ -170,7 +182,6 @@ impl GpuGraph {
                 dst: self.buffer_of[*out].unwrap(),
                 bytes: *len as u64 * 4,
             }]),
-            other => Err(Error::Gpu(format!("op {} has no GPU launcher yet", other.name()))),
         }
     }
 

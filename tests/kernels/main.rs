@@ -8,7 +8,10 @@ use halflow::rng::SplitMix64;
 
 mod attention;
 mod elementwise;
+mod fps;
 mod gather;
+mod interp3;
+mod knn;
 mod matmul;
 mod maxpool;
 mod pair_linear;
