@@ -31,7 +31,10 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
     }
     let points = records.iter().map(|r| [r[0], r[1], r[2]]).collect();
     let intensity = records.iter().map(|r| r[3]).collect();
-    Ok(Cloud { points, intensity: Some(intensity) })
+    Ok(Cloud {
+        points,
+        intensity: Some(intensity),
+    })
 }
 
 /// Writes raw float32 little-endian values (e.g. flow `(N, 3)` flattened, or

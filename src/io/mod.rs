@@ -79,7 +79,11 @@ pub fn read_cloud(path: &Path) -> Result<Cloud> {
                 format!(
                     "unknown point cloud extension {:?} (supported: {})",
                     ext,
-                    CLOUD_EXTENSIONS.iter().map(|e| format!(".{e}")).collect::<Vec<_>>().join(", ")
+                    CLOUD_EXTENSIONS
+                        .iter()
+                        .map(|e| format!(".{e}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             ))
         }
@@ -94,7 +98,11 @@ pub fn read_cloud(path: &Path) -> Result<Cloud> {
 /// returns how many were dropped. Order of the remaining points is kept.
 pub fn drop_non_finite(cloud: &mut Cloud) -> usize {
     let before = cloud.points.len();
-    let keep: Vec<bool> = cloud.points.iter().map(|p| p.iter().all(|c| c.is_finite())).collect();
+    let keep: Vec<bool> = cloud
+        .points
+        .iter()
+        .map(|p| p.iter().all(|c| c.is_finite()))
+        .collect();
     if keep.iter().all(|&k| k) {
         return 0;
     }
@@ -154,7 +162,9 @@ where
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        let _ = tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644));
+        let _ = tmp
+            .as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644));
     }
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())

@@ -43,7 +43,10 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         .ok_or_else(|| bad("no vertex element".into()))?;
     let vertex = &elements[vertex_pos];
     let index_of = |want: &str| {
-        vertex.props.iter().position(|p| matches!(p, Prop::Scalar(n, _) if n == want))
+        vertex
+            .props
+            .iter()
+            .position(|p| matches!(p, Prop::Scalar(n, _) if n == want))
     };
     let (ix, iy, iz) = match (index_of("x"), index_of("y"), index_of("z")) {
         (Some(x), Some(y), Some(z)) => (x, y, z),
@@ -60,18 +63,24 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         intensity: ii.map(|_| Vec::with_capacity(n)),
     };
     let mut push = |v: &[f64]| {
-        cloud.points.push([v[ix] as f32, v[iy] as f32, v[iz] as f32]);
+        cloud
+            .points
+            .push([v[ix] as f32, v[iy] as f32, v[iz] as f32]);
         if let (Some(i), Some(out)) = (ii, cloud.intensity.as_mut()) {
             out.push(v[i] as f32);
         }
     };
     match encoding {
         Encoding::Ascii => {
-            let text = std::str::from_utf8(body).map_err(|_| bad("ascii body is not text".into()))?;
+            let text =
+                std::str::from_utf8(body).map_err(|_| bad("ascii body is not text".into()))?;
             let mut tokens = text.split_ascii_whitespace();
             let mut next = || -> Result<f64> {
-                let t = tokens.next().ok_or_else(|| bad("unexpected end of ascii data".into()))?;
-                t.parse::<f64>().map_err(|_| bad(format!("bad number {t:?} in ascii data")))
+                let t = tokens
+                    .next()
+                    .ok_or_else(|| bad("unexpected end of ascii data".into()))?;
+                t.parse::<f64>()
+                    .map_err(|_| bad(format!("bad number {t:?} in ascii data")))
             };
             for element in &elements[..vertex_pos] {
                 for _ in 0..element.count {
@@ -92,7 +101,9 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
                 for prop in &vertex.props {
                     match prop {
                         Prop::Scalar(..) => values.push(next()?),
-                        Prop::List(..) => return Err(bad("list property in vertex element".into())),
+                        Prop::List(..) => {
+                            return Err(bad("list property in vertex element".into()))
+                        }
                     }
                 }
                 push(&values);
@@ -168,21 +179,35 @@ fn parse_header(bytes: &[u8]) -> std::result::Result<(Encoding, Vec<Element>, &[
             [] | ["comment", ..] | ["obj_info", ..] => {}
             ["format", "ascii", _] => encoding = Some(Encoding::Ascii),
             ["format", "binary_little_endian", _] => encoding = Some(Encoding::BinaryLe),
-            ["format", other, ..] => return Err(format!("PLY format {other} is not supported (use ascii or binary_little_endian)")),
+            ["format", other, ..] => {
+                return Err(format!(
+                    "PLY format {other} is not supported (use ascii or binary_little_endian)"
+                ))
+            }
             ["element", name, count] => elements.push(Element {
                 name: name.to_string(),
-                count: count.parse().map_err(|_| format!("bad element count {count:?}"))?,
+                count: count
+                    .parse()
+                    .map_err(|_| format!("bad element count {count:?}"))?,
                 props: Vec::new(),
             }),
             ["property", "list", ct, it, _name] => {
                 let ty = |t: &str| Scalar::from_ply(t).ok_or(format!("unknown PLY type {t:?}"));
                 let prop = Prop::List(ty(ct)?, ty(it)?);
-                elements.last_mut().ok_or("property before any element")?.props.push(prop);
+                elements
+                    .last_mut()
+                    .ok_or("property before any element")?
+                    .props
+                    .push(prop);
             }
             ["property", ty, name] => {
                 let t = Scalar::from_ply(ty).ok_or(format!("unknown PLY type {ty:?}"))?;
                 let prop = Prop::Scalar(name.to_string(), t);
-                elements.last_mut().ok_or("property before any element")?.props.push(prop);
+                elements
+                    .last_mut()
+                    .ok_or("property before any element")?
+                    .props
+                    .push(prop);
             }
             _ => return Err(format!("bad PLY header line {line:?}")),
         }

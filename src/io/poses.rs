@@ -42,7 +42,10 @@ pub fn read_poses(path: &Path) -> Result<Vec<Pose>> {
         }
         let where_ = format!("line {}", i + 1);
         if words.len() != 12 {
-            return Err(Error::file(path, format!("{where_}: expected 12 numbers, found {}", words.len())));
+            return Err(Error::file(
+                path,
+                format!("{where_}: expected 12 numbers, found {}", words.len()),
+            ));
         }
         poses.push(to_pose(&parse_numbers(path, &where_, &words)?));
     }
@@ -89,7 +92,9 @@ pub fn read_calib_matrix(path: &Path, key: &str) -> Result<Vec<f64>> {
 /// The values of the first `key:` line, or `None` when there is none.
 fn calib_values(path: &Path, text: &str, key: &str) -> Result<Option<Vec<f64>>> {
     for (i, line) in text.lines().enumerate() {
-        let Some((k, rest)) = line.split_once(':') else { continue };
+        let Some((k, rest)) = line.split_once(':') else {
+            continue;
+        };
         if k.trim() == key {
             let words: Vec<&str> = rest.split_ascii_whitespace().collect();
             return parse_numbers(path, &format!("line {} ({key})", i + 1), &words).map(Some);
@@ -108,7 +113,10 @@ pub fn read_calib_tr(path: &Path) -> Result<Pose> {
             .ok_or_else(|| Error::file(path, "no Tr: or Tr_velo_to_cam: line"))?,
     };
     if values.len() != 12 {
-        return Err(Error::file(path, format!("Tr has {} numbers, expected 12", values.len())));
+        return Err(Error::file(
+            path,
+            format!("Tr has {} numbers, expected 12", values.len()),
+        ));
     }
     Ok(to_pose(&values))
 }

@@ -3,6 +3,7 @@
 //! (`tf_name` -> `name`), check its TF shape, squeeze `[1,1,in,out]` /
 //! `[1,in,out]` to `[in,out]` (same row-major data, so only the shape changes).
 
+use std::collections::hash_map::Entry;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -38,17 +39,26 @@ pub fn resolve_checkpoint(input: &Path) -> Result<CheckpointInput> {
     if !index.is_file() {
         return Err(Error::file(
             input,
-            format!("not a checkpoint ({} not found) nor a .safetensors file", index.display()),
+            format!(
+                "not a checkpoint ({} not found) nor a .safetensors file",
+                index.display()
+            ),
         ));
     }
-    Ok(CheckpointInput::Bundle { prefix: PathBuf::from(prefix), index })
+    Ok(CheckpointInput::Bundle {
+        prefix: PathBuf::from(prefix),
+        index,
+    })
 }
 
 /// Converts a checkpoint or TF-named safetensors file (see
 /// [`resolve_checkpoint`]) into checked weights whose metadata `source` is
 /// `"<input file name> (converted)"`.
 pub fn convert_checkpoint(input: &Path) -> Result<Weights> {
-    let source = input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let source = input.file_name().map_or_else(
+        || input.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
     let metadata = standard_metadata(&format!("{source} (converted)"));
     let (tensors, origin) = match resolve_checkpoint(input)? {
         CheckpointInput::Bundle { prefix, index } => (read_bundle(&prefix, &index)?, index),
@@ -67,7 +77,9 @@ fn check_names<'a>(names: impl Iterator<Item = &'a str>) -> std::result::Result<
         .collect();
     unknown.sort_unstable();
     match unknown.first() {
-        Some(n) => Err(format!("unknown variable {n} (not optimiser state, not in the manifest)")),
+        Some(n) => Err(format!(
+            "unknown variable {n} (not optimiser state, not in the manifest)"
+        )),
         None => Ok(()),
     }
 }
@@ -95,16 +107,27 @@ fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tens
             return Err(bad(shape_error(&entry.name, &entry.shape, &t.tf_shape)));
         }
         if entry.shard_id >= index.num_shards {
-            return Err(bad(format!("variable {} is in shard {} of {}", entry.name, entry.shard_id, index.num_shards)));
+            return Err(bad(format!(
+                "variable {} is in shard {} of {}",
+                entry.name, entry.shard_id, index.num_shards
+            )));
         }
-        if !shards.contains_key(&entry.shard_id) {
-            let path = tf_bundle::data_path(prefix, entry.shard_id, index.num_shards);
-            let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
-            shards.insert(entry.shard_id, (path, file));
-        }
-        let (path, file) = shards.get_mut(&entry.shard_id).unwrap();
+        let (path, file) = match shards.entry(entry.shard_id) {
+            Entry::Occupied(open) => open.into_mut(),
+            Entry::Vacant(slot) => {
+                let path = tf_bundle::data_path(prefix, entry.shard_id, index.num_shards);
+                let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
+                slot.insert((path, file))
+            }
+        };
         let data = tf_bundle::read_tensor(path, file, entry)?;
-        tensors.insert(t.name.clone(), Tensor { shape: t.shape.clone(), data });
+        tensors.insert(
+            t.name.clone(),
+            Tensor {
+                shape: t.shape.clone(),
+                data,
+            },
+        );
     }
     Ok(tensors)
 }
@@ -114,7 +137,8 @@ fn read_tf_safetensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
     let bad = |msg: String| Error::file(path, msg);
     let st = safetensors::SafeTensors::deserialize(&bytes)
         .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
-    let views: HashMap<String, safetensors::tensor::TensorView> = st.tensors().into_iter().collect();
+    let views: HashMap<String, safetensors::tensor::TensorView> =
+        st.tensors().into_iter().collect();
     check_names(views.keys().map(|s| s.as_str())).map_err(bad)?;
     let mut tensors = BTreeMap::new();
     for t in &manifest().tensors {
@@ -127,10 +151,23 @@ fn read_tf_safetensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
             return Err(bad(shape_error(name, &shape, &t.tf_shape)));
         }
         if view.dtype() != safetensors::Dtype::F32 {
-            return Err(bad(format!("variable {name} has dtype {:?}, expected F32", view.dtype())));
+            return Err(bad(format!(
+                "variable {name} has dtype {:?}, expected F32",
+                view.dtype()
+            )));
         }
-        let data = view.data().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
-        tensors.insert(t.name.clone(), Tensor { shape: t.shape.clone(), data });
+        let data = view
+            .data()
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+            .collect();
+        tensors.insert(
+            t.name.clone(),
+            Tensor {
+                shape: t.shape.clone(),
+                data,
+            },
+        );
     }
     Ok(tensors)
 }

@@ -34,6 +34,12 @@ pub fn varint(buf: &[u8], pos: &mut usize) -> Result<u64, String> {
     Err("varint longer than 10 bytes".into())
 }
 
+/// A key (rebuilt from its shared prefix) and its value inside a block.
+type BlockEntry<'a> = (Vec<u8>, &'a [u8]);
+
+/// An owned table entry.
+pub type KeyValue = (Vec<u8>, Vec<u8>);
+
 /// Offset and size of a block (without its trailer).
 #[derive(Clone, Copy, Debug)]
 struct BlockHandle {
@@ -53,7 +59,12 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
         .offset
         .checked_add(h.size)
         .filter(|&e| e + TRAILER_LEN <= table.len())
-        .ok_or_else(|| format!("block at offset {} (size {}) runs past the end of the file", h.offset, h.size))?;
+        .ok_or_else(|| {
+            format!(
+                "block at offset {} (size {}) runs past the end of the file",
+                h.offset, h.size
+            )
+        })?;
     let contents = &table[h.offset..end];
     let kind = table[end];
     if kind != 0 {
@@ -65,13 +76,16 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
     let stored = u32::from_le_bytes(table[end + 1..end + 5].try_into().unwrap());
     let actual = mask_crc(crc32c::crc32c_append(crc32c::crc32c(contents), &[kind]));
     if stored != actual {
-        return Err(format!("block at offset {} has a bad checksum (file corrupt?)", h.offset));
+        return Err(format!(
+            "block at offset {} has a bad checksum (file corrupt?)",
+            h.offset
+        ));
     }
     Ok(contents)
 }
 
 /// All `(key, value)` entries of a block, in order.
-fn entries(block: &[u8]) -> Result<Vec<(Vec<u8>, &[u8])>, String> {
+fn entries(block: &[u8]) -> Result<Vec<BlockEntry<'_>>, String> {
     let bad = || "malformed block".to_string();
     if block.len() < 4 {
         return Err(bad());
@@ -101,9 +115,12 @@ fn entries(block: &[u8]) -> Result<Vec<(Vec<u8>, &[u8])>, String> {
 }
 
 /// Every `(key, value)` of the table, in key order.
-pub fn read_table(table: &[u8]) -> Result<Vec<(Vec<u8>, Vec<u8>)>, String> {
+pub fn read_table(table: &[u8]) -> Result<Vec<KeyValue>, String> {
     if table.len() < FOOTER_LEN {
-        return Err(format!("{} bytes is too short for a table (footer is {FOOTER_LEN})", table.len()));
+        return Err(format!(
+            "{} bytes is too short for a table (footer is {FOOTER_LEN})",
+            table.len()
+        ));
     }
     let footer = &table[table.len() - FOOTER_LEN..];
     let magic = u64::from_le_bytes(footer[40..].try_into().unwrap());
