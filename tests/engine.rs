@@ -189,5 +189,6 @@ fn write_st(path: &std::path::Path, tensors: &[&(String, Vec<usize>, Vec<f32>)])
         .iter()
         .map(|(n, s, d)| (n.clone(), safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), bytemuck::cast_slice(d)).unwrap()))
         .collect();
-    safetensors::serialize_to_file(views, None, path).unwrap();
+    let meta = std::collections::HashMap::from([("format_version".to_string(), "1".to_string()), ("network".to_string(), "halflow".to_string())]);
+    safetensors::serialize_to_file(views, Some(meta), path).unwrap();
 }
