@@ -1,8 +1,102 @@
-//! `halflow bench` (in development: not wired yet).
+//! `halflow bench`: per-stage and per-pair time of the network, and device memory.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use halflow::{Engine, EngineOptions, FlowOptions, Result, Sampling};
+
+use super::common::{load_weights, parse_preset};
 
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(after_help = "\
+Examples:
+  halflow bench
+  halflow bench --preset kitti --iters 5
+  HALFLOW_ADAPTER=nvidia halflow bench --preset ft3d --iters 50
 
-pub fn run(_args: Args) -> halflow::Result<()> {
-    Err(halflow::Error::invalid("halflow bench: not implemented yet"))
+Input: the shipped KITTI pair (data/kitti-00, frames 0 and 1, in the paper's
+region) when found, else a seeded synthetic pair. Per-pair time is end to end
+(sampling, upload, all kernels, readback) after one warm-up run; stages are
+timed by submitting each kernel on its own (wall time, so they add submit
+overhead and sum to more than the pair time).")]
+pub struct Args {
+    #[arg(long, default_value = "ft3d")]
+    preset: String,
+    /// Timed pairs after the warm-up.
+    #[arg(long, default_value_t = 10)]
+    iters: usize,
+    /// Weights (.safetensors); default: the built-in weights (timing does not depend on them).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Skip the per-stage table.
+    #[arg(long)]
+    no_stages: bool,
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
+fn input_pair() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, &'static str) {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/data/kitti-00");
+    let read = |f: &str| -> Option<Vec<[f32; 3]>> {
+        let mut c = halflow::io::read_cloud(std::path::Path::new(&format!("{dir}/{f}"))).ok()?;
+        halflow::io::Frame::Velodyne.convert_all(halflow::io::Frame::Net, &mut c.points);
+        Some(c.points.into_iter().filter(|p| halflow::scan_flow::Region::LIDAR.keeps(*p)).collect())
+    };
+    if let (Some(a), Some(b)) = (read("000000.bin"), read("000001.bin")) {
+        return (a, b, "KITTI 00 frames 0-1");
+    }
+    let mut rng = halflow::rng::SplitMix64::new(5);
+    let mut cloud = || -> Vec<[f32; 3]> { (0..30000).map(|_| [rng.next_f64() as f32 * 40.0 - 20.0, rng.next_f64() as f32 * 3.0 - 1.3, rng.next_f64() as f32 * 35.0]).collect() };
+    let a = cloud();
+    let b = a.iter().map(|p| [p[0], p[1], p[2] - 0.9]).collect();
+    (a, b, "synthetic")
+}
+
+fn median(mut v: Vec<Duration>) -> Duration {
+    v.sort();
+    v[v.len() / 2]
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let preset = parse_preset(&a.preset)?;
+    let weights = load_weights(a.weights.as_deref())?;
+    let t = Instant::now();
+    let engine = Engine::new(&weights, &EngineOptions { preset, adapter: a.adapter.clone(), ..Default::default() })?;
+    let setup = t.elapsed();
+    let (pc1, pc2, what) = input_pair();
+    let opts = FlowOptions { sampling: Sampling::Random { seed: 0 }, all_levels: false };
+    let t = Instant::now();
+    engine.flow(&pc1, &pc2, &opts)?;
+    let first = t.elapsed();
+    let mut times = Vec::new();
+    for _ in 0..a.iters.max(1) {
+        let t = Instant::now();
+        engine.flow(&pc1, &pc2, &opts)?;
+        times.push(t.elapsed());
+    }
+    let exec = engine.executor();
+    println!("adapter      {}", engine.gpu().describe());
+    println!("preset       N = {}, n0 = {}, K0 = {}, K1 = {}", preset.n, preset.n0, preset.k0, preset.k1);
+    println!("input        {what} ({} / {} points)", pc1.len(), pc2.len());
+    println!("setup        {setup:.2?} (device, graph, weight upload)");
+    println!("first pair   {first:.2?} (includes shader compilation)");
+    let (min, max) = (times.iter().min().unwrap(), times.iter().max().unwrap());
+    println!("per pair     median {:.2?} (min {min:.2?}, max {max:.2?}, {} runs)", median(times.clone()), times.len());
+    println!("memory       {:.1} MB intermediates + {:.1} MB inputs beyond {:.1} MB weights", exec.temp_bytes() as f64 / 1e6, exec.input_bytes() as f64 / 1e6, exec.const_bytes() as f64 / 1e6);
+    if !a.no_stages {
+        let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, opts.sampling)?;
+        let stages = exec.profile(engine.gpu(), &[("xyz", &xyz), ("centres0", &centres0)])?;
+        let total: Duration = stages.iter().map(|s| s.1).sum();
+        println!("\nstage (kernels submitted one by one)      time   share");
+        for (label, d) in &stages {
+            println!("  {label:<36} {:>8.2} ms {:>5.1}%", d.as_secs_f64() * 1e3, 100.0 * d.as_secs_f64() / total.as_secs_f64());
+        }
+        println!("  {:<36} {:>8.2} ms", "sum", total.as_secs_f64() * 1e3);
+        let by_kind = exec.profile_by_kernel(engine.gpu(), &[("xyz", &xyz), ("centres0", &centres0)])?;
+        println!("\nkernel                                   time   share");
+        for (label, d) in &by_kind {
+            println!("  {label:<36} {:>8.2} ms {:>5.1}%", d.as_secs_f64() * 1e3, 100.0 * d.as_secs_f64() / total.as_secs_f64());
+        }
+    }
+    Ok(())
 }

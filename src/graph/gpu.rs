@@ -106,6 +106,11 @@ impl GpuGraph {
         self.plan.temp_bytes()
     }
 
+    /// Bytes of the input buffers.
+    pub fn input_bytes(&self) -> u64 {
+        self.graph.tensors.iter().filter(|t| t.kind == TensorKind::Input).map(|t| t.len as u64 * 4).sum()
+    }
+
     /// Bytes of constants (weights) on the device.
     pub fn const_bytes(&self) -> u64 {
         self.const_bytes
@@ -198,6 +203,18 @@ impl GpuGraph {
     /// Like [`run`](Self::run) but submits each action separately and returns
     /// wall time per stage label (for `halflow bench`; adds submit overhead).
     pub fn profile(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Vec<(String, Duration)>> {
+        self.profile_with(gpu, inputs, |i| self.actions[i].0.clone())
+    }
+
+    /// Wall time per kernel kind (`matmul`, `knn`, ...), as [`profile`](Self::profile).
+    pub fn profile_by_kernel(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Vec<(String, Duration)>> {
+        self.profile_with(gpu, inputs, |i| match &self.actions[i].1 {
+            Action::Kernel(s) => s.label.clone(),
+            Action::Copy { .. } => "copy".to_string(),
+        })
+    }
+
+    fn profile_with(&self, gpu: &Gpu, inputs: &[(&str, &[f32])], label_of: impl Fn(usize) -> String) -> Result<Vec<(String, Duration)>> {
         self.write_inputs(gpu, inputs)?;
         let mut stages: Vec<(String, Duration)> = Vec::new();
         for i in 0..self.actions.len() {
@@ -206,7 +223,7 @@ impl GpuGraph {
             self.encode(&mut encoder, i..i + 1);
             gpu.wait(gpu.queue.submit([encoder.finish()]))?;
             let dt = t.elapsed();
-            let label = &self.actions[i].0;
+            let label = &label_of(i);
             match stages.iter_mut().find(|(l, _)| l == label) {
                 Some(s) => s.1 += dt,
                 None => stages.push((label.clone(), dt)),
