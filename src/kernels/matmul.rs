@@ -38,7 +38,8 @@ struct Params {
     cout4: u32,
     col_blocks: u32,
     has_bias: u32,
-    _pad: [u32; 2],
+    k: u32,
+    groups: u32,
 }
 
 /// `cout` rounded up to a multiple of 4: the packed row length.
@@ -74,14 +75,30 @@ fn check_binding(gpu: &Gpu, what: &str, elems: u64) -> Result<()> {
 /// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
 /// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`.
 pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
+    launch(gpu, "main", s, 1, x, w_packed, bias, y)
+}
+
+/// The rows of a `matmul` in groups of `k` consecutive rows, max-pooled per
+/// group, without materialising the product: `y[g][o] = max_j act(x[g*k+j] W + bias)[o]`
+/// for `x [groups*k][cin]` → `y [groups][cout]` (`s.rows` = groups * k).
+pub fn matmul_maxpool(gpu: &Gpu, s: MatmulShape, k: u32, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
+    if k == 0 || s.rows % k != 0 {
+        return Err(Error::invalid(format!("matmul_maxpool: {} rows are not whole groups of k = {k}", s.rows)));
+    }
+    launch(gpu, "matmul_maxpool", s, k, x, w_packed, bias, y)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn launch(gpu: &Gpu, entry: &str, s: MatmulShape, k: u32, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
     if s.rows == 0 || s.cin == 0 || s.cout == 0 {
         return Err(Error::invalid(format!("matmul: empty shape {s:?}")));
     }
     let (rows, cin, cout) = (s.rows as u64, s.cin as u64, s.cout as u64);
+    let groups = s.rows / k;
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
     check_len("matmul x", x, rows * cin)?;
     check_len("matmul w (packed)", w_packed, cin * cout4 * 4)?;
-    check_len("matmul y", y, rows * cout)?;
+    check_len("matmul y", y, groups as u64 * cout)?;
     if let Some(b) = bias {
         check_len("matmul bias", b, cout)?;
     }
@@ -89,14 +106,24 @@ pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Op
         check_binding(gpu, what, b.size() / 4)?;
     }
     let col_blocks = cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32;
-    let params = Params { rows: s.rows, cin: s.cin, cout: s.cout, cout4: cout4 as u32, col_blocks, has_bias: bias.is_some() as u32, _pad: [0; 2] };
-    let constants = [("RELU", s.relu as u32 as f64)];
-    let pipeline = gpu.pipeline("matmul", SHADER, "main", &constants)?;
+    let params = Params {
+        rows: s.rows,
+        cin: s.cin,
+        cout: s.cout,
+        cout4: cout4 as u32,
+        col_blocks,
+        has_bias: bias.is_some() as u32,
+        k,
+        groups,
+    };
+    let pipeline = gpu.pipeline("matmul", SHADER, entry, &[("RELU", s.relu as u32 as f64)])?;
     // Without a bias the shader never reads binding 2; x stands in.
     let b = bias.unwrap_or(x);
-    let invocations = s.rows.div_ceil(BLOCK_ROWS) as u64 * col_blocks as u64;
-    let invocations = u32::try_from(invocations).map_err(|_| Error::invalid(format!("matmul: shape {s:?} too large")))?;
-    Ok(Step::new(gpu, "matmul", pipeline, &[x, w_packed, b, y], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, WORKGROUP)))
+    // One invocation per 4 rows (matmul) or per group (matmul_maxpool) and column block.
+    let row_items = if entry == "main" { s.rows.div_ceil(BLOCK_ROWS) } else { groups };
+    let invocations = u32::try_from(row_items as u64 * col_blocks as u64)
+        .map_err(|_| Error::invalid(format!("matmul: shape {s:?} too large")))?;
+    Ok(Step::new(gpu, entry, pipeline, &[x, w_packed, b, y], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, WORKGROUP)))
 }
 
 /// CPU reference (f32 accumulation in input-channel order).
@@ -121,4 +148,9 @@ pub fn matmul_cpu(x: &[f32], w: &[f32], bias: Option<&[f32]>, rows: usize, cin: 
         }
     }
     y
+}
+
+/// CPU reference of [`matmul_maxpool`]: the matmul, then the max over each group of `k` rows.
+pub fn matmul_maxpool_cpu(x: &[f32], w: &[f32], bias: Option<&[f32]>, rows: usize, k: usize, cin: usize, cout: usize, relu: bool) -> Vec<f32> {
+    super::maxpool::maxpool_cpu(&matmul_cpu(x, w, bias, rows, cin, cout, relu), rows / k, k, cout)
 }

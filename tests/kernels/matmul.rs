@@ -1,4 +1,4 @@
-use halflow::kernels::matmul::{matmul, matmul_cpu, pack_weights, MatmulShape};
+use halflow::kernels::matmul::{matmul, matmul_cpu, matmul_maxpool, matmul_maxpool_cpu, pack_weights, MatmulShape};
 
 use crate::{gpu, random_f32};
 
@@ -98,4 +98,45 @@ fn matmul_rejects_short_buffers() {
     let s = MatmulShape { rows: 10, cin: 3, cout: 4, relu: false };
     let err = matmul(g, s, &small, &small, None, &small).err().expect("short buffers must be refused");
     assert!(err.to_string().contains("matmul x"), "{err}");
+}
+
+fn check_pooled(groups: usize, k: usize, cin: usize, cout: usize, relu: bool, with_bias: bool, seed: u64) {
+    let g = gpu();
+    let rows = groups * k;
+    let x = random_f32(seed, rows * cin, -1.0, 1.0);
+    let w = random_f32(seed + 1, cin * cout, -1.0, 1.0);
+    let b = random_f32(seed + 2, cout, -0.5, 0.5);
+    let (bx, bw, bb) = (g.upload("x", &x), g.upload("w", &pack_weights(&w, cin, cout)), g.upload("b", &b));
+    let n = groups * cout;
+    let by = g.upload("y", &vec![f32::NAN; n + cout]);
+    let s = MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu };
+    let step = matmul_maxpool(g, s, k as u32, &bx, &bw, with_bias.then_some(&bb), &by).unwrap();
+    g.run(&[&step]).unwrap();
+    let got: Vec<f32> = g.read(&by, n + cout).unwrap();
+    let want = matmul_maxpool_cpu(&x, &w, with_bias.then_some(&b[..]), rows, k, cin, cout, relu);
+    // |max(a) - max(b)| <= max |a - b|: the matmul's bound, with the largest scale.
+    let tol = 4e-7 * (cin as f32).sqrt() * (1.0 + cin as f32 + 0.5);
+    for i in 0..n {
+        assert!((got[i] - want[i]).abs() <= tol, "matmul_maxpool {s:?} k={k}: y[{}][{}] = {} want {}", i / cout, i % cout, got[i], want[i]);
+    }
+    assert!(got[n..].iter().all(|v| v.is_nan()), "matmul_maxpool {s:?} wrote past groups x cout");
+}
+
+#[test]
+fn matmul_maxpool_matches_matmul_then_maxpool() {
+    check_pooled(1, 1, 1, 1, false, false, 300);
+    check_pooled(3, 5, 7, 3, true, true, 301); // k not a multiple of the 4-row block
+    check_pooled(7, 6, 35, 12, false, true, 302);
+    check_pooled(4096, 32, 16, 32, true, true, 303); // layer 0, both clouds
+    check_pooled(2048, 24, 32, 64, true, true, 304); // layer 1
+    check_pooled(64, 16, 128, 256, true, true, 305); // layer 3
+    check_pooled(16, 8, 256, 512, false, false, 306); // layer 4
+}
+
+#[test]
+fn matmul_maxpool_rejects_partial_groups() {
+    let g = gpu();
+    let buf = g.storage("buf", 4096);
+    let s = MatmulShape { rows: 10, cin: 1, cout: 1, relu: false };
+    assert!(matmul_maxpool(g, s, 4, &buf, &buf, None, &buf).is_err());
 }
