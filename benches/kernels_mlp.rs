@@ -134,9 +134,30 @@ fn bench_others(gpu: &Gpu) {
     report(&format!("copy_channels {rows} x {cs} into {cd}"), gpu_secs(gpu, &step), 8 * rows * cs);
 }
 
+/// The last layer of a set conv + max over k: matmul then maxpool vs matmul_maxpool.
+fn bench_fused(gpu: &Gpu) {
+    println!("\nlast MLP layer + maxpool            matmul+maxpool ms   matmul_maxpool ms");
+    for &(groups, k, cin, cout) in &[(4096usize, 32usize, 16usize, 32usize), (2048, 24, 32, 64), (512, 16, 64, 128), (128, 16, 128, 256)] {
+        let rows = groups * k;
+        let x = gpu.upload("x", &random(700, rows * cin));
+        let w = gpu.upload("w", &matmul::pack_weights(&random(701, cin * cout), cin, cout));
+        let b = gpu.upload("b", &random(702, cout));
+        let full = gpu.storage("full", (rows * cout * 4) as u64);
+        let pooled = gpu.storage("pooled", (groups * cout * 4) as u64);
+        let s = matmul::MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu: true };
+        let mm = matmul::matmul(gpu, s, &x, &w, Some(&b), &full).unwrap();
+        let mp = maxpool::maxpool(gpu, groups as u32, k as u32, cout as u32, &full, &pooled).unwrap();
+        let fused = matmul::matmul_maxpool(gpu, s, k as u32, &x, &w, Some(&b), &pooled).unwrap();
+        let t_two = median_secs(|| gpu.run(&[&mm, &mp]).unwrap());
+        let t_fused = gpu_secs(gpu, &fused);
+        println!("{groups:>5} x {k:>2} x ({cin:>3} -> {cout:>3})            {:>8.2}            {:>8.2}", t_two * 1e3, t_fused * 1e3);
+    }
+}
+
 fn main() {
     let gpu = Gpu::new(&GpuOptions::default()).expect("a GPU adapter");
     println!("adapter: {}", gpu.describe());
     bench_matmul(&gpu);
     bench_others(&gpu);
+    bench_fused(&gpu);
 }
