@@ -65,7 +65,7 @@ pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
 }
 
 fn check_binding(gpu: &Gpu, what: &str, elems: u64) -> Result<()> {
-    let limit = gpu.limits.max_storage_buffer_binding_size as u64;
+    let limit = gpu.limits.max_storage_buffer_binding_size;
     if elems * 4 > limit {
         return Err(Error::invalid(format!("{what}: {} bytes exceed the {limit}-byte storage binding limit", elems * 4)));
     }
@@ -82,7 +82,7 @@ pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Op
 /// group, without materialising the product: `y[g][o] = max_j act(x[g*k+j] W + bias)[o]`
 /// for `x [groups*k][cin]` → `y [groups][cout]` (`s.rows` = groups * k).
 pub fn matmul_maxpool(gpu: &Gpu, s: MatmulShape, k: u32, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
-    if k == 0 || s.rows % k != 0 {
+    if k == 0 || !s.rows.is_multiple_of(k) {
         return Err(Error::invalid(format!("matmul_maxpool: {} rows are not whole groups of k = {k}", s.rows)));
     }
     launch(gpu, "matmul_maxpool", s, k, x, w_packed, bias, y)
@@ -150,6 +150,7 @@ pub fn matmul_cpu(x: &[f32], w: &[f32], bias: Option<&[f32]>, rows: usize, cin: 
     y
 }
 
+#[allow(clippy::too_many_arguments)]
 /// CPU reference of [`matmul_maxpool`]: the matmul, then the max over each group of `k` rows.
 pub fn matmul_maxpool_cpu(x: &[f32], w: &[f32], bias: Option<&[f32]>, rows: usize, k: usize, cin: usize, cout: usize, relu: bool) -> Vec<f32> {
     super::maxpool::maxpool_cpu(&matmul_cpu(x, w, bias, rows, cin, cout, relu), rows / k, k, cout)
