@@ -82,7 +82,13 @@ pub fn run(a: Args) -> Result<()> {
     println!("first pair   {first:.2?} (includes shader compilation)");
     let (min, max) = (times.iter().min().unwrap(), times.iter().max().unwrap());
     println!("per pair     median {:.2?} (min {min:.2?}, max {max:.2?}, {} runs)", median(times.clone()), times.len());
-    println!("memory       {:.1} MB intermediates + {:.1} MB inputs beyond {:.1} MB weights", exec.temp_bytes() as f64 / 1e6, exec.input_bytes() as f64 / 1e6, exec.const_bytes() as f64 / 1e6);
+    println!(
+        "memory       {:.1} MB intermediates (live peak {:.1} MB) + {:.1} MB inputs, beyond {:.1} MB weights",
+        exec.temp_bytes() as f64 / 1e6,
+        exec.peak_live_bytes() as f64 / 1e6,
+        exec.input_bytes() as f64 / 1e6,
+        exec.const_bytes() as f64 / 1e6
+    );
     if !a.no_stages {
         let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, opts.sampling)?;
         let stages = exec.profile(engine.gpu(), &[("xyz", &xyz), ("centres0", &centres0)])?;

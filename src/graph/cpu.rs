@@ -61,6 +61,10 @@ pub fn run(graph: &Graph, inputs: &HashMap<String, Vec<f32>>) -> Result<HashMap<
                 let b = bias.map(|b| get(b).f32());
                 vec![(*out, Value::F32(matmul::matmul_cpu(get(*x).f32(), get(*w).f32(), b, *rows, *cin, *cout, *relu)))]
             }
+            Op::MatmulMaxPool { x, w, bias, out, rows, k, cin, cout, relu } => {
+                let b = bias.map(|b| get(b).f32());
+                vec![(*out, Value::F32(matmul::matmul_maxpool_cpu(get(*x).f32(), get(*w).f32(), b, *rows, *k, *cin, *cout, *relu)))]
+            }
             Op::PairLinear { a, p, idx, norm, out, shape } => {
                 let nrm = norm.map(|(q, s, w)| (get(q).f32(), get(s).f32(), get(w).f32()));
                 vec![(*out, Value::F32(pair_linear::pair_linear_cpu(*shape, get(*a).f32(), get(*p).f32(), get(*idx).u32(), nrm)))]

@@ -68,7 +68,7 @@ impl GpuGraph {
             .ops
             .iter()
             .filter_map(|op| match op {
-                Op::Matmul { w, cin, cout, .. } => Some((*w, (*cin, *cout))),
+                Op::Matmul { w, cin, cout, .. } | Op::MatmulMaxPool { w, cin, cout, .. } => Some((*w, (*cin, *cout))),
                 _ => None,
             })
             .collect();
@@ -104,6 +104,11 @@ impl GpuGraph {
     /// Bytes of intermediate buffers (beyond weights and inputs).
     pub fn temp_bytes(&self) -> u64 {
         self.plan.temp_bytes()
+    }
+
+    /// The planner's floor for intermediate bytes (peak of live tensors).
+    pub fn peak_live_bytes(&self) -> u64 {
+        self.plan.peak_live_bytes
     }
 
     /// Bytes of the input buffers.
@@ -159,6 +164,10 @@ impl GpuGraph {
             Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
                 let shape = kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
                 k(kernels::matmul::matmul(gpu, shape, b(*x), b(*w), bias.map(|t| b(t)), b(*out))?)
+            }
+            Op::MatmulMaxPool { x, w, bias, out, rows, k: kk, cin, cout, relu } => {
+                let shape = kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
+                k(kernels::matmul::matmul_maxpool(gpu, shape, *kk as u32, b(*x), b(*w), bias.map(|t| b(t)), b(*out))?)
             }
             Op::PairLinear { a, p, idx, norm, out, shape } => {
                 let norm = norm.map(|(q, s, w)| (b(q), b(s), b(w)));

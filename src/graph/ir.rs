@@ -45,6 +45,8 @@ pub enum Op {
     Knn { query: TensorId, source: TensorId, idx: TensorId, dist2: TensorId, batch: usize, nq: usize, ns: usize, k: usize },
     Gather { src: TensorId, idx: TensorId, center: Option<TensorId>, out: TensorId, shape: GatherShape },
     Matmul { x: TensorId, w: TensorId, bias: Option<TensorId>, out: TensorId, rows: usize, cin: usize, cout: usize, relu: bool },
+    /// `matmul` then max over each group of `k` consecutive rows: `out [rows / k][cout]`.
+    MatmulMaxPool { x: TensorId, w: TensorId, bias: Option<TensorId>, out: TensorId, rows: usize, k: usize, cin: usize, cout: usize, relu: bool },
     PairLinear { a: TensorId, p: TensorId, idx: TensorId, norm: Option<(TensorId, TensorId, TensorId)>, out: TensorId, shape: PairLinearShape },
     MaxPool { x: TensorId, out: TensorId, g: usize, k: usize, c: usize },
     Attention { logits: TensorId, values: TensorId, out: TensorId, g: usize, k: usize, c: usize },
@@ -63,6 +65,7 @@ impl Op {
             Op::Knn { .. } => "knn",
             Op::Gather { .. } => "gather",
             Op::Matmul { .. } => "matmul",
+            Op::MatmulMaxPool { .. } => "matmul_maxpool",
             Op::PairLinear { .. } => "pair_linear",
             Op::MaxPool { .. } => "maxpool",
             Op::Attention { .. } => "attention",
@@ -86,7 +89,7 @@ impl Op {
                 }
                 v
             }
-            Op::Matmul { x, w, bias, rows, cin, cout, .. } => {
+            Op::Matmul { x, w, bias, rows, cin, cout, .. } | Op::MatmulMaxPool { x, w, bias, rows, cin, cout, .. } => {
                 let mut v = vec![(*x, rows * cin), (*w, cin * cout)];
                 if let Some(b) = bias {
                     v.push((*b, *cout));
@@ -119,6 +122,7 @@ impl Op {
             Op::Knn { idx, dist2, batch, nq, k, .. } => vec![(*idx, batch * nq * k), (*dist2, batch * nq * k)],
             Op::Gather { out, shape: s, .. } => vec![(*out, (s.batch * s.nq * s.k * s.c) as usize)],
             Op::Matmul { out, rows, cout, .. } => vec![(*out, rows * cout)],
+            Op::MatmulMaxPool { out, rows, k, cout, .. } => vec![(*out, rows / k * cout)],
             Op::PairLinear { out, shape: s, .. } => vec![(*out, (s.batch * s.nq * s.k * s.c) as usize)],
             Op::MaxPool { out, g, c, .. } => vec![(*out, g * c)],
             Op::Attention { out, g, c, .. } => vec![(*out, g * c)],

@@ -1,6 +1,6 @@
 //! Planner: drop ops whose results nobody reads (dead-node removal), then
-//! give every temp tensor a storage slot, reusing a slot once its last
-//! reader has run (liveness). Slots become pooled GPU buffers.
+//! give every temp tensor a storage slot shared with tensors whose
+//! lifetimes do not overlap (liveness). Slots become pooled GPU buffers.
 
 use super::ir::{Graph, TensorKind};
 
@@ -12,6 +12,8 @@ pub struct Plan {
     pub slot_of: Vec<Option<usize>>,
     /// Size of each slot in bytes.
     pub slot_bytes: Vec<u64>,
+    /// Largest sum of simultaneously live temps: the floor any slot assignment can reach.
+    pub peak_live_bytes: u64,
 }
 
 impl Plan {
@@ -54,40 +56,44 @@ pub fn plan(graph: &Graph) -> Plan {
         last_use[*t] = end;
     }
 
-    // Greedy best-fit slot assignment in execution order.
-    let mut slot_of = vec![None; n_t];
-    let mut slot_bytes: Vec<u64> = Vec::new();
-    let mut free: Vec<usize> = Vec::new();
-    let mut releases: Vec<Vec<usize>> = vec![Vec::new(); end + 1];
+    // Lifetimes [first write, last read] (closed: an op's output never shares
+    // a slot with its inputs).
+    let mut lifetimes: Vec<(usize, usize, usize, u64)> = Vec::new(); // (tensor, start, end, bytes)
+    let mut peak_live_bytes = 0u64;
+    let mut live_delta = vec![0i64; end + 2];
     for (pos, &i) in live_ops.iter().enumerate() {
         for (t, len) in graph.ops[i].outputs() {
-            if !matches!(graph.tensors[t].kind, TensorKind::Temp) {
-                continue;
+            if matches!(graph.tensors[t].kind, TensorKind::Temp) {
+                let bytes = (len as u64 * 4).max(4).next_multiple_of(256);
+                lifetimes.push((t, pos, last_use[t], bytes));
+                live_delta[pos] += bytes as i64;
+                live_delta[last_use[t] + 1] -= bytes as i64;
             }
-            let bytes = (len as u64 * 4).max(4);
-            let pick = free
-                .iter()
-                .enumerate()
-                .filter(|(_, &s)| slot_bytes[s] >= bytes)
-                .min_by_key(|(_, &s)| slot_bytes[s])
-                .map(|(j, _)| j)
-                .or_else(|| free.iter().enumerate().max_by_key(|(_, &s)| slot_bytes[s]).map(|(j, _)| j));
-            let slot = match pick {
-                Some(j) => {
-                    let s = free.swap_remove(j);
-                    slot_bytes[s] = slot_bytes[s].max(bytes);
-                    s
-                }
-                None => {
-                    slot_bytes.push(bytes);
-                    slot_bytes.len() - 1
-                }
-            };
-            slot_of[t] = Some(slot);
-            releases[last_use[t]].push(slot);
         }
-        // Slots whose tensors were last read by this op become free for later ops.
-        free.append(&mut releases[pos]);
     }
-    Plan { live_ops, slot_of, slot_bytes }
+    let mut live = 0i64;
+    for d in &live_delta {
+        live += d;
+        peak_live_bytes = peak_live_bytes.max(live as u64);
+    }
+
+    // Greedy by size: largest tensors first, each into the smallest existing
+    // slot whose tensors' lifetimes do not overlap its own, else a new slot.
+    // Near the live-peak floor in practice, with whole-buffer bindings.
+    lifetimes.sort_by_key(|&(t, _, _, bytes)| (std::cmp::Reverse(bytes), t));
+    let mut slot_of = vec![None; n_t];
+    let mut slot_bytes: Vec<u64> = Vec::new();
+    let mut slot_users: Vec<Vec<(usize, usize)>> = Vec::new();
+    for &(t, a, b, bytes) in &lifetimes {
+        let fits = |s: usize| slot_users[s].iter().all(|&(c, d)| b < c || d < a);
+        let pick = (0..slot_bytes.len()).filter(|&s| slot_bytes[s] >= bytes && fits(s)).min_by_key(|&s| slot_bytes[s]);
+        let slot = pick.unwrap_or_else(|| {
+            slot_bytes.push(bytes);
+            slot_users.push(Vec::new());
+            slot_bytes.len() - 1
+        });
+        slot_users[slot].push((a, b));
+        slot_of[t] = Some(slot);
+    }
+    Plan { live_ops, slot_of, slot_bytes, peak_live_bytes }
 }

@@ -12,6 +12,9 @@ pub(crate) struct Net<'w> {
     pub g: Graph,
     w: &'w dyn ConvSource,
     last_fps: Option<T>,
+    /// Register every named intermediate as a readable output (tests,
+    /// debugging); outputs stay alive to the end, so this costs memory.
+    debug: bool,
 }
 
 /// Rows `r` of a `[cin][cout]` matrix, as a new `[r.len()][cout]` matrix.
@@ -28,8 +31,18 @@ fn stack(parts: &[Vec<f32>]) -> Vec<f32> {
 }
 
 impl<'w> Net<'w> {
-    pub fn new(w: &'w dyn ConvSource) -> Self {
-        Net { g: Graph::default(), w, last_fps: None }
+    pub fn new(w: &'w dyn ConvSource, debug: bool) -> Self {
+        Net { g: Graph::default(), w, last_fps: None, debug }
+    }
+
+    /// Makes `t` readable as `name`: always for flows, coordinates and FPS
+    /// lists (small), for features only in debug builds.
+    pub fn output(&mut self, name: impl Into<String>, t: T) {
+        let name = name.into();
+        let small = name.starts_with("flow_") || name.starts_with("xyz.") || name.starts_with("fps.");
+        if small || self.debug {
+            self.g.output(name, t);
+        }
     }
 
     fn f32(&mut self, name: &str, len: usize) -> T {
@@ -48,7 +61,7 @@ impl<'w> Net<'w> {
     pub fn first(&mut self, src: T, len: usize, name: &str) -> T {
         let out = self.f32(name, len);
         self.g.push(Op::Slice { src, out, start: 0, len });
-        self.g.output(name, out);
+        self.output(name, out);
         out
     }
 
@@ -56,14 +69,14 @@ impl<'w> Net<'w> {
     pub fn second(&mut self, src: T, len: usize, name: &str) -> T {
         let out = self.f32(name, len);
         self.g.push(Op::Slice { src, out, start: len, len });
-        self.g.output(name, out);
+        self.output(name, out);
         out
     }
 
     /// Names the index list of the most recent FPS.
     pub fn name_fps(&mut self, name: &str) {
         if let Some(t) = self.last_fps {
-            self.g.output(name, t);
+            self.output(name, t);
         }
     }
 
@@ -91,6 +104,20 @@ impl<'w> Net<'w> {
         let out = self.f32(name, rows * c);
         self.g.push(Op::Concat { parts: parts.to_vec(), out, rows });
         (out, c)
+    }
+
+    /// Layers `layers` (conv + BN + ReLU each), the last one fused with a max
+    /// over each group of `k` rows (the set conv / upconv pooling), so the
+    /// widest per-neighbour tensor is never written.
+    fn chain_pool(&mut self, x: T, c: usize, rows: usize, k: usize, scope: &str, layers: &[String], name: &str) -> Result<(T, usize)> {
+        let (last, rest) = layers.split_last().expect("at least one layer");
+        let (x, c) = self.chain(x, c, rows, scope, rest)?;
+        let conv = self.conv(&format!("{scope}.{last}"), c)?;
+        let wt = self.g.const_f32(format!("{scope}.{last}.w"), conv.w);
+        let bt = self.g.const_f32(format!("{scope}.{last}.b"), conv.b);
+        let out = self.f32(name, rows / k * conv.cout);
+        self.g.push(Op::MatmulMaxPool { x, w: wt, bias: Some(bt), out, rows, k, cin: c, cout: conv.cout, relu: true });
+        Ok((out, conv.cout))
     }
 
     /// Layers `scopes` (conv + BN + ReLU each) after an already computed first layer.
@@ -146,9 +173,7 @@ impl<'w> Net<'w> {
         let neg_wx: Vec<f32> = rows(&c0, 0..3).iter().map(|v| -v).collect();
         let a = self.matmul(centres, batch * nq, neg_wx, None, 3, c0.cout, false, &format!("{scope}.a"));
         let h = self.pairs(a, p, idx, None, batch, nq, ns, k, c0.cout, &format!("{scope}.conv0"));
-        let (h, c) = self.chain(h, c0.cout, batch * nq * k, scope, &["conv1".into(), "conv2".into()])?;
-        let out = self.f32(name, batch * nq * c);
-        self.g.push(Op::MaxPool { x: h, out, g: batch * nq, k, c });
+        let (out, _) = self.chain_pool(h, c0.cout, batch * nq * k, k, scope, &["conv1".into(), "conv2".into()], name)?;
         Ok(out)
     }
 
@@ -164,12 +189,12 @@ impl<'w> Net<'w> {
             for (i, who) in ["pc1", "pc2"].iter().enumerate() {
                 let part = self.g.temp(format!("fps.{who}.{level}"), m, DType::U32);
                 self.g.push(Op::Slice { src: idx, out: part, start: i * m, len: m });
-                self.g.output(format!("fps.{who}.{level}"), part);
+                self.output(format!("fps.{who}.{level}"), part);
             }
         }
         let sampled = self.gather_rows(xyz, idx, batch, n, m, 1, 3, &format!("xyz.{level}"));
         if batch == 1 {
-            self.g.output(format!("xyz.{level}"), sampled);
+            self.output(format!("xyz.{level}"), sampled);
         }
         let f = self.set_conv(scope, xyz, Some((feat, fc)), sampled, batch, n, m, k, &format!("feat.{level}"))?;
         Ok((sampled, f))
@@ -222,7 +247,7 @@ impl<'w> Net<'w> {
         let (logits, _) = self.chain(cat, cc, n1 * m, scope, &["sum_cost_volume_0".into(), "sum_cost_volume_1".into()])?;
         let out = self.f32(name, n1 * c);
         self.g.push(Op::Attention { logits, values: em, out, g: n1, k: m, c });
-        self.g.output(name, out);
+        self.output(name, out);
         Ok(out)
     }
 
@@ -237,12 +262,10 @@ impl<'w> Net<'w> {
         let neg_wx: Vec<f32> = rows(&c0, cs..cs + 3).iter().map(|v| -v).collect();
         let a = self.matmul(xd, nd, neg_wx, None, 3, c0.cout, false, &format!("{scope}.a"));
         let h = self.pairs(a, p, idx, None, 1, nd, ns, k, c0.cout, &format!("{scope}.conv0"));
-        let (h, c) = self.chain(h, c0.cout, nd * k, scope, &["conv1".into(), "conv2".into()])?;
-        let pooled = self.f32(&format!("{scope}.pooled"), nd * c);
-        self.g.push(Op::MaxPool { x: h, out: pooled, g: nd, k, c });
+        let (pooled, c) = self.chain_pool(h, c0.cout, nd * k, k, scope, &["conv1".into(), "conv2".into()], &format!("{scope}.pooled"))?;
         let (cat, cc) = self.concat(&[(pooled, c), (fd, cd)], nd, &format!("{scope}.post.in"));
         let (out, _) = self.chain(cat, cc, nd, scope, &["post-conv0".into()])?;
-        self.g.output(name, out);
+        self.output(name, out);
         Ok(out)
     }
 
@@ -266,7 +289,7 @@ impl<'w> Net<'w> {
             x = self.matmul(x, rows, conv.w, Some(conv.b), c, conv.cout, true, &s);
             c = conv.cout;
         }
-        self.g.output(name, x);
+        self.output(name, x);
         Ok(x)
     }
 

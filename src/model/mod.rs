@@ -71,9 +71,20 @@ pub const L3: usize = 64;
 pub const L4: usize = 16;
 
 /// Builds the whole forward pass (NETWORK.md "Whole graph", steps 1-21).
+/// Readable outputs: flows, level coordinates, FPS lists.
 pub fn build(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
+    build_graph(preset, weights, false)
+}
+
+/// [`build`] with every named intermediate (features, cost volumes, ...)
+/// readable, as `tests/golden` names them. Uses more device memory.
+pub fn build_debug(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
+    build_graph(preset, weights, true)
+}
+
+fn build_graph(preset: Preset, weights: &dyn ConvSource, debug: bool) -> Result<Graph> {
     let Preset { n, n0, k0, k1 } = preset;
-    let mut net = Net::new(weights);
+    let mut net = Net::new(weights, debug);
     let xyz = net.g.input("xyz", 2 * n * 3);
     let centres0 = net.g.input("centres0", 2 * n0 * 3);
 
@@ -86,7 +97,7 @@ pub fn build(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
     let f2_l2 = net.second(f_l2, L2 * 128, "feat.pc2.l2");
     let (xyz2_l3, f2_l3) = net.fps_set_conv("sa1.layer3", xyz2_l2, f2_l2, 1, L2, L3, 16, "pc2.l3")?;
     net.name_fps("fps.pc2.l3");
-    net.g.output("feat.pc2.l3", f2_l3);
+    net.output("feat.pc2.l3", f2_l3);
 
     let xyz1_l0 = net.first(centres0, n0 * 3, "xyz.pc1.l0");
     let xyz1_l1 = net.first(xyz_l1, L1 * 3, "xyz.pc1.l1");
@@ -103,10 +114,10 @@ pub fn build(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
     // Steps 3-4: set conv down to levels 3 and 4 on PC1's embedding.
     let (xyz1_l3, feat_l3) = net.fps_set_conv("layer3_flow", xyz1_l2, emb_l2, 1, L2, L3, 16, "l3_flow")?;
     net.name_fps("fps.l3_flow");
-    net.g.output("feat_l3", feat_l3);
+    net.output("feat_l3", feat_l3);
     let (xyz1_l4, feat_l4) = net.fps_set_conv("layer4", xyz1_l3, feat_l3, 1, L3, L4, 8, "l4")?;
     net.name_fps("fps.l4");
-    net.g.output("feat_l4", feat_l4);
+    net.output("feat_l4", feat_l4);
     // Steps 5-9: level 3.
     let up_l3 = net.set_upconv("up_sa_layer1", xyz1_l3, feat_l3, 256, xyz1_l4, feat_l4, 512, L3, L4, 8, "up_l3")?;
     let coarse_l3 = net.linear("fc2_flow3", up_l3, L3)?;
@@ -114,7 +125,7 @@ pub fn build(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
     let cv_l3 = net.cost_volume("l3_cost_volume", warped_l3, feat_l3, 256, xyz2_l3, f2_l3, 256, L3, L3, 4, 6, "cv_l3")?;
     let fine_l3 = net.finer("l3_finer", &[(coarse_l3, 3), (feat_l3, 256), (cv_l3, 256), (up_l3, 512)], L3, "fine_l3")?;
     let flow_l3 = net.linear("flow3", fine_l3, L3)?;
-    net.g.output("flow_l3", flow_l3);
+    net.output("flow_l3", flow_l3);
     // Steps 10-14: level 2.
     let up_l2 = net.set_upconv("up_sa_layer2", xyz1_l2, f1_l2, 128, xyz1_l3, fine_l3, 256, L2, L3, 8, "up_l2")?;
     let coarse_l2 = net.interpolate(xyz1_l2, xyz1_l3, flow_l3, L2, L3, 3, "coarse_l2")?;
@@ -122,7 +133,7 @@ pub fn build(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
     let cv_l2 = net.cost_volume("l2_cost_volume", warped_l2, f1_l2, 128, xyz2_l2, f2_l2, 128, L2, L2, 4, 6, "cv_l2")?;
     let fine_l2 = net.finer("l2_finer", &[(coarse_l2, 3), (f1_l2, 128), (cv_l2, 128), (up_l2, 128)], L2, "fine_l2")?;
     let flow_l2 = net.linear("flow2", fine_l2, L2)?;
-    net.g.output("flow_l2", flow_l2);
+    net.output("flow_l2", flow_l2);
     // Steps 15-19: level 1.
     let up_l1 = net.set_upconv("up_sa_layer1_folw", xyz1_l1, f1_l1, 64, xyz1_l2, fine_l2, 128, L1, L2, 8, "up_l1")?;
     let coarse_l1 = net.interpolate(xyz1_l1, xyz1_l2, flow_l2, L1, L2, 3, "coarse_l1")?;
@@ -130,13 +141,13 @@ pub fn build(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
     let cv_l1 = net.cost_volume("l1_cost_volume", warped_l1, f1_l1, 64, xyz2_l1, f2_l1, 64, L1, L1, 4, 6, "cv_l1")?;
     let fine_l1 = net.finer("l1_finer", &[(coarse_l1, 3), (f1_l1, 64), (cv_l1, 64), (up_l1, 128)], L1, "fine_l1")?;
     let flow_l1 = net.linear("flow1", fine_l1, L1)?;
-    net.g.output("flow_l1", flow_l1);
+    net.output("flow_l1", flow_l1);
     // Steps 20-21: back to the n0 layer-0 centres.
     let fine_l0 = net.interpolate(xyz1_l0, xyz1_l1, fine_l1, n0, L1, 128, "interp_l0")?;
     let h_l0 = net.mlp("fa_layer4", &["conv_0", "conv_1"], &[(fine_l0, 128), (f1_l0, 32)], n0, "h_l0")?;
     let h_fc1 = net.mlp("", &["fc1"], &[(h_l0, 256)], n0, "fc1")?;
     let flow_l0 = net.linear("fc2", h_fc1, n0)?;
-    net.g.output("flow_l0", flow_l0);
+    net.output("flow_l0", flow_l0);
     net.g.check()?;
     Ok(net.g)
 }

@@ -1,49 +1,12 @@
-//! Temporary development check: the model graph on the CPU executor against the
-//! authors' graph outputs (official-graph-ft3d). Uses a local TF-name adapter.
+//! The model graph on the CPU executor (the kernels' CPU references) against
+//! the authors' graph outputs (official-graph-ft3d): checks the model's
+//! wiring independently of every GPU kernel.
 use std::collections::HashMap;
 
 use halflow::graph::cpu;
-use halflow::model::{build, Conv, ConvSource, Preset};
+use halflow::model::{build, Preset};
 
 const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/official-graph-ft3d");
-
-struct TfNames(HashMap<String, (Vec<usize>, Vec<f32>)>);
-
-impl TfNames {
-    fn load() -> Self {
-        let bytes = std::fs::read(format!("{DIR}/weights-tfnames.safetensors")).unwrap();
-        let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-        let mut m = HashMap::new();
-        for (name, view) in st.tensors() {
-            let data: Vec<f32> = bytemuck::pod_collect_to_vec(view.data());
-            m.insert(name.to_string(), (view.shape().to_vec(), data));
-        }
-        TfNames(m)
-    }
-}
-
-impl ConvSource for TfNames {
-    fn conv(&self, scope: &str) -> halflow::Result<Conv> {
-        let tf = scope.replace('.', "/");
-        let (shape, w) = self.0.get(&format!("{tf}/weights")).ok_or_else(|| halflow::Error::Weights(format!("no {tf}")))?;
-        let (cin, cout) = (shape[shape.len() - 2], shape[shape.len() - 1]);
-        let mut w = w.clone();
-        let mut b = self.0.get(&format!("{tf}/biases")).map(|t| t.1.clone()).unwrap_or(vec![0.0; cout]);
-        if let Some((_, gamma)) = self.0.get(&format!("{tf}/bn/gamma")) {
-            let beta = &self.0[&format!("{tf}/bn/beta")].1;
-            let mean = &self.0[&format!("{tf}/bn/moving_mean")].1;
-            let var = &self.0[&format!("{tf}/bn/moving_variance")].1;
-            for o in 0..cout {
-                let s = gamma[o] / (var[o] + 0.001).sqrt();
-                for i in 0..cin {
-                    w[i * cout + o] *= s;
-                }
-                b[o] = (b[o] - mean[o]) * s + beta[o];
-            }
-        }
-        Ok(Conv { w, b, cin, cout })
-    }
-}
 
 fn npy(path: &str) -> Vec<f32> {
     let bytes = std::fs::read(path).unwrap();
@@ -52,7 +15,7 @@ fn npy(path: &str) -> Vec<f32> {
 
 #[test]
 fn cpu_graph_matches_official() {
-    let w = TfNames::load();
+    let w = halflow::weights::convert_checkpoint(std::path::Path::new(&format!("{DIR}/weights-tfnames.safetensors"))).unwrap();
     let graph = build(Preset::FT3D, &w).unwrap();
     let (p1, p2) = (npy(&format!("{DIR}/pc1.npy")), npy(&format!("{DIR}/pc2.npy")));
     // The released graph's centroid: a sequential f32 sum divided by N.
