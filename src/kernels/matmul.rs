@@ -123,7 +123,8 @@ fn launch(gpu: &Gpu, entry: &str, s: MatmulShape, k: u32, x: &Buffer, w_packed: 
     let row_items = if entry == "main" { s.rows.div_ceil(BLOCK_ROWS) } else { groups };
     let invocations = u32::try_from(row_items as u64 * col_blocks as u64)
         .map_err(|_| Error::invalid(format!("matmul: shape {s:?} too large")))?;
-    Ok(Step::new(gpu, entry, pipeline, &[x, w_packed, b, y], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, WORKGROUP)))
+    let label = if entry == "main" { "matmul" } else { "matmul_maxpool" };
+    Ok(Step::new(gpu, label, pipeline, &[x, w_packed, b, y], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, WORKGROUP)))
 }
 
 /// CPU reference (f32 accumulation in input-channel order).
