@@ -1,0 +1,351 @@
+//! Ground: a smooth height field (two sinusoids), flattened across every road
+//! corridor (road height = the field's height at the nearest centreline
+//! sample, blended back to the raw field between 9 and 21 m off the road),
+//! rasterised once. Also answers "where is the nearest road" for lane
+//! markings, labels and object placement.
+
+use glam::{DVec2, DVec3};
+use std::f64::consts::TAU;
+
+use super::random::Rng;
+use super::road::Road;
+
+/// Spacing of the road samples used for flattening and lookups.
+const SAMPLE_STEP: f64 = 0.2;
+/// Road influence ends this far from a centreline.
+const SPLAT_HALF_WIDTH: f64 = 22.0;
+
+/// The raw terrain: two sinusoidal waves, 0.8 m and 0.25 m, 90-230 m long.
+#[derive(Clone, Debug)]
+pub struct HeightField {
+    waves: [(f64, DVec2, f64); 2],
+}
+
+impl HeightField {
+    pub fn random(rng: &mut Rng) -> Self {
+        let mut wave = |amp: f64| {
+            let k = TAU / rng.range(90.0, 230.0);
+            let a = rng.range(0.0, TAU);
+            (amp, DVec2::new(a.cos(), a.sin()) * k, rng.range(0.0, TAU))
+        };
+        Self { waves: [wave(0.8), wave(0.25)] }
+    }
+
+    pub fn raw(&self, p: DVec2) -> f64 {
+        self.waves.iter().map(|(amp, k, ph)| amp * (k.dot(p) + ph).sin()).sum()
+    }
+}
+
+/// A centreline sample: position, unit tangent, arc length (main road only).
+#[derive(Clone, Copy, Debug)]
+pub struct RoadSample {
+    pub pos: DVec2,
+    pub tangent: DVec2,
+    pub s: f64,
+    pub main: bool,
+    /// Road surface height here.
+    pub height: f64,
+}
+
+/// Where a point lies relative to its nearest road.
+#[derive(Clone, Copy, Debug)]
+pub struct RoadCoords {
+    /// Arc length along the main road (meaningless on cross streets).
+    pub s: f64,
+    /// Signed lateral offset (positive = left of the road direction).
+    pub offset: f64,
+    pub main: bool,
+}
+
+/// Rasterised, flattened ground plus the nearest-road-sample raster.
+pub struct Ground {
+    x0: f64,
+    y0: f64,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    heights: Vec<f32>,
+    nearest: Vec<u32>,
+    samples: Vec<RoadSample>,
+    /// Bound on |grad h| of the bilinear surface: makes marching steps safe.
+    lipschitz: f64,
+    h_max: f64,
+}
+
+impl Ground {
+    /// Rasterises the ground over [lo, hi] (cells of about 1 m, coarser for
+    /// very large areas to bound memory).
+    pub fn build(road: &Road, field: &HeightField, lo: DVec2, hi: DVec2) -> Self {
+        let area = (hi.x - lo.x) * (hi.y - lo.y);
+        let cell = (area / 8.0e6).sqrt().max(1.0);
+        let nx = ((hi.x - lo.x) / cell).ceil() as usize + 1;
+        let ny = ((hi.y - lo.y) / cell).ceil() as usize + 1;
+        let samples = road_samples(road, field);
+        let mut dist = vec![f32::INFINITY; nx * ny];
+        let mut nearest = vec![u32::MAX; nx * ny];
+        let steps = (SPLAT_HALF_WIDTH / (0.5 * cell)).ceil() as i64;
+        for (i, smp) in samples.iter().enumerate() {
+            let normal = DVec2::new(-smp.tangent.y, smp.tangent.x);
+            for j in -steps..=steps {
+                let p = smp.pos + normal * (j as f64 * 0.5 * cell);
+                let (ix, iy) = (((p.x - lo.x) / cell).round(), ((p.y - lo.y) / cell).round());
+                if ix < 0.0 || iy < 0.0 || ix >= nx as f64 || iy >= ny as f64 {
+                    continue;
+                }
+                let c = iy as usize * nx + ix as usize;
+                let centre = DVec2::new(lo.x + ix * cell, lo.y + iy * cell);
+                let d = (centre - smp.pos).length() as f32;
+                if d < dist[c] {
+                    dist[c] = d;
+                    nearest[c] = i as u32;
+                }
+            }
+        }
+        let mut heights = vec![0f32; nx * ny];
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let c = iy * nx + ix;
+                let p = DVec2::new(lo.x + ix as f64 * cell, lo.y + iy as f64 * cell);
+                let raw = field.raw(p);
+                heights[c] = if nearest[c] == u32::MAX {
+                    raw as f32
+                } else {
+                    let road_h = samples[nearest[c] as usize].height;
+                    let w = smooth((dist[c] as f64 - 9.0) / 12.0);
+                    (road_h + (raw - road_h) * w) as f32
+                };
+            }
+        }
+        // Two box-blur passes remove the small steps where two roads' corridors meet.
+        for _ in 0..2 {
+            heights = blur3(&heights, nx, ny);
+        }
+        let (mut gx, mut gy, mut h_max) = (0f64, 0f64, f64::NEG_INFINITY);
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let h = heights[iy * nx + ix] as f64;
+                h_max = h_max.max(h);
+                if ix + 1 < nx {
+                    gx = gx.max((heights[iy * nx + ix + 1] as f64 - h).abs());
+                }
+                if iy + 1 < ny {
+                    gy = gy.max((heights[(iy + 1) * nx + ix] as f64 - h).abs());
+                }
+            }
+        }
+        let lipschitz = (gx * gx + gy * gy).sqrt() / cell * 1.01 + 1e-6;
+        Self { x0: lo.x, y0: lo.y, cell, nx, ny, heights, nearest, samples, lipschitz, h_max }
+    }
+
+    fn cell_coords(&self, x: f64, y: f64) -> (usize, usize, f64, f64) {
+        let u = ((x - self.x0) / self.cell).clamp(0.0, (self.nx - 1) as f64 - 1e-9);
+        let v = ((y - self.y0) / self.cell).clamp(0.0, (self.ny - 1) as f64 - 1e-9);
+        let (i, j) = (u.floor() as usize, v.floor() as usize);
+        (i, j, u - i as f64, v - j as f64)
+    }
+
+    /// Bilinear height (clamped to the raster's edge outside it).
+    #[inline]
+    pub fn height(&self, x: f64, y: f64) -> f64 {
+        let (i, j, fu, fv) = self.cell_coords(x, y);
+        let c = j * self.nx + i;
+        let h = &self.heights;
+        let (h00, h10, h01, h11) = (h[c] as f64, h[c + 1] as f64, h[c + self.nx] as f64, h[c + self.nx + 1] as f64);
+        let a = h00 + fu * (h10 - h00);
+        let b = h01 + fu * (h11 - h01);
+        a + fv * (b - a)
+    }
+
+    /// Unit normal of the bilinear surface at (x, y).
+    pub fn normal(&self, x: f64, y: f64) -> DVec3 {
+        let (i, j, fu, fv) = self.cell_coords(x, y);
+        let c = j * self.nx + i;
+        let h = &self.heights;
+        let (h00, h10, h01, h11) = (h[c] as f64, h[c + 1] as f64, h[c + self.nx] as f64, h[c + self.nx + 1] as f64);
+        let gx = ((h10 - h00) * (1.0 - fv) + (h11 - h01) * fv) / self.cell;
+        let gy = ((h01 - h00) * (1.0 - fu) + (h11 - h10) * fu) / self.cell;
+        DVec3::new(-gx, -gy, 1.0).normalize()
+    }
+
+    /// Normal from central differences over +-`step` m: smooth, for vehicle attitude.
+    pub fn smooth_normal(&self, x: f64, y: f64, step: f64) -> DVec3 {
+        let gx = (self.height(x + step, y) - self.height(x - step, y)) / (2.0 * step);
+        let gy = (self.height(x, y + step) - self.height(x, y - step)) / (2.0 * step);
+        DVec3::new(-gx, -gy, 1.0).normalize()
+    }
+
+    /// Nearest road (main or cross street) to (x, y), if within ~22 m.
+    pub fn road_coords(&self, x: f64, y: f64) -> Option<RoadCoords> {
+        let u = ((x - self.x0) / self.cell).round();
+        let v = ((y - self.y0) / self.cell).round();
+        if u < 0.0 || v < 0.0 || u >= self.nx as f64 || v >= self.ny as f64 {
+            return None;
+        }
+        let idx = self.nearest[v as usize * self.nx + u as usize];
+        if idx == u32::MAX {
+            return None;
+        }
+        let smp = &self.samples[idx as usize];
+        let rel = DVec2::new(x, y) - smp.pos;
+        let along = rel.dot(smp.tangent);
+        let offset = rel.perp_dot(smp.tangent) * -1.0;
+        Some(RoadCoords { s: smp.s + along, offset, main: smp.main })
+    }
+
+    /// Distance to the nearest road centreline (infinite beyond ~22 m).
+    pub fn distance_to_road(&self, x: f64, y: f64) -> f64 {
+        self.road_coords(x, y).map_or(f64::INFINITY, |c| c.offset.abs())
+    }
+
+    /// First ground crossing of a unit ray, by Lipschitz-safe marching: the
+    /// step gap / (L |d_xy| - d_z) never passes the surface.
+    pub fn cast(&self, o: DVec3, d: DVec3, t_max: f64) -> Option<(f64, DVec3)> {
+        let dxy = (d.x * d.x + d.y * d.y).sqrt();
+        let closing = self.lipschitz * dxy - d.z;
+        if closing <= 0.0 {
+            return None;
+        }
+        let mut t = 0.0;
+        for _ in 0..96 {
+            let p = o + d * t;
+            let gap = p.z - self.height(p.x, p.y);
+            if gap < 5e-4 {
+                if gap < -0.05 && t == 0.0 {
+                    return None; // origin below ground: not a sensor position
+                }
+                return Some((t, self.normal(p.x, p.y)));
+            }
+            if p.z > self.h_max && d.z >= 0.0 {
+                return None;
+            }
+            t += gap / closing;
+            if t >= t_max {
+                return None;
+            }
+        }
+        // Grazing rays converge slowly; accept when the remaining gap is
+        // within the range noise, reject otherwise.
+        let p = o + d * t;
+        let gap = p.z - self.height(p.x, p.y);
+        (gap < 0.02).then(|| (t, self.normal(p.x, p.y)))
+    }
+}
+
+fn smooth(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+fn blur3(h: &[f32], nx: usize, ny: usize) -> Vec<f32> {
+    let mut out = vec![0f32; h.len()];
+    for iy in 0..ny {
+        for ix in 0..nx {
+            let (mut sum, mut n) = (0f32, 0f32);
+            for jy in iy.saturating_sub(1)..=(iy + 1).min(ny - 1) {
+                for jx in ix.saturating_sub(1)..=(ix + 1).min(nx - 1) {
+                    sum += h[jy * nx + jx];
+                    n += 1.0;
+                }
+            }
+            out[iy * nx + ix] = sum / n;
+        }
+    }
+    out
+}
+
+/// Main-road samples (every 0.2 m) followed by cross-street samples. Road
+/// height is the raw field's, except around junctions: flat within 20 m of a
+/// junction centre, blended back over the next 30 m, so crossing roads meet
+/// without a cross slope.
+fn road_samples(road: &Road, field: &HeightField) -> Vec<RoadSample> {
+    let centres: Vec<DVec2> = road
+        .turns
+        .iter()
+        .filter(|t| t.s_start + super::road::TURN_LENGTH < road.s_max())
+        .map(|t| road.point(t.s_start + super::road::TURN_LENGTH / 2.0, 0.0))
+        .collect();
+    let height = |pos: DVec2| {
+        let mut h = field.raw(pos);
+        for c in &centres {
+            let w = smooth(((pos - *c).length() - 20.0) / 30.0);
+            h = field.raw(*c) + (h - field.raw(*c)) * w;
+        }
+        h
+    };
+    let mut out = Vec::new();
+    let mut s = super::road::S_MIN;
+    while s <= road.s_max() {
+        let (pos, tangent) = road.frame(s);
+        out.push(RoadSample { pos, tangent, s, main: true, height: height(pos) });
+        s += SAMPLE_STEP;
+    }
+    for cs in &road.cross_streets {
+        let mut a = 0.0;
+        while a <= cs.length {
+            let pos = cs.start + cs.dir * a;
+            out.push(RoadSample { pos, tangent: cs.dir, s: a, main: false, height: height(pos) });
+            a += SAMPLE_STEP;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::road::Road;
+
+    fn ground(seed: u64) -> (Road, Ground) {
+        let mut rng = Rng::new(seed);
+        let (turns, ph) = Road::plan(&mut rng, 400.0);
+        let road = Road::build(turns, ph, 450.0);
+        let field = HeightField::random(&mut rng);
+        let g = Ground::build(&road, &field, DVec2::new(-300.0, -400.0), DVec2::new(500.0, 400.0));
+        (road, g)
+    }
+
+    #[test]
+    fn road_is_flat_across() {
+        let (road, g) = ground(5);
+        for s in [0.0, 50.0, 123.0, 300.0] {
+            let l = road.point(s, -5.0);
+            let r = road.point(s, 5.0);
+            let c = road.point(s, 0.0);
+            let (hl, hr, hc) = (g.height(l.x, l.y), g.height(r.x, r.y), g.height(c.x, c.y));
+            assert!((hl - hc).abs() < 0.03 && (hr - hc).abs() < 0.03, "s {s}: {hl} {hc} {hr}");
+        }
+    }
+
+    #[test]
+    fn road_coords_recover_offset() {
+        let (road, g) = ground(6);
+        for (s, off) in [(10.0, 1.75), (40.0, -3.5), (200.0, 7.0)] {
+            let p = road.point(s, off);
+            let c = g.road_coords(p.x, p.y).unwrap();
+            if c.main {
+                assert!((c.offset - off).abs() < 0.03, "{} vs {off}", c.offset);
+                assert!((c.s - s).abs() < 0.1);
+            }
+        }
+    }
+
+    #[test]
+    fn ground_cast_lands_on_surface() {
+        let (road, g) = ground(7);
+        let c = road.point(30.0, -1.75);
+        let o = DVec3::new(c.x, c.y, g.height(c.x, c.y) + 1.73);
+        let mut rng = Rng::new(1);
+        for _ in 0..500 {
+            let az = rng.range(0.0, TAU);
+            let el = rng.range(-25.0f64, -1.0).to_radians();
+            let d = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            if let Some((t, n)) = g.cast(o, d, 120.0) {
+                let p = o + d * t;
+                assert!((p.z - g.height(p.x, p.y)).abs() < 0.02);
+                assert!(n.z > 0.9);
+            }
+        }
+        assert!(g.cast(o, DVec3::Z, 120.0).is_none());
+        assert!(g.cast(o, -DVec3::Z, 120.0).map(|(t, _)| (t - 1.73).abs() < 1e-3).unwrap());
+    }
+}
