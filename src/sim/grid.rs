@@ -30,6 +30,18 @@ pub struct StaticScene {
     items: Vec<u32>,
     zmin: Vec<f32>,
     zmax: Vec<f32>,
+    /// World AABB per primitive: a cheap slab test before the exact one.
+    bounds: Vec<(DVec3, DVec3)>,
+}
+
+/// Slab test of a ray (origin, 1/direction) against an AABB within (0, t_max).
+#[inline]
+fn hits_aabb(o: DVec3, inv_d: DVec3, lo: DVec3, hi: DVec3, t_max: f64) -> bool {
+    let a = (lo - o) * inv_d;
+    let b = (hi - o) * inv_d;
+    let t0 = a.min(b).max_element();
+    let t1 = a.max(b).min_element();
+    t0 <= t1 && t1 >= 0.0 && t0 <= t_max
 }
 
 impl StaticScene {
@@ -84,7 +96,7 @@ impl StaticScene {
                 }
             }
         }
-        Self { prims, x0: lo.x, y0: lo.y, cell, nx, ny, offsets, items, zmin, zmax }
+        Self { prims, x0: lo.x, y0: lo.y, cell, nx, ny, offsets, items, zmin, zmax, bounds: boxes }
     }
 
     /// Nearest hit with t < t_max (unit direction d).
@@ -126,6 +138,9 @@ impl StaticScene {
         let (sy, mut ty, dty) = axis(d.y, iy, self.y0, o.y);
         let mut best: Option<SurfaceHit> = None;
         let mut t_enter = t_in;
+        // Infinite components (axis-parallel rays) give +-inf slabs, which the
+        // min/max logic handles; 0 * inf = NaN only when o lies on a face.
+        let inv_d = DVec3::ONE / d;
         loop {
             let t_exit = tx.min(ty).min(t_out);
             let limit = best.map_or(t_max, |b| b.t);
@@ -136,6 +151,10 @@ impl StaticScene {
             if zhi >= self.zmin[c] as f64 && zlo <= self.zmax[c] as f64 {
                 for &i in &self.items[self.offsets[c] as usize..self.offsets[c + 1] as usize] {
                     let limit = best.map_or(t_max, |b| b.t);
+                    let (lo, hi) = self.bounds[i as usize];
+                    if !hits_aabb(o, inv_d, lo, hi, limit) {
+                        continue;
+                    }
                     if let Some((t, n)) = self.prims[i as usize].intersect(o, d, limit) {
                         best = Some(SurfaceHit { t, normal: n, prim: i });
                     }

@@ -67,10 +67,17 @@ pub struct Ground {
     heights: Vec<f32>,
     nearest: Vec<u32>,
     samples: Vec<RoadSample>,
-    /// Bound on |grad h| of the bilinear surface: makes marching steps safe.
-    lipschitz: f64,
+    /// Per tile of TILE x TILE cells: a bound on |grad h| over the tile and
+    /// its 8 neighbours, so a step that stays within one tile width of its
+    /// start can trust it (flat road: one step lands on the ground).
+    tile_slope: Vec<f32>,
+    tiles_x: usize,
+    tiles_y: usize,
     h_max: f64,
 }
+
+/// Tile edge in cells for the marching slope bounds.
+const TILE: usize = 8;
 
 impl Ground {
     /// Rasterises the ground over [lo, hi] (cells of about 1 m, coarser for
@@ -120,21 +127,34 @@ impl Ground {
         for _ in 0..2 {
             heights = blur3(&heights, nx, ny);
         }
-        let (mut gx, mut gy, mut h_max) = (0f64, 0f64, f64::NEG_INFINITY);
-        for iy in 0..ny {
-            for ix in 0..nx {
-                let h = heights[iy * nx + ix] as f64;
-                h_max = h_max.max(h);
-                if ix + 1 < nx {
-                    gx = gx.max((heights[iy * nx + ix + 1] as f64 - h).abs());
-                }
-                if iy + 1 < ny {
-                    gy = gy.max((heights[(iy + 1) * nx + ix] as f64 - h).abs());
-                }
+        let h_max = heights.iter().fold(f64::NEG_INFINITY, |m, &h| m.max(h as f64));
+        let (tiles_x, tiles_y) = (nx.div_ceil(TILE), ny.div_ceil(TILE));
+        // Steepest bilinear gradient per tile: per cell |grad| <= hypot of its
+        // steepest x and y edge differences.
+        let mut own = vec![0f32; tiles_x * tiles_y];
+        for iy in 0..ny - 1 {
+            for ix in 0..nx - 1 {
+                let c = iy * nx + ix;
+                let gx = (heights[c + 1] - heights[c]).abs().max((heights[c + nx + 1] - heights[c + nx]).abs());
+                let gy = (heights[c + nx] - heights[c]).abs().max((heights[c + nx + 1] - heights[c + 1]).abs());
+                let g = (gx * gx + gy * gy).sqrt() / cell as f32;
+                let t = (iy / TILE) * tiles_x + ix / TILE;
+                own[t] = own[t].max(g);
             }
         }
-        let lipschitz = (gx * gx + gy * gy).sqrt() / cell * 1.01 + 1e-6;
-        Self { x0: lo.x, y0: lo.y, cell, nx, ny, heights, nearest, samples, lipschitz, h_max }
+        let mut tile_slope = vec![0f32; tiles_x * tiles_y];
+        for ty in 0..tiles_y {
+            for tx in 0..tiles_x {
+                let mut m = 0f32;
+                for jy in ty.saturating_sub(1)..=(ty + 1).min(tiles_y - 1) {
+                    for jx in tx.saturating_sub(1)..=(tx + 1).min(tiles_x - 1) {
+                        m = m.max(own[jy * tiles_x + jx]);
+                    }
+                }
+                tile_slope[ty * tiles_x + tx] = m * 1.01 + 1e-5;
+            }
+        }
+        Self { x0: lo.x, y0: lo.y, cell, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, h_max }
     }
 
     fn cell_coords(&self, x: f64, y: f64) -> (usize, usize, f64, f64) {
@@ -197,16 +217,72 @@ impl Ground {
         self.road_coords(x, y).map_or(f64::INFINITY, |c| c.offset.abs())
     }
 
-    /// First ground crossing of a unit ray, by Lipschitz-safe marching: the
-    /// step gap / (L |d_xy| - d_z) never passes the surface.
+    /// Newton from an above-ground point at t (gap > 0). Some(result) when
+    /// it settles (a crossing, or the ray leaving the range), None to go on
+    /// with safe steps (the tangent plane is not approaching).
+    fn refine(&self, o: DVec3, d: DVec3, t_safe: f64, gap: f64, t_max: f64) -> Option<Option<(f64, DVec3)>> {
+        let (mut t_above, mut g) = (t_safe, gap);
+        for _ in 0..6 {
+            let p = o + d * t_above;
+            let n = self.normal(p.x, p.y);
+            // Rate at which the gap closes along the ray: -(d . n) / n.z.
+            let rate = -d.dot(n) / n.z;
+            if rate <= 1e-6 {
+                return None;
+            }
+            let t_new = t_above + g / rate;
+            if t_new >= t_max {
+                return None;
+            }
+            let q = o + d * t_new;
+            let g_new = q.z - self.height(q.x, q.y);
+            if g_new.abs() < 5e-4 {
+                return Some(Some((t_new, self.normal(q.x, q.y))));
+            }
+            if g_new < 0.0 {
+                // Overshot: bisect the bracket [t_above, t_new].
+                let (mut a, mut b) = (t_above, t_new);
+                for _ in 0..40 {
+                    let m = 0.5 * (a + b);
+                    let r = o + d * m;
+                    let gm = r.z - self.height(r.x, r.y);
+                    if gm.abs() < 5e-4 {
+                        return Some(Some((m, self.normal(r.x, r.y))));
+                    }
+                    if gm > 0.0 {
+                        a = m;
+                    } else {
+                        b = m;
+                    }
+                }
+                let r = o + d * a;
+                return Some(Some((a, self.normal(r.x, r.y))));
+            }
+            if g_new > g {
+                return None;
+            }
+            t_above = t_new;
+            g = g_new;
+        }
+        None
+    }
+
+    /// Slope bound valid within one tile width of (x, y).
+    fn local_slope(&self, x: f64, y: f64) -> f64 {
+        let u = ((x - self.x0) / (self.cell * TILE as f64)).floor().clamp(0.0, (self.tiles_x - 1) as f64);
+        let v = ((y - self.y0) / (self.cell * TILE as f64)).floor().clamp(0.0, (self.tiles_y - 1) as f64);
+        self.tile_slope[v as usize * self.tiles_x + u as usize] as f64
+    }
+
+    /// First ground crossing of a unit ray, by slope-bounded marching: from a
+    /// point `gap` above the ground, the ray cannot reach the surface before
+    /// gap / (L |d_xy| - d_z), with L the slope bound of the neighbourhood;
+    /// steps are capped at one tile width so that bound stays valid.
     pub fn cast(&self, o: DVec3, d: DVec3, t_max: f64) -> Option<(f64, DVec3)> {
         let dxy = (d.x * d.x + d.y * d.y).sqrt();
-        let closing = self.lipschitz * dxy - d.z;
-        if closing <= 0.0 {
-            return None;
-        }
+        let max_step = if dxy > 1e-9 { self.cell * TILE as f64 / dxy } else { f64::INFINITY };
         let mut t = 0.0;
-        for _ in 0..96 {
+        for _ in 0..128 {
             let p = o + d * t;
             let gap = p.z - self.height(p.x, p.y);
             if gap < 5e-4 {
@@ -218,7 +294,19 @@ impl Ground {
             if p.z > self.h_max && d.z >= 0.0 {
                 return None;
             }
-            t += gap / closing;
+            if gap < 0.3 {
+                // Close to the surface: Newton on the local tangent plane
+                // converges in a few steps where safe steps crawl.
+                if let Some(hit) = self.refine(o, d, t, gap, t_max) {
+                    return hit;
+                }
+            }
+            let closing = self.local_slope(p.x, p.y) * dxy - d.z;
+            let step = if closing > 0.0 { (gap / closing).min(max_step) } else { max_step };
+            if !step.is_finite() {
+                return None;
+            }
+            t += step;
             if t >= t_max {
                 return None;
             }
@@ -227,7 +315,7 @@ impl Ground {
         // within the range noise, reject otherwise.
         let p = o + d * t;
         let gap = p.z - self.height(p.x, p.y);
-        (gap < 0.02).then(|| (t, self.normal(p.x, p.y)))
+        (gap.abs() < 0.02).then(|| (t, self.normal(p.x, p.y)))
     }
 }
 

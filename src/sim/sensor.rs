@@ -170,14 +170,15 @@ fn ground_material(street: &Street, p: DVec3) -> (Material, f32) {
 }
 
 /// Turns a hit into a reported point, or None for a dropout / out of range.
-/// Draw order is fixed (4 numbers per ray) so streams stay aligned.
+/// The ray's own stream is keyed by (seed, frame, beam, column), so drawing
+/// only what a ray needs keeps every other ray's draws unchanged.
 fn measure(sensor: &Hdl64, frame: usize, beam: usize, column: usize, d_world: DVec3, hit: Option<Hit>) -> Option<(f64, f32, Hit)> {
-    let mut rng = keyed(sensor.seed, STREAM_RAY, frame as u64, beam as u64, column as u64);
-    let (u_drop, g_range, g_refl, porous) = (rng.uniform(), rng.gaussian(), rng.gaussian(), rng.exponential(0.3));
     let hit = hit?;
-    let mut r = hit.t + RANGE_SIGMA * g_range;
+    let mut rng = keyed(sensor.seed, STREAM_RAY, frame as u64, beam as u64, column as u64);
+    let u_drop = rng.uniform();
+    let mut r = hit.t + RANGE_SIGMA * rng.gaussian();
     if hit.material == Material::Vegetation {
-        r += porous;
+        r += rng.exponential(0.3);
     }
     if r <= MIN_RANGE || r >= MAX_RANGE {
         return None;
@@ -187,7 +188,7 @@ fn measure(sensor: &Hdl64, frame: usize, beam: usize, column: usize, d_world: DV
     if u_drop < p_drop {
         return None;
     }
-    let refl = hit.rho as f64 * (0.25 + 0.75 * cos_inc) * (-r / 250.0).exp() + 0.02 * g_refl;
+    let refl = hit.rho as f64 * (0.25 + 0.75 * cos_inc) * (-r / 250.0).exp() + 0.02 * rng.gaussian();
     Some((r, refl.clamp(0.0, 0.99) as f32, hit))
 }
 
