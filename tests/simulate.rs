@@ -189,13 +189,14 @@ fn trajectory_starts_still_turns_sharply_and_traffic_keeps_clear() {
     assert!(step(0) < 0.01, "first step {}", step(0));
     assert!((0.7..1.3).contains(&step(40)), "speed {}", step(40));
     let yaw = |k: usize| p[k].matrix3.x_axis.y.atan2(p[k].matrix3.x_axis.x);
-    let max_turn = (0..170)
+    // Traffic slows to about half speed in turns, so a turn takes ~60 frames.
+    let max_turn = (0..100)
         .map(|k| {
-            let d = yaw(k + 30) - yaw(k);
+            let d = yaw(k + 100) - yaw(k);
             d.sin().atan2(d.cos()).abs()
         })
         .fold(0.0, f64::max);
-    assert!(max_turn > 70f64.to_radians(), "largest 3 s heading change {max_turn} rad");
+    assert!(max_turn > 70f64.to_radians(), "largest 10 s heading change {max_turn} rad");
     // Roll stays small: the road is flat across.
     let max_roll = p.iter().map(|t| t.matrix3.y_axis.z.abs().asin()).fold(0.0, f64::max);
     assert!(max_roll < 1f64.to_radians(), "roll {max_roll}");

@@ -122,7 +122,8 @@ impl StaticScene {
             return None;
         }
         let p = o + d * t_in;
-        let clampi = |v: f64, n: usize| (v.floor() as isize).clamp(0, n as isize - 1);
+        // Clamp before truncating: then truncation is floor (no libm call).
+        let clampi = |v: f64, n: usize| v.clamp(0.0, n as f64 - 1.0) as isize;
         let mut ix = clampi((p.x - self.x0) / self.cell, self.nx);
         let mut iy = clampi((p.y - self.y0) / self.cell, self.ny);
         let axis = |di: f64, i: isize, origin: f64, oi: f64| -> (isize, f64, f64) {

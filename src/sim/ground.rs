@@ -62,6 +62,10 @@ pub struct Ground {
     x0: f64,
     y0: f64,
     cell: f64,
+    inv_cell: f64,
+    /// Largest cell coordinates with a right/upper neighbour.
+    u_max: f64,
+    v_max: f64,
     nx: usize,
     ny: usize,
     heights: Vec<f32>,
@@ -154,18 +158,20 @@ impl Ground {
                 tile_slope[ty * tiles_x + tx] = m * 1.01 + 1e-5;
             }
         }
-        Self { x0: lo.x, y0: lo.y, cell, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, h_max }
+        Self { x0: lo.x, y0: lo.y, cell, inv_cell: 1.0 / cell, u_max: (nx - 1) as f64 - 1e-9, v_max: (ny - 1) as f64 - 1e-9, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, h_max }
     }
 
+    #[inline(always)]
     fn cell_coords(&self, x: f64, y: f64) -> (usize, usize, f64, f64) {
-        let u = ((x - self.x0) / self.cell).clamp(0.0, (self.nx - 1) as f64 - 1e-9);
-        let v = ((y - self.y0) / self.cell).clamp(0.0, (self.ny - 1) as f64 - 1e-9);
-        let (i, j) = (u.floor() as usize, v.floor() as usize);
+        let u = ((x - self.x0) * self.inv_cell).clamp(0.0, self.u_max);
+        let v = ((y - self.y0) * self.inv_cell).clamp(0.0, self.v_max);
+        // Truncation is floor here (u, v >= 0) and avoids a libm call.
+        let (i, j) = (u as usize, v as usize);
         (i, j, u - i as f64, v - j as f64)
     }
 
     /// Bilinear height (clamped to the raster's edge outside it).
-    #[inline]
+    #[inline(always)]
     pub fn height(&self, x: f64, y: f64) -> f64 {
         let (i, j, fu, fv) = self.cell_coords(x, y);
         let c = j * self.nx + i;
@@ -196,11 +202,12 @@ impl Ground {
 
     /// Nearest road (main or cross street) to (x, y), if within ~22 m.
     pub fn road_coords(&self, x: f64, y: f64) -> Option<RoadCoords> {
-        let u = ((x - self.x0) / self.cell).round();
-        let v = ((y - self.y0) / self.cell).round();
+        let u = (x - self.x0) / self.cell + 0.5;
+        let v = (y - self.y0) / self.cell + 0.5;
         if u < 0.0 || v < 0.0 || u >= self.nx as f64 || v >= self.ny as f64 {
             return None;
         }
+        // Truncating u + 0.5 >= 0 rounds to the nearest cell centre.
         let idx = self.nearest[v as usize * self.nx + u as usize];
         if idx == u32::MAX {
             return None;
@@ -269,8 +276,8 @@ impl Ground {
 
     /// Slope bound valid within one tile width of (x, y).
     fn local_slope(&self, x: f64, y: f64) -> f64 {
-        let u = ((x - self.x0) / (self.cell * TILE as f64)).floor().clamp(0.0, (self.tiles_x - 1) as f64);
-        let v = ((y - self.y0) / (self.cell * TILE as f64)).floor().clamp(0.0, (self.tiles_y - 1) as f64);
+        let u = ((x - self.x0) / (self.cell * TILE as f64)).clamp(0.0, (self.tiles_x - 1) as f64);
+        let v = ((y - self.y0) / (self.cell * TILE as f64)).clamp(0.0, (self.tiles_y - 1) as f64);
         self.tile_slope[v as usize * self.tiles_x + u as usize] as f64
     }
 

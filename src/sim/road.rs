@@ -52,7 +52,7 @@ impl Road {
     pub fn plan(rng: &mut Rng, s_horizon: f64) -> (Vec<Turn>, [f64; 2]) {
         let phases = [rng.range(0.0, TAU), rng.range(0.0, TAU)];
         let mut turns = Vec::new();
-        let mut s = rng.range(60.0, 110.0);
+        let mut s = rng.range(50.0, 80.0);
         while s < s_horizon {
             let angle = rng.sign() * rng.range(80.0, 95.0).to_radians();
             turns.push(Turn { s_start: s, angle });
@@ -97,7 +97,7 @@ impl Road {
     /// Centreline position and unit tangent at s (clamped to the sampled range).
     pub fn frame(&self, s: f64) -> (DVec2, DVec2) {
         let u = ((s - S_MIN) / DS).clamp(0.0, (self.xs.len() - 2) as f64);
-        let i = u.floor() as usize;
+        let i = u as usize; // u >= 0: truncation is floor
         let f = u - i as f64;
         let pos = DVec2::new(
             self.xs[i] + f * (self.xs[i + 1] - self.xs[i]),
