@@ -72,7 +72,12 @@ fn simulate_street(cfg: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
         progress(k + 1, cfg.frames);
     }
     let t0_inv = street.lidar_poses[0].inverse();
-    let poses: Vec<DAffine3> = street.lidar_poses[..cfg.frames].iter().map(|t| t0_inv * *t).collect();
+    // Frame 0 is exactly identity (not T0^-1 T0 with rounding).
+    let poses: Vec<DAffine3> = street.lidar_poses[..cfg.frames]
+        .iter()
+        .enumerate()
+        .map(|(k, t)| if k == 0 { DAffine3::IDENTITY } else { t0_inv * *t })
+        .collect();
     let tr = velo_to_cam();
     let cam: Vec<DAffine3> = poses.iter().map(|p| tr * *p * tr.inverse()).collect();
     write_poses(&out.join("poses.txt"), &poses)?;
