@@ -1,0 +1,47 @@
+"""One scene-flow pass of the Python reference on a KITTI pair, as `halflow flow`
+prepares it (network frame, 0 < z < 35 m, ground y < -1.35 removed, seeded
+sampling, synthetic weights seed 1). Used to time the reference against the
+Rust engine on the same pair (scripts/compare-reference.sh).
+
+python python/scripts/flow_pair.py data/kitti-00/000000.bin data/kitti-00/000001.bin [--iters 3]
+"""
+import argparse
+import time
+
+import numpy as np
+
+import halflow_ref as h
+from halflow_ref.network import preset as get_preset
+from halflow_ref.random_weights import random_weights
+
+
+def load_net(path):
+    v = np.fromfile(path, dtype="<f4").reshape(-1, 4)[:, :3]
+    p = v[:, [1, 2, 0]]  # velodyne (x, y, z) -> network (y, z, x)
+    keep = (p[:, 2] > 0) & (p[:, 2] < 35) & (p[:, 1] >= -1.35)
+    return p[keep]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("pc1")
+    ap.add_argument("pc2")
+    ap.add_argument("--preset", default="ft3d")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--iters", type=int, default=1)
+    a = ap.parse_args()
+    w = random_weights(1)
+    p1, p2 = load_net(a.pc1), load_net(a.pc2)
+    n = get_preset(a.preset).n
+    times = []
+    for _ in range(a.iters):
+        t = time.perf_counter()
+        s1, s2, _, _ = h.prepare(p1, p2, n, a.seed)
+        out = h.forward(s1, s2, w, a.preset)
+        times.append(time.perf_counter() - t)
+    print(f"python reference: {len(p1)}/{len(p2)} points, per pair median {np.median(times):.3f} s "
+          f"(min {min(times):.3f}, max {max(times):.3f}, {len(times)} runs); |flow_l0| mean {np.linalg.norm(out['flow_l0'], axis=1).mean():.4f} m")
+
+
+if __name__ == "__main__":
+    main()
