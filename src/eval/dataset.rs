@@ -13,14 +13,7 @@ use npyz::NpyFile;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-/// Coordinate frame of loaded points.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Frame {
-    /// x left, y up, z forward (what the network and the metrics use).
-    Network,
-    /// KITTI Velodyne: x forward, y left, z up.
-    Velodyne,
-}
+pub use crate::io::Frame;
 
 /// One evaluation pair: PC1, PC2 and the ground-truth flow of every PC1 point.
 #[derive(Clone, Debug, PartialEq)]
@@ -45,7 +38,7 @@ impl PairData {
             rot(&mut self.pc1);
             rot(&mut self.pc2);
             rot(&mut self.flow);
-            self.frame = Frame::Network;
+            self.frame = Frame::Net;
         }
         self
     }
@@ -75,7 +68,7 @@ impl PairSource {
                     return Err(Error::file(pc2, format!("{} rows but pc1.npy has {}", b.len(), a.len())));
                 }
                 let flow = a.iter().zip(&b).map(|(p, q)| [q[0] - p[0], q[1] - p[1], q[2] - p[2]]).collect();
-                Ok(PairData { name: name.clone(), pc1: a, pc2: b, flow, valid: None, pc2_corresponds: true, frame: Frame::Network })
+                Ok(PairData { name: name.clone(), pc1: a, pc2: b, flow, valid: None, pc2_corresponds: true, frame: Frame::Net })
             }
             PairSource::Npz { name, path } => load_npz(name, path),
             PairSource::Simulated { name, scan1, scan2, flow } => {
@@ -115,11 +108,9 @@ fn points_from_npy<R: Read>(npy: NpyFile<R>, path: &Path) -> Result<Vec<[f32; 3]
     Ok((0..rows).map(|i| [at(i, 0) as f32, at(i, 1) as f32, at(i, 2) as f32]).collect())
 }
 
-/// Points of an `.npy` file of shape (N, ≥3), float32 or float64.
+/// Points of an `.npy` file of shape (N, ≥3), float32 or float64 (via [`crate::io::read_cloud`]).
 pub fn read_npy_points(path: &Path) -> Result<Vec<[f32; 3]>> {
-    let file = std::fs::File::open(path).map_err(io_err(path))?;
-    let npy = NpyFile::new(std::io::BufReader::new(file)).map_err(|e| Error::file(path, format!("not an .npy file: {e}")))?;
-    points_from_npy(npy, path)
+    Ok(crate::io::read_cloud(path)?.points)
 }
 
 fn read_f32s(path: &Path, record: usize) -> Result<Vec<f32>> {
@@ -132,7 +123,7 @@ fn read_f32s(path: &Path, record: usize) -> Result<Vec<f32>> {
 
 /// KITTI Velodyne `.bin` (float32 LE x, y, z, reflectance): the xyz of each point.
 pub fn read_bin_points(path: &Path) -> Result<Vec<[f32; 3]>> {
-    Ok(read_f32s(path, 16)?.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect())
+    Ok(crate::io::read_cloud(path)?.points)
 }
 
 /// Raw float32 LE N×3 (the simulator's `flow/%06d.bin`).
@@ -171,7 +162,7 @@ fn load_npz(name: &str, path: &Path) -> Result<PairData> {
             Some(v)
         }
     };
-    Ok(PairData { name: name.to_string(), pc1, pc2, flow, valid, pc2_corresponds: false, frame: Frame::Network })
+    Ok(PairData { name: name.to_string(), pc1, pc2, flow, valid, pc2_corresponds: false, frame: Frame::Net })
 }
 
 fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {

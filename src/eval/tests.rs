@@ -101,7 +101,7 @@ fn discovers_hplflownet_layout() {
     assert_eq!(pairs.iter().map(|p| p.name()).collect::<Vec<_>>(), ["val/0000000", "val/0000001"]);
     let p = pairs[1].load().unwrap();
     assert_eq!(p.flow, vec![[0.0, 0.0, 1.0]; 2]);
-    assert!(p.pc2_corresponds && p.frame == Frame::Network);
+    assert!(p.pc2_corresponds && p.frame == Frame::Net);
     let empty = tempfile::tempdir().unwrap();
     let msg = discover_pairs(empty.path()).unwrap_err().to_string();
     assert!(msg.contains("no scene-flow pairs found"), "{msg}");
