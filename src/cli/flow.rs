@@ -88,33 +88,54 @@ pub struct Args {
     adapter: Option<String>,
 }
 
-fn read_points(path: &Path) -> Result<Vec<[f32; 3]>> {
-    let mut cloud = io::read_cloud(path)?;
-    let dropped = io::drop_non_finite(&mut cloud);
-    if dropped > 0 {
-        eprintln!("warning: {}: dropped {dropped} points with non-finite coordinates", path.display());
+/// A cloud's finite points and, when some were dropped, the file row of each
+/// (so the output keeps one row per row of the file).
+struct Points {
+    points: Vec<[f32; 3]>,
+    file_rows: usize,
+    rows: Option<Vec<usize>>,
+}
+
+fn read_points(path: &Path) -> Result<Points> {
+    let cloud = io::read_cloud(path)?;
+    let file_rows = cloud.len();
+    let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
+    if cloud.points.iter().all(finite) {
+        return Ok(Points { points: cloud.points, file_rows, rows: None });
     }
-    if cloud.is_empty() {
-        return Err(Error::file(path, "no finite points"));
+    let rows: Vec<usize> = (0..file_rows).filter(|&i| finite(&cloud.points[i])).collect();
+    if rows.is_empty() {
+        return Err(Error::file(path, format!("all {file_rows} points have non-finite (NaN or infinite) coordinates")));
     }
-    Ok(cloud.points)
+    eprintln!("warning: {}: dropped {} of {file_rows} points with non-finite coordinates", path.display(), file_rows - rows.len());
+    let points = rows.iter().map(|&i| cloud.points[i]).collect();
+    Ok(Points { points, file_rows, rows: Some(rows) })
+}
+
+/// Output extensions; the bird's-eye picture is always PNG.
+fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if allowed.contains(&ext.as_str()) {
+        return Ok(());
+    }
+    let list: Vec<String> = allowed.iter().map(|e| format!(".{e}")).collect();
+    Err(Error::file(path, format!("unknown output extension {ext:?} (supported: {})", list.join(", "))))
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let ext = a.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    if !["npy", "bin", "ply"].contains(&ext.as_str()) {
-        return Err(Error::file(&a.output, "output must end in .npy, .bin or .ply"));
-    }
+    check_extension(&a.output, &["npy", "bin", "ply"])?;
     check_writable(&a.output)?;
     if let Some(v) = &a.viz {
+        check_extension(v, &["png"])?;
         check_writable(v)?;
     }
     let preset: Preset = parse_preset(&a.preset)?;
     let weights = load_weights(a.weights.as_deref())?;
     let frame_of = |p: &Path| a.frame.map(Frame::from).unwrap_or_else(|| FrameArg::default_for(p));
     let (frame1, frame2) = (frame_of(&a.pc1), frame_of(&a.pc2));
-    let mut pc1 = read_points(&a.pc1)?;
-    let mut pc2 = read_points(&a.pc2)?;
+    let input1 = read_points(&a.pc1)?;
+    let (mut pc1, file_rows1, rows1) = (input1.points, input1.file_rows, input1.rows);
+    let mut pc2 = read_points(&a.pc2)?.points;
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
@@ -145,14 +166,21 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!(
             "kept {} of {} PC1 points ({} from the network in {} pass(es), {} interpolated); {:.2?}",
             d.kept,
-            pc1.len(),
+            file_rows1,
             d.from_network,
             d.passes.len(),
             d.interpolated,
             t.elapsed()
         );
-        if d.kept < preset.n {
-            eprintln!("warning: {} kept points < {} network points: samples repeat points (shortfall rule)", d.kept, preset.n);
+        let kept2 = pc2.iter().filter(|p| region.keeps(**p)).count();
+        for (name, kept) in [(&a.pc1, d.kept), (&a.pc2, kept2)] {
+            if kept < preset.n {
+                eprintln!(
+                    "warning: {}: {kept} points in the region < {} network points: the sample repeats points (shortfall rule)",
+                    name.display(),
+                    preset.n
+                );
+            }
         }
         (d.flow, d.passes)
     };
@@ -168,12 +196,20 @@ pub fn run(a: Args) -> Result<()> {
     if a.sampled {
         let mut rows: Vec<[f32; 6]> = Vec::new();
         for r in &passes {
-            for (p, f) in r.points.iter().zip(&r.flow) {
-                let (p, f) = (Frame::Net.convert(frame1, *p), Frame::Net.convert(frame1, *f));
+            // PC1's own coordinates of the sampled rows (the engine's are re-centred, off by round-off).
+            for (&row, f) in r.pc1_rows.iter().zip(&r.flow) {
+                let (p, f) = (Frame::Net.convert(frame1, pc1[row]), Frame::Net.convert(frame1, *f));
                 rows.push([p[0], p[1], p[2], f[0], f[1], f[2]]);
             }
         }
         super::common::write_rows(&a.output, &rows, 6, frame1)?;
+    } else if !a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply")) && rows1.is_some() {
+        // Rows dropped as non-finite get NaN flow, so row i is still the file's row i.
+        let mut full = vec![[f32::NAN; 3]; file_rows1];
+        for (&row, f) in rows1.as_ref().unwrap().iter().zip(&flow) {
+            full[row] = *f;
+        }
+        super::common::write_flow(&a.output, &[], &[], &full, false)?;
     } else {
         let mut pc1_in = pc1.clone();
         Frame::Net.convert_all(frame1, &mut pc1_in);

@@ -90,7 +90,14 @@ pub fn run(a: Args) -> Result<()> {
     let files = scans(&a.dir)?;
     check_writable(&a.output)?;
     let tr = a.calib.as_deref().map(io::read_calib_tr).transpose()?.map(|m| Rigid::from_matrix(&m));
-    let to_out = |p: &[Rigid]| -> Vec<Rigid> { tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_camera_frame(p, tr)) };
+    let to_out = |p: &[Rigid]| -> Vec<Rigid> {
+        let mut out = tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_camera_frame(p, tr));
+        // The first pose is the identity in any frame; conjugating it leaves ~1e-8 round-off.
+        if let Some(first) = out.first_mut() {
+            *first = Rigid::identity();
+        }
+        out
+    };
     let from_out = |p: &[Rigid]| -> Vec<Rigid> { tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_sensor_frame(p, tr)) };
     let solver = match a.solver {
         SolverArg::Plain => Solver::Plain,

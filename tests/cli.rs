@@ -1,0 +1,396 @@
+//! The `halflow` binary end to end: bad inputs fail with one `error:` line
+//! and leave no output behind; `flow`, `odometry`, `eval`, `convert` and
+//! `info` work on real scans and the official-graph fixture (lavapipe is
+//! enough; each network run costs a few seconds in debug builds).
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use halflow::rng::SplitMix64;
+
+fn halflow(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_halflow")).args(args).current_dir(cwd).output().expect("cannot start halflow")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn assert_ok(o: &Output, what: &str) {
+    assert!(o.status.success(), "{what} failed ({:?}):\n{}", o.status, stderr(o));
+}
+
+/// The repo's KITTI scans `data/kitti-00/00000N.bin`.
+fn kitti(n: u32) -> String {
+    format!("{}/data/kitti-00/{n:06}.bin", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `shared/fixtures/<rel>` beside the repo (main) or two levels up (worktrees).
+fn fixture(rel: &str) -> PathBuf {
+    for base in [concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/"), concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/fixtures/")] {
+        let p = Path::new(base).join(rel);
+        if p.exists() {
+            return p;
+        }
+    }
+    panic!("fixture {rel} not found beside the repository");
+}
+
+fn names(dir: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()
+}
+
+/// Runs `halflow flow ARGS -o out` in `dir` and checks the failure contract:
+/// non-zero exit, exactly one stderr line, starting `error:`, naming
+/// `names_file` and containing `cause`; the output and no temp file left.
+fn assert_clean_failure(dir: &Path, args: &[&str], output: &str, names_file: &str, cause: &str) {
+    let before = names(dir);
+    let o = halflow(args, dir);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{args:?} succeeded:\n{err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{args:?}: expected one stderr line, got:\n{err}");
+    assert!(lines[0].starts_with("error: "), "{args:?}: {err}");
+    assert!(lines[0].contains(names_file), "{args:?}: does not name {names_file}: {err}");
+    assert!(lines[0].to_lowercase().contains(&cause.to_lowercase()), "{args:?}: cause {cause:?} missing: {err}");
+    assert!(!dir.join(output).exists(), "{args:?}: left {output} behind");
+    assert_eq!(names(dir), before, "{args:?}: files appeared or vanished");
+}
+
+/// KITTI-format records x, y, z, reflectance.
+fn write_bin(path: &Path, points: &[[f32; 3]]) {
+    let rec: Vec<f32> = points.iter().flat_map(|p| [p[0], p[1], p[2], 0.0]).collect();
+    std::fs::write(path, bytemuck::cast_slice(&rec)).unwrap();
+}
+
+fn read_bin_points(path: &str) -> Vec<[f32; 3]> {
+    let bytes = std::fs::read(path).unwrap();
+    bytemuck::cast_slice::<u8, f32>(&bytes).chunks_exact(4).map(|r| [r[0], r[1], r[2]]).collect()
+}
+
+fn read_npy(path: &Path) -> (Vec<u64>, Vec<f32>) {
+    let npy = npyz::NpyFile::new(std::fs::File::open(path).unwrap()).unwrap();
+    let shape = npy.shape().to_vec();
+    (shape, npy.into_vec::<f32>().unwrap())
+}
+
+fn write_npy(path: &Path, rows: &[[f32; 3]]) {
+    halflow::io::write_npy_f32(path, rows).unwrap();
+}
+
+/// "kept K of N PC1 points" from `flow`'s report.
+fn kept_count(err: &str) -> usize {
+    let line = err.lines().find(|l| l.starts_with("kept ")).unwrap_or_else(|| panic!("no 'kept' line in:\n{err}"));
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+fn finite_rows(v: &[f32]) -> usize {
+    v.chunks_exact(3).filter(|r| r.iter().all(|x| x.is_finite())).count()
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let reader = png::Decoder::new(std::fs::File::open(path).unwrap()).read_info().unwrap();
+    let info = reader.info();
+    (info.width, info.height)
+}
+
+// ---------------------------------------------------------------- bad inputs
+
+#[test]
+fn flow_missing_input_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    assert_clean_failure(dir.path(), &["flow", "missing.bin", &kitti(1), "-o", "out.npy"], "out.npy", "missing.bin", "no such file");
+}
+
+#[test]
+fn flow_empty_input_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("empty.bin"), b"").unwrap();
+    assert_clean_failure(dir.path(), &["flow", "empty.bin", &kitti(1), "-o", "out.npy"], "out.npy", "empty.bin", "no points");
+}
+
+#[test]
+fn flow_bin_of_odd_size_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("odd.bin"), vec![0u8; 1001]).unwrap();
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), "odd.bin", "-o", "out.npy"], "out.npy", "odd.bin", "not a multiple of 16");
+}
+
+#[test]
+fn flow_all_nan_input_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    write_bin(&dir.path().join("nan.bin"), &[[f32::NAN, 0.0, 1.0], [0.0, f32::INFINITY, 1.0], [f32::NAN; 3]]);
+    assert_clean_failure(dir.path(), &["flow", "nan.bin", &kitti(1), "-o", "out.npy"], "out.npy", "nan.bin", "non-finite");
+}
+
+#[test]
+fn flow_unknown_input_extension_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("cloud.xyz"), b"1 2 3\n").unwrap();
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), "cloud.xyz", "-o", "out.npy"], "out.npy", "cloud.xyz", "extension");
+}
+
+#[test]
+fn flow_output_in_missing_folder_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "nodir/out.npy"], "nodir", "nodir/out.npy", "does not exist");
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--viz", "nodir/v.png"], "out.npy", "nodir/v.png", "does not exist");
+}
+
+#[test]
+fn flow_output_in_read_only_folder_fails_cleanly() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let ro = dir.path().join("ro");
+    std::fs::create_dir(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    // Root (and CAP_DAC_OVERRIDE) writes anyway: nothing to test then.
+    if std::fs::write(ro.join("probe"), b"").is_ok() {
+        eprintln!("skipped: this user can write into a read-only folder");
+        return;
+    }
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "ro/out.npy"], "ro/out.npy", "ro/out.npy", "cannot write");
+    assert!(names(&ro).is_empty());
+}
+
+#[test]
+fn flow_weights_not_safetensors_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("w.safetensors"), b"this is not a weights file").unwrap();
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "w.safetensors"], "out.npy", "w.safetensors", "safetensors");
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "none.safetensors"], "out.npy", "none.safetensors", "no such file");
+}
+
+#[test]
+fn flow_unknown_output_extension_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.txt"], "out.txt", "out.txt", ".npy, .bin, .ply");
+    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--viz", "v.jpg"], "v.jpg", "v.jpg", ".png");
+}
+
+#[test]
+fn convert_missing_checkpoint_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = halflow(&["convert", "nothere.ckpt", "-o", "w.safetensors"], dir.path());
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: ") && err.contains("nothere.ckpt"), "{err}");
+    assert!(names(dir.path()).is_empty(), "left {:?}", names(dir.path()));
+}
+
+// ------------------------------------------------------------- flow works
+
+#[test]
+fn flow_help_has_examples() {
+    let o = halflow(&["flow", "--help"], Path::new("."));
+    assert_ok(&o, "flow --help");
+    assert!(stdout(&o).contains("Examples"));
+}
+
+/// One pair, every output kind: .npy (+ PNG), the same again (determinism),
+/// .bin, .ply and --sampled.
+#[test]
+fn flow_on_kitti_pair_writes_every_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (pc1, pc2) = (kitti(0), kitti(1));
+    let rows = read_bin_points(&pc1).len();
+    assert_eq!(rows, 124668);
+
+    let o = halflow(&["flow", &pc1, &pc2, "-o", "a.npy", "--viz", "a.png"], d);
+    assert_ok(&o, "flow .npy");
+    let kept = kept_count(&stderr(&o));
+    let (shape, flow) = read_npy(&d.join("a.npy"));
+    assert_eq!(shape, [rows as u64, 3]);
+    assert_eq!(finite_rows(&flow), kept);
+    assert!(kept > 2048 && kept < rows, "kept {kept}");
+    // Rows are all-finite or all-NaN.
+    assert!(flow.chunks_exact(3).all(|r| r.iter().all(|v| v.is_finite()) || r.iter().all(|v| v.is_nan())));
+    assert_eq!(png_size(&d.join("a.png")), (1600, 1600));
+
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "b.npy"], d), "flow again");
+    assert_eq!(std::fs::read(d.join("a.npy")).unwrap(), std::fs::read(d.join("b.npy")).unwrap(), "same seed, different output");
+
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "a.bin"], d), "flow .bin");
+    let raw = std::fs::read(d.join("a.bin")).unwrap();
+    assert_eq!(bytemuck::cast_slice::<u8, f32>(&raw).iter().map(|v| v.to_bits()).collect::<Vec<_>>(), flow.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "a.ply"], d), "flow .ply");
+    let ply = halflow::io::read_cloud(&d.join("a.ply")).unwrap();
+    assert_eq!(ply.len(), kept, "the .ply holds PC1 + flow of the kept rows");
+
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "s.npy", "--sampled"], d), "flow --sampled");
+    let (shape, sampled) = read_npy(&d.join("s.npy"));
+    assert_eq!(shape, [2048, 6]);
+    // Each sampled row is a PC1 point with the flow the dense output gave its row.
+    let index: std::collections::HashMap<[u32; 3], usize> = read_bin_points(&pc1).iter().enumerate().map(|(i, p)| (p.map(f32::to_bits), i)).collect();
+    for r in sampled.chunks_exact(6) {
+        let row = index[&[r[0], r[1], r[2]].map(f32::to_bits)];
+        assert_eq!(&flow[row * 3..row * 3 + 3], &r[3..6]);
+    }
+    let left: Vec<String> = names(d).into_iter().filter(|n| n.starts_with('.')).collect();
+    assert!(left.is_empty(), "temp files left: {left:?}");
+}
+
+#[test]
+fn flow_drops_non_finite_points_and_keeps_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut pts = read_bin_points(&kitti(0));
+    let mut bad = 0;
+    for (i, p) in pts.iter_mut().enumerate() {
+        if i % 10 == 3 {
+            p[0] = f32::NAN;
+            bad += 1;
+        } else if i % 97 == 5 {
+            p[2] = f32::NEG_INFINITY;
+            bad += 1;
+        }
+    }
+    write_bin(&dir.path().join("nan.bin"), &pts);
+    let o = halflow(&["flow", "nan.bin", &kitti(1), "-o", "out.npy"], dir.path());
+    assert_ok(&o, "flow with NaN points");
+    let err = stderr(&o);
+    assert!(err.lines().any(|l| l.starts_with("warning: nan.bin") && l.contains(&format!("dropped {bad} "))), "{err}");
+    let (shape, flow) = read_npy(&dir.path().join("out.npy"));
+    assert_eq!(shape, [pts.len() as u64, 3], "one row per row of the file");
+    assert_eq!(finite_rows(&flow), kept_count(&err));
+    for (p, f) in pts.iter().zip(flow.chunks_exact(3)) {
+        if !p.iter().all(|v| v.is_finite()) {
+            assert!(f[0].is_nan());
+        }
+    }
+}
+
+#[test]
+fn flow_with_fewer_points_than_the_preset_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = SplitMix64::new(3);
+    let mut u = |a: f32, b: f32| a + (b - a) * rng.next_f64() as f32;
+    // Velodyne frame, all inside the region: x forward 2..30 m, z above the ground.
+    let few: Vec<[f32; 3]> = (0..3000).map(|_| [u(2.0, 30.0), u(-10.0, 10.0), u(-1.0, 1.5)]).collect();
+    write_bin(&dir.path().join("few.bin"), &few);
+    let o = halflow(&["flow", "few.bin", &kitti(1), "-o", "out.npy"], dir.path());
+    assert_ok(&o, "flow with 3000 points");
+    let err = stderr(&o);
+    assert!(err.lines().any(|l| l.starts_with("warning: few.bin") && l.contains("shortfall")), "{err}");
+    let (shape, flow) = read_npy(&dir.path().join("out.npy"));
+    assert_eq!(shape, [3000, 3]);
+    assert_eq!(finite_rows(&flow), 3000);
+}
+
+/// CLI + convert + engine: the official graph's flow, fed as given.
+#[test]
+fn flow_as_given_matches_the_official_graph() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tf = fixture("official-graph-ft3d/weights-tfnames.safetensors");
+    assert_ok(&halflow(&["convert", tf.to_str().unwrap(), "-o", "w.safetensors"], d), "convert");
+    let (pc1, pc2) = (fixture("official-graph-ft3d/pc1.npy"), fixture("official-graph-ft3d/pc2.npy"));
+    let args = ["flow", pc1.to_str().unwrap(), pc2.to_str().unwrap(), "--as-given", "--frame", "net", "--no-region", "--weights", "w.safetensors", "-o", "g.npy"];
+    assert_ok(&halflow(&args, d), "flow --as-given");
+    let (shape, flow) = read_npy(&d.join("g.npy"));
+    assert_eq!(shape, [8192, 3]);
+    let mut npz = npyz::npz::NpzArchive::open(fixture("official-graph-ft3d/expected.npz")).unwrap();
+    let expected: Vec<f32> = npz.by_name("flow_l0").unwrap().unwrap().into_vec().unwrap();
+    assert_eq!(expected.len(), 2048 * 3);
+    let worst = flow[..2048 * 3].iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    assert!(worst < 1e-4, "max |flow - expected| = {worst}");
+    assert!(flow[2048 * 3..].iter().all(|v| v.is_nan()));
+}
+
+/// 10 M points (random within 30 m) as PC1: the dense interpolation must
+/// scale (a grid 3-NN; brute force took minutes with several passes).
+#[test]
+fn flow_on_ten_million_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 10_000_000;
+    let mut rng = SplitMix64::new(11);
+    let rec: Vec<f32> = (0..n)
+        .flat_map(|_| {
+            let mut u = |a: f64, b: f64| (a + (b - a) * rng.next_f64()) as f32;
+            [u(-30.0, 30.0), u(-30.0, 30.0), u(-3.0, 3.0), 0.0]
+        })
+        .collect();
+    std::fs::write(dir.path().join("big.bin"), bytemuck::cast_slice(&rec)).unwrap();
+    drop(rec);
+    let o = halflow(&["flow", "big.bin", &kitti(1), "-o", "big.npy"], dir.path());
+    assert_ok(&o, "flow on 10 M points");
+    let (shape, flow) = read_npy(&dir.path().join("big.npy"));
+    assert_eq!(shape, [n as u64, 3]);
+    assert_eq!(finite_rows(&flow), kept_count(&stderr(&o)));
+}
+
+// ------------------------------------------------------- other subcommands
+
+fn read_poses(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path).unwrap().lines().map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect()).collect()
+}
+
+#[test]
+fn odometry_on_fixture_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let seq = fixture("kitti-odometry-00");
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+    let (calib, gt) = (s(&seq.join("calib.txt")), s(&seq.join("poses.txt")));
+    let o = halflow(&["odometry", &s(&seq), "--calib", &calib, "--gt", &gt, "-o", "poses.txt", "--plot", "traj.png"], d);
+    assert_ok(&o, "odometry");
+    let poses = read_poses(&d.join("poses.txt"));
+    assert_eq!(poses.len(), 4);
+    assert!(poses.iter().all(|p| p.len() == 12));
+    assert_eq!(poses[0], [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    assert!(poses.iter().flatten().all(|v| v.is_finite()));
+    assert!(stdout(&o).contains("NOT the KITTI metric"), "{}", stdout(&o));
+    let (w, h) = png_size(&d.join("traj.png"));
+    assert!(w > 100 && h > 100);
+
+    let o = halflow(&["odometry", &s(&seq), "--solver", "plain", "-o", "plain.txt"], d);
+    assert_ok(&o, "odometry --solver plain");
+    let plain = read_poses(&d.join("plain.txt"));
+    assert_eq!(plain.len(), 4);
+    assert!(plain.iter().flatten().all(|v| v.is_finite()));
+}
+
+#[test]
+fn eval_on_tiny_hplflownet_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let mut rng = SplitMix64::new(5);
+    for (k, shift) in [[0.1f32, 0.0, 0.5], [-0.2, 0.05, 1.0]].iter().enumerate() {
+        let pair = data.join(format!("{k:07}"));
+        std::fs::create_dir_all(&pair).unwrap();
+        let mut u = |a: f32, b: f32| a + (b - a) * rng.next_f64() as f32;
+        // Network frame, in front of the camera: x left, y up, z forward.
+        let pc1: Vec<[f32; 3]> = (0..9000).map(|_| [u(-10.0, 10.0), u(-1.0, 2.0), u(3.0, 30.0)]).collect();
+        let pc2: Vec<[f32; 3]> = pc1.iter().map(|p| [p[0] + shift[0], p[1] + shift[1], p[2] + shift[2]]).collect();
+        write_npy(&pair.join("pc1.npy"), &pc1);
+        write_npy(&pair.join("pc2.npy"), &pc2);
+    }
+    let o = halflow(&["eval", data.to_str().unwrap(), "--json", "m.json"], dir.path());
+    assert_ok(&o, "eval");
+    let table = stdout(&o);
+    for col in ["EPE3D", "Acc3D", "Outliers3D", "EPE2D"] {
+        assert!(table.contains(col), "{col} missing:\n{table}");
+    }
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("m.json")).unwrap()).unwrap();
+    assert_eq!(json["pairs"], 2, "{json}");
+    assert_eq!(json["per_pair"].as_array().map(Vec::len), Some(2), "{json}");
+    let epe = json["mean"]["epe3d"].as_f64().unwrap_or_else(|| panic!("no mean EPE3D: {json}"));
+    assert!(epe.is_finite() && epe >= 0.0, "{json}");
+}
+
+#[test]
+fn info_lists_an_adapter() {
+    let o = halflow(&["info"], Path::new("."));
+    assert_ok(&o, "info");
+    let out = stdout(&o);
+    let n: usize = out.lines().next().and_then(|l| l.strip_prefix("adapters (")).and_then(|l| l.strip_suffix("):")).unwrap().parse().unwrap();
+    assert!(n >= 1, "{out}");
+    assert!(out.contains("chosen: "), "{out}");
+}
