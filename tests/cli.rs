@@ -163,7 +163,13 @@ fn flow_weights_not_safetensors_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("w.safetensors"), b"this is not a weights file").unwrap();
     assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "w.safetensors"], "out.npy", "w.safetensors", "safetensors");
-    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "none.safetensors"], "out.npy", "none.safetensors", "no such file");
+    assert_clean_failure(
+        dir.path(),
+        &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "none.safetensors"],
+        "out.npy",
+        "none.safetensors",
+        "no such file",
+    );
 }
 
 #[test]
@@ -292,7 +298,8 @@ fn flow_as_given_matches_the_official_graph() {
     let tf = fixture("official-graph-ft3d/weights-tfnames.safetensors");
     assert_ok(&halflow(&["convert", tf.to_str().unwrap(), "-o", "w.safetensors"], d), "convert");
     let (pc1, pc2) = (fixture("official-graph-ft3d/pc1.npy"), fixture("official-graph-ft3d/pc2.npy"));
-    let args = ["flow", pc1.to_str().unwrap(), pc2.to_str().unwrap(), "--as-given", "--frame", "net", "--no-region", "--weights", "w.safetensors", "-o", "g.npy"];
+    let args =
+        ["flow", pc1.to_str().unwrap(), pc2.to_str().unwrap(), "--as-given", "--frame", "net", "--no-region", "--weights", "w.safetensors", "-o", "g.npy"];
     assert_ok(&halflow(&args, d), "flow --as-given");
     let (shape, flow) = read_npy(&d.join("g.npy"));
     assert_eq!(shape, [8192, 3]);
@@ -393,4 +400,70 @@ fn info_lists_an_adapter() {
     let n: usize = out.lines().next().and_then(|l| l.strip_prefix("adapters (")).and_then(|l| l.strip_suffix("):")).unwrap().parse().unwrap();
     assert!(n >= 1, "{out}");
     assert!(out.contains("chosen: "), "{out}");
+}
+
+// ------------------------------------------------------------ measurement
+
+fn stats(mut v: Vec<f32>) -> String {
+    v.sort_by(f32::total_cmp);
+    let mean = v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    format!("n {}, mean {mean:.4} m, median {:.4} m, p95 {:.4} m", v.len(), at(0.5), at(0.95))
+}
+
+/// The error dense-flow interpolation adds, against the network's own flow:
+/// two passes with different seeds over the KITTI pair; on rows pass B fed
+/// to the network but pass A did not, B's flow vs A's 3-NN interpolation;
+/// on rows both fed, A vs B (the sampling noise floor). With the synthetic
+/// default weights the numbers are only indicative.
+/// `cargo test --test cli -- --ignored --nocapture interpolation_error`
+#[test]
+#[ignore]
+fn interpolation_error_against_the_network() {
+    use halflow::io::Frame;
+    use halflow::scan_flow::Region;
+    use halflow::{Engine, EngineOptions};
+    let load = |n| {
+        let mut p = read_bin_points(&kitti(n));
+        Frame::Velodyne.convert_all(Frame::Net, &mut p);
+        p.into_iter().filter(|p| Region::LIDAR.keeps(*p)).collect::<Vec<_>>()
+    };
+    let (pc1, pc2) = (load(0), load(1));
+    let official = halflow::weights::convert_checkpoint(&fixture("official-graph-ft3d/weights-tfnames.safetensors")).unwrap();
+    for (name, weights) in [("default synthetic", halflow::default_weights()), ("official-graph fixture (synthetic)", official)] {
+        println!("weights: {name}");
+        measure_interpolation(&Engine::new(&weights, &EngineOptions::default()).unwrap(), &pc1, &pc2);
+    }
+}
+
+fn measure_interpolation(engine: &halflow::Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]]) {
+    use halflow::scan_flow::{interpolate3, Nearest3};
+    use halflow::{FlowOptions, Sampling};
+    let run = |seed| engine.flow(pc1, pc2, &FlowOptions { sampling: Sampling::Random { seed }, all_levels: false }).unwrap();
+    let (a, b) = (run(0), run(1));
+    let by_row = |r: &halflow::FlowResult| -> std::collections::HashMap<usize, [f32; 3]> { r.pc1_rows.iter().copied().zip(r.flow.iter().copied()).collect() };
+    let (fa, fb) = (by_row(&a), by_row(&b));
+    let sources: Vec<([f32; 3], [f32; 3])> = a.points.iter().copied().zip(a.flow.iter().copied()).collect();
+    let norm = |d: [f32; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let diff = |x: [f32; 3], y: [f32; 3]| norm([x[0] - y[0], x[1] - y[1], x[2] - y[2]]);
+    let mut interp = Vec::new();
+    let mut noise = Vec::new();
+    for (row, f) in &fb {
+        match fa.get(row) {
+            Some(g) => noise.push(diff(*f, *g)),
+            None => interp.push(diff(*f, interpolate3(&sources, pc1[*row]))),
+        }
+    }
+    println!("{} PC1 points in the region; flow magnitude (pass B): {}", pc1.len(), stats(b.flow.iter().map(|f| norm(*f)).collect()));
+    println!("interpolated (A, 3-NN) vs network (B), rows only B saw: {}", stats(interp));
+    println!("network A vs network B, rows both saw (noise floor): {}", stats(noise));
+
+    let t = std::time::Instant::now();
+    let brute: Vec<[f32; 3]> = pc1.iter().map(|q| interpolate3(&sources, *q)).collect();
+    let t_brute = t.elapsed();
+    let t = std::time::Instant::now();
+    let grid = Nearest3::new(&sources);
+    let fast: Vec<[f32; 3]> = pc1.iter().map(|q| grid.interpolate(*q)).collect();
+    println!("3-NN over {} queries, {} sources, one thread: brute force {t_brute:.2?}, grid {:.2?}", pc1.len(), sources.len(), t.elapsed());
+    assert_eq!(brute, fast);
 }
