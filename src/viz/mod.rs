@@ -11,8 +11,7 @@ mod trajectory;
 pub use bird_eye::{bird_eye_flow, BirdEyeOptions, FLOWED_COLOR, PC1_COLOR, PC2_COLOR};
 pub use trajectory::{trajectory_plot, TrajectoryOptions, EST_COLOR, GT_COLOR};
 
-use crate::{Error, Result};
-use std::io::Write;
+use crate::Result;
 use std::path::Path;
 
 pub const WHITE: [u8; 3] = [255, 255, 255];
@@ -81,22 +80,15 @@ impl Image {
 
     /// Write as PNG: to a temp file in the same directory, renamed onto `path` when complete.
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| Error::io(path, e))?;
-        {
-            let mut enc = png::Encoder::new(std::io::BufWriter::new(tmp.as_file_mut()), self.width, self.height);
+        // Through io::atomic_write: temp file + rename, usual file permissions.
+        crate::io::atomic_write(path, |w| {
+            let mut enc = png::Encoder::new(w, self.width, self.height);
             enc.set_color(png::ColorType::Rgb);
             enc.set_depth(png::BitDepth::Eight);
-            let mut w = enc.write_header().map_err(|e| Error::file(path, format!("png: {e}")))?;
-            w.write_image_data(&self.data).map_err(|e| Error::file(path, format!("png: {e}")))?;
-            w.finish().map_err(|e| Error::file(path, format!("png: {e}")))?;
-        }
-        tmp.as_file_mut().flush().map_err(|e| Error::io(path, e))?;
-        tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-        Ok(())
+            let mut pw = enc.write_header().map_err(std::io::Error::other)?;
+            pw.write_image_data(&self.data).map_err(std::io::Error::other)?;
+            pw.finish().map_err(std::io::Error::other)
+        })
     }
 }
 
