@@ -1,11 +1,10 @@
 //! `halflow bench`: per-stage and per-pair time of the network, and device memory.
 
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use halflow::{Engine, EngineOptions, FlowOptions, Result, Sampling};
+use halflow::{FlowOptions, Result, Sampling};
 
-use super::common::{load_weights, parse_preset};
+use super::common::EngineArgs;
 
 #[derive(clap::Args)]
 #[command(after_help = "\
@@ -20,19 +19,14 @@ region) when found, else a seeded synthetic pair. Per-pair time is end to end
 timed by submitting each kernel on its own (wall time, so they add submit
 overhead and sum to more than the pair time).")]
 pub struct Args {
-    #[arg(long, default_value = "ft3d")]
-    preset: String,
+    #[command(flatten)]
+    engine: EngineArgs,
     /// Timed pairs after the warm-up.
     #[arg(long, default_value_t = 10)]
     iters: usize,
-    /// Weights (.safetensors); default: the built-in weights (timing does not depend on them).
-    #[arg(long)]
-    weights: Option<PathBuf>,
     /// Skip the per-stage table.
     #[arg(long)]
     no_stages: bool,
-    #[arg(long)]
-    adapter: Option<String>,
 }
 
 fn input_pair() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, &'static str) {
@@ -58,10 +52,9 @@ fn median(mut v: Vec<Duration>) -> Duration {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let preset = parse_preset(&a.preset)?;
-    let weights = load_weights(a.weights.as_deref())?;
+    let preset = a.engine.preset()?;
     let t = Instant::now();
-    let engine = Engine::new(&weights, &EngineOptions { preset, adapter: a.adapter.clone(), ..Default::default() })?;
+    let engine = a.engine.engine()?;
     let setup = t.elapsed();
     let (pc1, pc2, what) = input_pair();
     let opts = FlowOptions { sampling: Sampling::Random { seed: 0 }, all_levels: false };

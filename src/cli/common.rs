@@ -3,8 +3,10 @@
 use std::path::Path;
 
 use halflow::io::{self, Frame};
+use std::path::PathBuf;
+
 use halflow::weights::Weights;
-use halflow::{Error, Preset, Result};
+use halflow::{Engine, EngineOptions, Error, Preset, Result};
 
 /// Frame names on the command line.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -34,15 +36,34 @@ impl FrameArg {
     }
 }
 
-pub fn parse_preset(s: &str) -> Result<Preset> {
-    Preset::parse(s)
+/// The options every command that runs the network shares.
+#[derive(clap::Args, Clone, Debug)]
+pub struct EngineArgs {
+    /// Weights (.safetensors, weights-format/); default: the built-in weights
+    /// (untrained synthetic until trained weights ship: see `halflow flow --help`).
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// ft3d (8192 points), kitti (16384) or a point count N (N/4 >= 1024).
+    #[arg(long, default_value = "ft3d")]
+    pub preset: String,
+    /// Adapter name substring (default: HALFLOW_ADAPTER, else the best adapter).
+    #[arg(long)]
+    pub adapter: Option<String>,
 }
 
-/// `--weights FILE`, or the built-in default weights.
-pub fn load_weights(path: Option<&Path>) -> Result<Weights> {
-    match path {
-        Some(p) => Weights::load(p),
-        None => Ok(halflow::default_weights()),
+impl EngineArgs {
+    pub fn preset(&self) -> Result<Preset> {
+        Preset::parse(&self.preset)
+    }
+
+    /// Loads the weights and builds the engine.
+    pub fn engine(&self) -> Result<Engine> {
+        let preset = self.preset()?;
+        let weights = match &self.weights {
+            Some(p) => Weights::load(p)?,
+            None => halflow::default_weights(),
+        };
+        Engine::new(&weights, &EngineOptions { preset, adapter: self.adapter.clone(), ..Default::default() })
     }
 }
 

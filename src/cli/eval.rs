@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use halflow::eval::{discover_pairs, flow_metrics, format_summary, format_table, to_json, Camera, EvalSummary, PairResult, Protocol};
-use halflow::{Engine, EngineOptions, Error, FlowOptions, Result, Sampling};
+use halflow::{Error, FlowOptions, Result, Sampling};
 
-use super::common::{check_writable, load_weights, parse_preset};
+use super::common::{check_writable, EngineArgs};
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum ProtocolArg {
@@ -30,6 +30,8 @@ FlowNet3D-style .npz (pos1, pos2, gt or flow), and `halflow simulate` output
 through the network, and scored on the network's points: EPE3D (m), Acc3D
 Strict/Relax, Outliers3D, EPE2D (px), Acc2D, averaged per pair then over pairs.")]
 pub struct Args {
+    #[command(flatten)]
+    engine: EngineArgs,
     /// Dataset folder.
     dir: PathBuf,
     #[arg(long, value_enum, default_value = "ft3d")]
@@ -46,14 +48,8 @@ pub struct Args {
     /// Evaluate at most this many pairs.
     #[arg(long)]
     limit: Option<usize>,
-    #[arg(long)]
-    weights: Option<PathBuf>,
-    #[arg(long, default_value = "ft3d")]
-    preset: String,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    #[arg(long)]
-    adapter: Option<String>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -77,8 +73,7 @@ pub fn run(a: Args) -> Result<()> {
             .map_err(|e| Error::file(p, e.to_string()))?,
         None => Camera::default(),
     };
-    let weights = load_weights(a.weights.as_deref())?;
-    let engine = Engine::new(&weights, &EngineOptions { preset: parse_preset(&a.preset)?, adapter: a.adapter.clone(), ..Default::default() })?;
+    let engine = a.engine.engine()?;
     eprintln!("{} pairs, engine on {}", pairs.len(), engine.gpu().describe());
     let bar = indicatif::ProgressBar::new(pairs.len() as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs, ETA {eta}").unwrap());

@@ -5,9 +5,9 @@ use std::time::Instant;
 
 use halflow::io::{self, Frame};
 use halflow::scan_flow::{dense_flow, Region};
-use halflow::{Engine, EngineOptions, Error, FlowOptions, Preset, Result, Sampling};
+use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
-use super::common::{check_writable, load_weights, parse_preset, FrameArg};
+use super::common::{check_writable, EngineArgs, FrameArg};
 
 #[derive(clap::Args)]
 #[command(after_help = "\
@@ -30,6 +30,8 @@ random-weights.md) until trained weights ship; the flow they give is not
 meaningful. Convert the authors' released checkpoint with `halflow convert`
 and pass it with --weights.")]
 pub struct Args {
+    #[command(flatten)]
+    engine: EngineArgs,
     /// First cloud (.bin KITTI Velodyne, .npy, .ply, .pcd).
     pc1: PathBuf,
     /// Second cloud.
@@ -37,12 +39,6 @@ pub struct Args {
     /// Output file: .npy, .bin or .ply.
     #[arg(short, long, default_value = "flow.npy")]
     output: PathBuf,
-    /// Weights (.safetensors, weights-format/); default: the built-in weights (see below).
-    #[arg(long)]
-    weights: Option<PathBuf>,
-    /// ft3d (8192 points), kitti (16384) or a point count N (N/4 >= 1024).
-    #[arg(long, default_value = "ft3d")]
-    preset: String,
     /// Seed of the random sampling (same seed, same output).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -83,9 +79,6 @@ pub struct Args {
     /// With a .ply output, also write PC1 (blue) and PC2 (green) as layers.
     #[arg(long)]
     ply_layers: bool,
-    /// Adapter name substring (default: HALFLOW_ADAPTER, else the best adapter).
-    #[arg(long)]
-    adapter: Option<String>,
 }
 
 /// A cloud's finite points and, when some were dropped, the file row of each
@@ -129,8 +122,7 @@ pub fn run(a: Args) -> Result<()> {
         check_extension(v, &["png"])?;
         check_writable(v)?;
     }
-    let preset: Preset = parse_preset(&a.preset)?;
-    let weights = load_weights(a.weights.as_deref())?;
+    let preset: Preset = a.engine.preset()?;
     let frame_of = |p: &Path| a.frame.map(Frame::from).unwrap_or_else(|| FrameArg::default_for(p));
     let (frame1, frame2) = (frame_of(&a.pc1), frame_of(&a.pc2));
     let input1 = read_points(&a.pc1)?;
@@ -140,7 +132,7 @@ pub fn run(a: Args) -> Result<()> {
     frame2.convert_all(Frame::Net, &mut pc2);
 
     let t = Instant::now();
-    let engine = Engine::new(&weights, &EngineOptions { preset, adapter: a.adapter.clone(), ..Default::default() })?;
+    let engine = a.engine.engine()?;
     eprintln!("engine on {} ready in {:.2?}", engine.gpu().describe(), t.elapsed());
     let region = if a.no_region || a.as_given {
         Region::ALL

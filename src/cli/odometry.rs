@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 use halflow::io::{self, Frame};
 use halflow::odometry::{self, Rigid, Solver};
 use halflow::scan_flow::{net_to_velodyne, pair_increment, Region};
-use halflow::{Engine, EngineOptions, Error, Result};
+use halflow::{Error, Result};
 
-use super::common::{check_writable, load_weights, parse_preset};
+use super::common::{check_writable, EngineArgs};
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum SolverArg {
@@ -32,6 +32,8 @@ after every pair, so an interrupted run leaves a valid prefix; --resume
 continues from it. With --gt: the KITTI devkit metric (100..800 m), or for
 shorter sequences the same formula over shorter lengths (labelled).")]
 pub struct Args {
+    #[command(flatten)]
+    engine: EngineArgs,
     /// Folder of KITTI Velodyne .bin scans.
     dir: PathBuf,
     /// Output poses (KITTI format).
@@ -48,11 +50,6 @@ pub struct Args {
     plot: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "cauchy")]
     solver: SolverArg,
-    /// Weights (.safetensors); default: the built-in weights.
-    #[arg(long)]
-    weights: Option<PathBuf>,
-    #[arg(long, default_value = "ft3d")]
-    preset: String,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Continue an interrupted run from the poses already in OUTPUT.
@@ -61,8 +58,6 @@ pub struct Args {
     /// Use all points (default: the paper's region, 0 < depth < 35 m, ground removed).
     #[arg(long)]
     no_region: bool,
-    #[arg(long)]
-    adapter: Option<String>,
 }
 
 fn scans(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -109,8 +104,7 @@ pub fn run(a: Args) -> Result<()> {
         increments = odometry::increments_of(&from_out(&done));
         eprintln!("resuming after {} poses", done.len());
     }
-    let weights = load_weights(a.weights.as_deref())?;
-    let engine = Engine::new(&weights, &EngineOptions { preset: parse_preset(&a.preset)?, adapter: a.adapter.clone(), ..Default::default() })?;
+    let engine = a.engine.engine()?;
     let frame_name = if tr.is_some() { "camera 0" } else { "Velodyne" };
     eprintln!("{} scans, engine on {}; poses in the {frame_name} frame", files.len(), engine.gpu().describe());
     let region = if a.no_region { Region::ALL } else { Region::LIDAR };
