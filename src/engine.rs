@@ -101,8 +101,15 @@ impl Engine {
 
     /// Like [`new`](Self::new) on an existing device.
     pub fn with_gpu(gpu: Gpu, weights: &dyn ConvSource, preset: Preset) -> Result<Engine> {
-        let graph = model::build(preset, weights)?;
-        let exec = GpuGraph::new(&gpu, graph)?;
+        let exec = GpuGraph::new(&gpu, model::build(preset, weights)?)?;
+        Ok(Engine { gpu, exec, preset })
+    }
+
+    /// Like [`with_gpu`](Self::with_gpu) with every intermediate readable by
+    /// [`run_raw`](Self::run_raw) (features, cost volumes: names as in
+    /// `tests/golden/README.md`), to locate a mismatch. Uses more memory.
+    pub fn with_gpu_debug(gpu: Gpu, weights: &dyn ConvSource, preset: Preset) -> Result<Engine> {
+        let exec = GpuGraph::new(&gpu, model::build_debug(preset, weights)?)?;
         Ok(Engine { gpu, exec, preset })
     }
 

@@ -107,6 +107,31 @@ fn small_preset_matches_python_reference() {
     check_case(&engine, &golden, &FPS, &FLOWS, 1e-3);
 }
 
+/// Every intermediate the golden file holds, on the debug graph: where a
+/// flow mismatch would start.
+#[test]
+fn ft3d_intermediates_match_python_reference() {
+    let _s = serial();
+    let golden = load_golden(&format!("{GOLDEN}/ft3d.safetensors"));
+    let engine = Engine::with_gpu_debug(gpu(), synthetic_weights(), Preset::FT3D).unwrap();
+    let (pc1, pc2) = (rows3(&golden["pc1"]), rows3(&golden["pc2"]));
+    let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, Sampling::AsGiven).unwrap();
+    let names = [
+        "feat.pc1.l0", "feat.pc2.l0", "feat.pc1.l1", "feat.pc2.l1", "feat.pc1.l2", "feat.pc2.l2", "feat.pc2.l3", "emb_l2", "feat_l3",
+        "feat_l4", "up_l3", "cv_l3", "fine_l3", "up_l2", "cv_l2", "fine_l2", "up_l1", "cv_l1", "fine_l1",
+    ];
+    let out = engine.run_raw(&xyz, &centres0, &names).unwrap();
+    for name in names {
+        let want = &golden[name];
+        let got = out[name].f32().unwrap();
+        assert_eq!(got.len(), want.len(), "{name}");
+        let scale = want.iter().map(|v| v.abs()).fold(0.0f32, f32::max).max(1.0);
+        let max = got.iter().zip(want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        eprintln!("{name}: max abs error {max:.3e} (max |value| {scale:.2})");
+        assert!(max <= 1e-4 * scale, "{name}: max error {max} for values up to {scale}");
+    }
+}
+
 #[test]
 fn ft3d_preset_matches_python_reference_and_repeats_bit_exactly() {
     let _s = serial();
