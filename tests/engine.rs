@@ -9,7 +9,9 @@ use std::sync::{Mutex, OnceLock};
 use halflow::gpu::{Gpu, GpuOptions};
 use halflow::{Engine, FlowOptions, Preset, Sampling, Weights};
 
-const OFFICIAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/official-graph-ft3d");
+mod common;
+use common::rows3;
+
 const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden");
 
 /// Engines need their own `Gpu` (they own it); tests run one engine at a
@@ -45,9 +47,6 @@ fn load_golden(path: &str) -> HashMap<String, Vec<f32>> {
         .collect()
 }
 
-fn rows3(v: &[f32]) -> Vec<[f32; 3]> {
-    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
-}
 
 struct Err {
     max: f32,
@@ -149,39 +148,12 @@ fn ft3d_preset_matches_python_reference_and_repeats_bit_exactly() {
     assert_eq!(a.coarse[2].flow, b.coarse[2].flow);
 }
 
-/// The authors' graph (issue: match the official graph through `convert`).
+/// The authors' graph, through the same conversion as `halflow convert`.
 #[test]
 fn ft3d_matches_the_official_tf_graph() {
     let _s = serial();
-    let weights = halflow::weights::convert_checkpoint(std::path::Path::new(&format!("{OFFICIAL}/weights-tfnames.safetensors"))).unwrap();
-    let engine = Engine::with_gpu(gpu(), &weights, Preset::FT3D).unwrap();
-    let npy = |name: &str| -> Vec<f32> {
-        let bytes = std::fs::read(format!("{OFFICIAL}/{name}")).unwrap();
-        npyz::NpyFile::new(&bytes[..]).unwrap().into_vec::<f32>().unwrap()
-    };
-    let mut golden = HashMap::from([("pc1".to_string(), npy("pc1.npy")), ("pc2".to_string(), npy("pc2.npy"))]);
-    let file = std::fs::File::open(format!("{OFFICIAL}/expected.npz")).unwrap();
-    let mut npz = npyz::npz::NpzArchive::new(std::io::BufReader::new(file)).unwrap();
-    let names: Vec<String> = npz.array_names().map(|s| s.to_string()).collect();
-    for name in names {
-        let arr = npz.by_name(&name).unwrap().unwrap();
-        let v: Vec<f32> = if name.starts_with("fps_idx") {
-            arr.into_vec::<i32>().unwrap().into_iter().map(|x| x as f32).collect()
-        } else {
-            arr.into_vec::<f32>().unwrap()
-        };
-        golden.insert(name, v);
-    }
-    let fps = [
-        ("fps.pc1.l1", "fps_idx.sa1.layer1"),
-        ("fps.pc1.l2", "fps_idx.sa1.layer2"),
-        ("fps.pc2.l1", "fps_idx.sa1.layer1.pc2"),
-        ("fps.pc2.l2", "fps_idx.sa1.layer2.pc2"),
-        ("fps.pc2.l3", "fps_idx.sa1.layer3.pc2"),
-        ("fps.l3_flow", "fps_idx.layer3_flow"),
-        ("fps.l4", "fps_idx.layer4"),
-    ];
-    check_case(&engine, &golden, &fps, &FLOWS, 1e-3);
+    let engine = Engine::with_gpu(gpu(), &common::official_weights(), Preset::FT3D).unwrap();
+    check_case(&engine, &common::official_case(), &common::OFFICIAL_FPS, &FLOWS, 1e-3);
 }
 
 #[test]
