@@ -402,6 +402,16 @@ fn info_lists_an_adapter() {
     assert!(out.contains("chosen: "), "{out}");
 }
 
+#[test]
+fn bench_reports_pair_time_memory_and_stages() {
+    let o = halflow(&["bench", "--iters", "1"], Path::new("."));
+    assert_ok(&o, "bench");
+    let out = stdout(&o);
+    for want in ["per pair     median", "MB intermediates", "sa1.layer0", "flow_embedding_2", "kernel (wall time", "matmul"] {
+        assert!(out.contains(want), "bench output lacks {want:?}:\n{out}");
+    }
+}
+
 // ------------------------------------------------------------ measurement
 
 fn stats(mut v: Vec<f32>) -> String {

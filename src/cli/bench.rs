@@ -17,7 +17,8 @@ Input: the shipped KITTI pair (data/kitti-00, frames 0 and 1, in the paper's
 region) when found, else a seeded synthetic pair. Per-pair time is end to end
 (sampling, upload, all kernels, readback) after one warm-up run; stages are
 timed by submitting each kernel on its own (wall time, so they add submit
-overhead and sum to more than the pair time).")]
+overhead and sum to more than the pair time) unless the adapter has
+timestamp queries: then stages are timed on the device in one submission.")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
@@ -44,6 +45,15 @@ fn input_pair() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, &'static str) {
     let a = cloud();
     let b = a.iter().map(|p| [p[0], p[1], p[2] - 0.9]).collect();
     (a, b, "synthetic")
+}
+
+fn print_table(title: &str, rows: &[(String, Duration)]) {
+    let total: Duration = rows.iter().map(|s| s.1).sum();
+    println!("\n{title:<44} time   share");
+    for (label, d) in rows {
+        println!("  {label:<36} {:>8.2} ms {:>5.1}%", d.as_secs_f64() * 1e3, 100.0 * d.as_secs_f64() / total.as_secs_f64());
+    }
+    println!("  {:<36} {:>8.2} ms", "sum", total.as_secs_f64() * 1e3);
 }
 
 fn median(mut v: Vec<Duration>) -> Duration {
@@ -84,18 +94,14 @@ pub fn run(a: Args) -> Result<()> {
     );
     if !a.no_stages {
         let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, opts.sampling)?;
-        let stages = exec.profile(engine.gpu(), &[("xyz", &xyz), ("centres0", &centres0)])?;
-        let total: Duration = stages.iter().map(|s| s.1).sum();
-        println!("\nstage (kernels submitted one by one)      time   share");
-        for (label, d) in &stages {
-            println!("  {label:<36} {:>8.2} ms {:>5.1}%", d.as_secs_f64() * 1e3, 100.0 * d.as_secs_f64() / total.as_secs_f64());
-        }
-        println!("  {:<36} {:>8.2} ms", "sum", total.as_secs_f64() * 1e3);
-        let by_kind = exec.profile_by_kernel(engine.gpu(), &[("xyz", &xyz), ("centres0", &centres0)])?;
-        println!("\nkernel                                   time   share");
-        for (label, d) in &by_kind {
-            println!("  {label:<36} {:>8.2} ms {:>5.1}%", d.as_secs_f64() * 1e3, 100.0 * d.as_secs_f64() / total.as_secs_f64());
-        }
+        let inputs = [("xyz", &xyz[..]), ("centres0", &centres0[..])];
+        let (stages, how) = match exec.profile_timestamps(engine.gpu(), &inputs)? {
+            Some(s) => (s, "timestamp queries, one submission"),
+            None => (exec.profile(engine.gpu(), &inputs)?, "wall time, kernels submitted one by one"),
+        };
+        print_table(&format!("stage ({how})"), &stages);
+        let by_kind = exec.profile_by_kernel(engine.gpu(), &inputs)?;
+        print_table("kernel (wall time, submitted one by one)", &by_kind);
     }
     Ok(())
 }
