@@ -8,7 +8,8 @@
 //
 // Loop iterations per invocation (Mesa 22.3 silently stops a shader after 65,535),
 // worst case (every source inserted, each shifting the whole list):
-//   L * (1 + ceil(K / 8)) + K + [S > 1] K * (1 + (S - 1) * 7),  L = ceil(ns / S).
+//   L * (1 + ceil(K / 8)) + K + [S > 1] K * (1 + (S - 1) * 7),  L = ceil(ns / S),
+// plus L + 2 * 64 for the histogram pass when K >= 24.
 // The launcher picks S so this stays under 60,000 (ns = 16384, K = 64: S = 4, 38,336).
 
 struct Params {
@@ -32,6 +33,31 @@ const NONE: u32 = 0xffffffffu;
 
 var<private> ld: array<f32, 64>;
 var<private> li: array<u32, 64>;
+
+// Distance histogram: bin = 2 * exponent + top mantissa bit of d, offset so
+// that bin 0 ends at 1.5 * 2^-18 m² and bin 63 holds everything from 2^14 m²
+// up (it never bounds: its upper edge is infinity).
+const HIST_BINS: u32 = 64u;
+const HIST_MIN_K: u32 = 24u; // keep in step with HIST_MIN_K in src/kernels/knn.rs
+const BIN_OFFSET: i32 = 218; // 2 * (127 - 18)
+var<private> hist: array<u32, 64>;
+
+fn dist_bin(d: f32) -> u32 {
+    return u32(clamp(i32(bitcast<u32>(d) >> 22u) - BIN_OFFSET, 0, i32(HIST_BINS) - 1));
+}
+
+// The smallest float above every distance in bin b (b < HIST_BINS - 1).
+fn bin_upper_edge(b: u32) -> f32 {
+    return bitcast<f32>(u32(i32(b) + BIN_OFFSET + 1) << 22u);
+}
+
+fn dist2_to(qp: vec3<f32>, row: u32) -> f32 {
+    let o = row * 3u;
+    let dx = source[o] - qp.x;
+    let dy = source[o + 1u] - qp.y;
+    let dz = source[o + 2u] - qp.z;
+    return dx * dx + dy * dy + dz * dz;
+}
 
 // Partial lists of the workgroup, K entries per invocation (Q * S * K <= 2048: 16 KiB).
 var<workgroup> sh_d: array<f32, 2048>;
@@ -102,16 +128,35 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
         let first = split * p.slice;
         let end = min(first + p.slice, p.ns);
         let sbase = cloud * p.ns;
+        // Pass 1: a histogram of the slice's distances (2 bins per octave)
+        // gives a bound T below which the K nearest must lie. Pass 2 inserts
+        // only sources under T: in random order most early sources would
+        // otherwise enter the list and be pushed out again, and on SIMD
+        // hardware one lane's insertion stalls its neighbours.
+        // Measured on lavapipe: pays off from K = 24 up (K = 64: 1.5x), costs at K = 16.
+        var bound = bitcast<f32>(0x7f800000u);
+        if (K >= HIST_MIN_K) {
+            for (var b = 0u; b < HIST_BINS; b++) {
+                hist[b] = 0u;
+            }
+            for (var j = first; j < end; j++) {
+                hist[dist_bin(dist2_to(qp, sbase + j))] += 1u;
+            }
+            var count = 0u;
+            for (var b = 0u; b < HIST_BINS - 1u; b++) {
+                count += hist[b];
+                if (count >= K) {
+                    bound = bin_upper_edge(b);
+                    break;
+                }
+            }
+        }
         var worst = ld[K - 1u];
         for (var j = first; j < end; j++) {
-            let o = (sbase + j) * 3u;
-            let dx = source[o] - qp.x;
-            let dy = source[o + 1u] - qp.y;
-            let dz = source[o + 2u] - qp.z;
-            let d = dx * dx + dy * dy + dz * dz;
+            let d = dist2_to(qp, sbase + j);
             // An equal distance never enters: every listed index is lower.
             // (Distances must be finite: coordinates below ~1e19.)
-            if (d < worst) {
+            if (d < bound && d < worst) {
                 insert(d, j);
                 worst = ld[K - 1u];
             }

@@ -183,3 +183,15 @@ fn knn_single_source_and_errors() {
     let err = knn(g, KnnShape { batch: 1, nq: 4, ns: 10, k: 2 }, &buf, &buf, &small, &buf).err().expect("short buffer");
     assert!(err.to_string().contains("knn idx"), "{err}");
 }
+
+#[test]
+fn knn_histogram_bound_holds_at_extreme_scales() {
+    // K >= 24 takes the histogram pass: distances below its first bin edge
+    // (2^-18 m²) and above its last (2^14 m²) must still give exact lists.
+    for (seed, scale) in [(41u64, 1e-4f32), (42, 300.0), (43, 1.0)] {
+        let s = KnnShape { batch: 2, nq: 200, ns: 1500, k: 32 };
+        let query: Vec<f32> = random_f32(seed, (s.batch * s.nq * 3) as usize, -1.0, 1.0).iter().map(|v| v * scale).collect();
+        let source: Vec<f32> = random_f32(seed + 1, (s.batch * s.ns * 3) as usize, -1.0, 1.0).iter().map(|v| v * scale).collect();
+        check(s, &query, &source, None);
+    }
+}
