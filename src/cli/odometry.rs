@@ -21,7 +21,7 @@ pub enum SolverArg {
 #[command(after_help = "\
 Examples:
   halflow odometry seq00/velodyne -o poses.txt
-  halflow odometry ../shared/fixtures/kitti-odometry-00 --calib calib.txt --gt poses.txt --plot traj.png
+  halflow odometry data/kitti-00 --calib data/kitti-00/calib.txt --gt data/kitti-00/poses.txt --plot traj.png
   halflow odometry sim/velodyne --gt sim/poses.txt --solver plain
 
 Every .bin in DIR, in name order; for each consecutive pair the network's
