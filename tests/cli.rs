@@ -362,6 +362,23 @@ fn odometry_on_fixture_sequence() {
     let plain = read_poses(&d.join("plain.txt"));
     assert_eq!(plain.len(), 4);
     assert!(plain.iter().flatten().all(|v| v.is_finite()));
+
+    // An interrupted run leaves a valid prefix; --resume completes it to the same poses.
+    let full = std::fs::read_to_string(d.join("poses.txt")).unwrap();
+    let prefix: String = full.lines().take(2).map(|l| format!("{l}\n")).collect();
+    std::fs::write(d.join("resumed.txt"), prefix).unwrap();
+    let o = halflow(&["odometry", &s(&seq), "--calib", &calib, "-o", "resumed.txt", "--resume"], d);
+    assert_ok(&o, "odometry --resume");
+    assert!(stderr(&o).contains("resuming after 2 poses"), "{}", stderr(&o));
+    let resumed = read_poses(&d.join("resumed.txt"));
+    for (a, b) in resumed.iter().zip(&poses) {
+        for (x, y) in a.iter().zip(b) {
+            // Resuming maps the camera-frame prefix back through KITTI's Tr, which is
+            // orthonormal only to ~1e-7 (inverse by transpose): round-off, not drift.
+            assert!((x - y).abs() < 1e-5, "resumed poses differ from the uninterrupted run: {a:?} vs {b:?}");
+        }
+    }
+    assert_eq!(resumed.len(), 4);
 }
 
 #[test]
