@@ -1,15 +1,19 @@
 //! The library facade: [`Engine`] owns a device and the planned network, and
 //! turns two raw clouds into scene flow.
 //!
-//! ```no_run
-//! use halflow::{Engine, EngineOptions, FlowOptions, Weights};
+//! ```
+//! use halflow::{default_weights, Engine, EngineOptions, FlowOptions, Sampling};
 //! # fn main() -> halflow::Result<()> {
-//! let weights = Weights::load(std::path::Path::new("weights.safetensors"))?;
-//! let engine = Engine::new(&weights, &EngineOptions::default())?;
-//! let pc1 = vec![[0.0f32, 0.0, 10.0]; 9000]; // network frame: x left, y up, z forward
-//! let pc2 = pc1.clone();
-//! let out = engine.flow(&pc1, &pc2, &FlowOptions::default())?;
-//! println!("{} points, first flow {:?}", out.points.len(), out.flow[0]);
+//! // Weights::load(path) for a converted checkpoint; here the built-in (synthetic) set.
+//! let engine = Engine::new(&default_weights(), &EngineOptions::default())?;
+//! // Two clouds in the network frame (x left, y up, z forward), any size:
+//! // a wall 10 m ahead that moves 0.5 m closer.
+//! let pc1: Vec<[f32; 3]> = (0..9000).map(|i| [(i % 100) as f32 * 0.1 - 5.0, (i / 100) as f32 * 0.03, 10.0]).collect();
+//! let pc2: Vec<[f32; 3]> = pc1.iter().map(|p| [p[0], p[1], p[2] - 0.5]).collect();
+//! let out = engine.flow(&pc1, &pc2, &FlowOptions { sampling: Sampling::Random { seed: 1 }, all_levels: true })?;
+//! assert_eq!(out.points.len(), 2048); // the ft3d preset's n0 sampled PC1 points
+//! assert_eq!(out.flow.len(), 2048);
+//! assert_eq!(out.coarse.len(), 3); // levels 1-3: 1024, 256, 64 points
 //! # Ok(()) }
 //! ```
 

@@ -23,7 +23,7 @@ impl Camera {
     pub const FLYINGTHINGS3D: Camera = Camera { f: -1050.0, cx: 479.5, cy: 269.5 };
 
     /// From a KITTI rectified projection matrix P_rect_02 (3×4, row-major):
-    /// f = P[0][0], cx = P[0][2], cy = P[1][2]. The P[·][3] offsets (stereo baseline
+    /// `f = P[0][0]`, `cx = P[0][2]`, `cy = P[1][2]`. The `P[·][3]` offsets (stereo baseline
     /// terms) are not used.
     pub fn from_p_rect(p: &[[f64; 4]; 3]) -> Camera {
         Camera { f: p[0][0], cx: p[0][2], cy: p[1][2] }
