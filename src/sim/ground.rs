@@ -78,6 +78,7 @@ pub struct Ground {
     tiles_x: usize,
     tiles_y: usize,
     h_max: f64,
+    h_min: f64,
 }
 
 /// Tile edge in cells for the marching slope bounds.
@@ -132,6 +133,7 @@ impl Ground {
             heights = blur3(&heights, nx, ny);
         }
         let h_max = heights.iter().fold(f64::NEG_INFINITY, |m, &h| m.max(h as f64));
+        let h_min = heights.iter().fold(f64::INFINITY, |m, &h| m.min(h as f64));
         let (tiles_x, tiles_y) = (nx.div_ceil(TILE), ny.div_ceil(TILE));
         // Steepest bilinear gradient per tile: per cell |grad| <= hypot of its
         // steepest x and y edge differences.
@@ -158,7 +160,7 @@ impl Ground {
                 tile_slope[ty * tiles_x + tx] = m * 1.01 + 1e-5;
             }
         }
-        Self { x0: lo.x, y0: lo.y, cell, inv_cell: 1.0 / cell, u_max: (nx - 1) as f64 - 1e-9, v_max: (ny - 1) as f64 - 1e-9, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, h_max }
+        Self { x0: lo.x, y0: lo.y, cell, inv_cell: 1.0 / cell, u_max: (nx - 1) as f64 - 1e-9, v_max: (ny - 1) as f64 - 1e-9, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, h_max, h_min }
     }
 
     #[inline(always)]
@@ -198,6 +200,18 @@ impl Ground {
         let gx = (self.height(x + step, y) - self.height(x - step, y)) / (2.0 * step);
         let gy = (self.height(x, y + step) - self.height(x, y - step)) / (2.0 * step);
         DVec3::new(-gx, -gy, 1.0).normalize()
+    }
+
+    /// A distance along a unit ray beyond which it is surely below the
+    /// ground (it has dropped under the raster's lowest height), so nothing
+    /// farther can be visible; `t_max` when the ray never drops that low.
+    pub fn below_ground_t(&self, o: DVec3, d: DVec3, t_max: f64) -> f64 {
+        if d.z < -1e-9 {
+            // Margin: the cast accepts hits up to a few cm from the surface.
+            t_max.min(((self.h_min - 0.1 - o.z) / d.z).max(0.0))
+        } else {
+            t_max
+        }
     }
 
     /// Nearest road (main or cross street) to (x, y), if within ~22 m.
@@ -286,6 +300,8 @@ impl Ground {
     /// gap / (L |d_xy| - d_z), with L the slope bound of the neighbourhood;
     /// steps are capped at one tile width so that bound stays valid.
     pub fn cast(&self, o: DVec3, d: DVec3, t_max: f64) -> Option<(f64, DVec3)> {
+        // A rising ray above the highest ground point can never come down to it.
+        let t_max = if d.z > 1e-9 && o.z < self.h_max { t_max.min((self.h_max - o.z) / d.z + 1e-3) } else { t_max };
         let dxy = (d.x * d.x + d.y * d.y).sqrt();
         let max_step = if dxy > 1e-9 { self.cell * TILE as f64 / dxy } else { f64::INFINITY };
         let mut t = 0.0;

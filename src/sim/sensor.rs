@@ -119,15 +119,19 @@ impl FrameMovers {
 /// grid, then moving objects brute force), up to MAX_RANGE + 1 m.
 pub fn cast_street(street: &Street, movers: &FrameMovers, o: DVec3, d: DVec3) -> Option<Hit> {
     let t_max = MAX_RANGE + 1.0;
-    let mut best: Option<Hit> = street.ground.cast(o, d, t_max).map(|(t, normal)| {
-        let p = o + d * t;
-        let (material, rho) = ground_material(street, p);
-        Hit { t, normal, material, rho, label: 0 }
+    // Static scene first, only as far as the ray stays above the lowest
+    // ground; then the ground, only up to the static hit: each bounds the
+    // other's walk, and the nearer of the two is the same as before.
+    let static_limit = street.ground.below_ground_t(o, d, t_max);
+    let mut best: Option<Hit> = street.scene.cast(o, d, static_limit).map(|h| {
+        let prim = &street.scene.prims[h.prim as usize];
+        Hit { t: h.t, normal: h.normal, material: prim.material, rho: prim.rho, label: 0 }
     });
     let limit = best.map_or(t_max, |h| h.t);
-    if let Some(h) = street.scene.cast(o, d, limit) {
-        let prim = &street.scene.prims[h.prim as usize];
-        best = Some(Hit { t: h.t, normal: h.normal, material: prim.material, rho: prim.rho, label: 0 });
+    if let Some((t, normal)) = street.ground.cast(o, d, limit) {
+        let p = o + d * t;
+        let (material, rho) = ground_material(street, p);
+        best = Some(Hit { t, normal, material, rho, label: 0 });
     }
     for (to_obj, rot, centre, radius, idx) in &movers.items {
         let limit = best.map_or(t_max, |h| h.t);
@@ -197,17 +201,20 @@ pub fn scan_street(street: &Street, sensor: &Hdl64, frame: usize) -> Scan {
     let pose = street.lidar_poses[frame];
     let movers = FrameMovers::new(street, frame);
     let phase = sensor.azimuth_phase(frame);
+    // One sin/cos per column and per beam instead of two per ray; the
+    // products below are beam_direction's, term for term.
+    let azimuths: Vec<(f64, f64)> = (0..sensor.columns).map(|col| sensor.azimuth(phase, col).sin_cos()).collect();
     let rings: Vec<Vec<([f32; 4], u32, u16)>> = (0..BEAMS)
         .into_par_iter()
         .map(|beam| {
             let mut out = Vec::with_capacity(sensor.columns);
-            let (e_true, e_rep) = (sensor.elevation_true[beam], sensor.reported_elevation(beam));
-            for col in 0..sensor.columns {
-                let az = sensor.azimuth(phase, col);
-                let d = pose.transform_vector3(beam_direction(e_true, az));
+            let (se_true, ce_true) = sensor.elevation_true[beam].sin_cos();
+            let (se_rep, ce_rep) = sensor.reported_elevation(beam).sin_cos();
+            for (col, &(sa, ca)) in azimuths.iter().enumerate() {
+                let d = pose.transform_vector3(DVec3::new(ce_true * ca, ce_true * sa, se_true));
                 let hit = cast_street(street, &movers, pose.translation, d);
                 if let Some((r, refl, hit)) = measure(sensor, frame, beam, col, d, hit) {
-                    let p = beam_direction(e_rep, az) * r;
+                    let p = DVec3::new(ce_rep * ca, ce_rep * sa, se_rep) * r;
                     let semantic = match (hit.label, hit.material) {
                         (0, m) => m.semantic_id(),
                         (_, Material::Person) => 254,
