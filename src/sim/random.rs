@@ -82,6 +82,16 @@ impl Rng {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
+    /// Two independent standard normals from one Box-Muller draw; the
+    /// first equals what [`Rng::gaussian`] would have returned.
+    pub fn gaussian_pair(&mut self) -> (f64, f64) {
+        let u1 = 1.0 - self.uniform();
+        let u2 = self.uniform();
+        let radius = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+        (radius * c, radius * s)
+    }
+
     /// Normal with mean 0 and standard deviation sigma.
     pub fn normal(&mut self, sigma: f64) -> f64 {
         sigma * self.gaussian()
@@ -120,6 +130,26 @@ mod tests {
         let var = s2 / n as f64 - mean * mean;
         assert!(mean.abs() < 0.01, "mean {mean}");
         assert!((var - 1.0).abs() < 0.02, "var {var}");
+    }
+
+    #[test]
+    fn gaussian_pair_is_uncorrelated_unit_normal() {
+        let mut r = Rng::new(9);
+        let n = 200_000;
+        let (mut sa, mut sb, mut sab, mut sbb) = (0.0, 0.0, 0.0, 0.0);
+        for _ in 0..n {
+            let (a, b) = r.gaussian_pair();
+            sa += a;
+            sb += b;
+            sab += a * b;
+            sbb += b * b;
+        }
+        let nf = n as f64;
+        assert!((sa / nf).abs() < 0.01 && (sb / nf).abs() < 0.01);
+        assert!((sbb / nf - 1.0).abs() < 0.02, "var {}", sbb / nf);
+        assert!((sab / nf).abs() < 0.01, "cov {}", sab / nf);
+        let (mut p, mut q) = (Rng::new(4), Rng::new(4));
+        assert_eq!(p.gaussian_pair().0, q.gaussian());
     }
 
     #[test]

@@ -98,6 +98,11 @@ pub struct Scan {
 /// Moving objects posed for one frame.
 pub struct FrameMovers {
     items: Vec<(DAffine3, DMat3, DVec3, f64, usize)>,
+    /// The frame's sensor origin, and per item its offset from the centre
+    /// and |offset|^2 - r^2: every ray of a scan starts there, so the
+    /// bounding-sphere test needs one dot product per mover.
+    origin: DVec3,
+    spheres: Vec<(DVec3, f64)>,
 }
 
 impl FrameMovers {
@@ -110,8 +115,13 @@ impl FrameMovers {
                 let pose = m.poses[frame];
                 (pose.inverse(), pose.matrix3, pose.translation, m.radius, i)
             })
-            .collect();
-        Self { items }
+            .collect::<Vec<_>>();
+        let origin = street.lidar_poses[frame].translation;
+        let spheres = items.iter().map(|(_, _, centre, radius, _)| {
+            let oc = origin - *centre;
+            (oc, oc.length_squared() - radius * radius)
+        }).collect();
+        Self { items, origin, spheres }
     }
 }
 
@@ -129,16 +139,18 @@ pub fn cast_street(street: &Street, movers: &FrameMovers, o: DVec3, d: DVec3) ->
     });
     let limit = best.map_or(t_max, |h| h.t);
     if let Some((t, normal)) = street.ground.cast(o, d, limit) {
-        let p = o + d * t;
-        let (material, rho) = ground_material(street, p);
+        let (material, rho) = ground_material(street, o + d * t);
         best = Some(Hit { t, normal, material, rho, label: 0 });
     }
-    for (to_obj, rot, centre, radius, idx) in &movers.items {
+    let from_origin = o == movers.origin;
+    for ((to_obj, rot, centre, radius, idx), &(oc0, c0)) in movers.items.iter().zip(&movers.spheres) {
         let limit = best.map_or(t_max, |h| h.t);
         // Bounding-sphere reject first: most rays miss every mover.
-        let oc = o - *centre;
+        let (oc, c) = if from_origin { (oc0, c0) } else {
+            let oc = o - *centre;
+            (oc, oc.length_squared() - radius * radius)
+        };
         let b = oc.dot(d);
-        let c = oc.length_squared() - radius * radius;
         if c > 0.0 && (b > 0.0 || b * b < c) || -b - (b * b - c).max(0.0).sqrt() > limit {
             continue;
         }
@@ -180,7 +192,9 @@ fn measure(sensor: &Hdl64, frame: usize, beam: usize, column: usize, d_world: DV
     let hit = hit?;
     let mut rng = keyed(sensor.seed, STREAM_RAY, frame as u64, beam as u64, column as u64);
     let u_drop = rng.uniform();
-    let mut r = hit.t + RANGE_SIGMA * rng.gaussian();
+    // Both Box-Muller outputs: one log and one sin/cos per ray, not two.
+    let (g_range, g_refl) = rng.gaussian_pair();
+    let mut r = hit.t + RANGE_SIGMA * g_range;
     if hit.material == Material::Vegetation {
         r += rng.exponential(0.3);
     }
@@ -192,7 +206,7 @@ fn measure(sensor: &Hdl64, frame: usize, beam: usize, column: usize, d_world: DV
     if u_drop < p_drop {
         return None;
     }
-    let refl = hit.rho as f64 * (0.25 + 0.75 * cos_inc) * (-r / 250.0).exp() + 0.02 * rng.gaussian();
+    let refl = hit.rho as f64 * (0.25 + 0.75 * cos_inc) * (-r / 250.0).exp() + 0.02 * g_refl;
     Some((r, refl.clamp(0.0, 0.99) as f32, hit))
 }
 
