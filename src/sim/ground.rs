@@ -77,6 +77,8 @@ pub struct Ground {
     tile_slope: Vec<f32>,
     tiles_x: usize,
     tiles_y: usize,
+    /// 1 / tile edge in metres.
+    inv_tile: f64,
     h_max: f64,
     h_min: f64,
 }
@@ -160,7 +162,7 @@ impl Ground {
                 tile_slope[ty * tiles_x + tx] = m * 1.01 + 1e-5;
             }
         }
-        Self { x0: lo.x, y0: lo.y, cell, inv_cell: 1.0 / cell, u_max: (nx - 1) as f64 - 1e-9, v_max: (ny - 1) as f64 - 1e-9, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, h_max, h_min }
+        Self { x0: lo.x, y0: lo.y, cell, inv_cell: 1.0 / cell, u_max: (nx - 1) as f64 - 1e-9, v_max: (ny - 1) as f64 - 1e-9, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, inv_tile: 1.0 / (cell * TILE as f64), h_max, h_min }
     }
 
     #[inline(always)]
@@ -238,16 +240,29 @@ impl Ground {
         self.road_coords(x, y).map_or(f64::INFINITY, |c| c.offset.abs())
     }
 
-    /// Newton from an above-ground point at t (gap > 0). Some(result) when
-    /// it settles (a crossing, or the ray leaving the range), None to go on
-    /// with safe steps (the tangent plane is not approaching).
-    fn refine(&self, o: DVec3, d: DVec3, t_safe: f64, gap: f64, t_max: f64) -> Option<Option<(f64, DVec3)>> {
-        let (mut t_above, mut g) = (t_safe, gap);
+    /// Bilinear height and its gradient at (x, y), from one cell lookup
+    /// (the marching loop needs both at every point).
+    #[inline(always)]
+    fn sample(&self, x: f64, y: f64) -> (f64, f64, f64) {
+        let (i, j, fu, fv) = self.cell_coords(x, y);
+        let c = j * self.nx + i;
+        let h = &self.heights;
+        let (h00, h10, h01, h11) = (h[c] as f64, h[c + 1] as f64, h[c + self.nx] as f64, h[c + self.nx + 1] as f64);
+        let a = h00 + fu * (h10 - h00);
+        let b = h01 + fu * (h11 - h01);
+        let gx = ((h10 - h00) * (1.0 - fv) + (h11 - h01) * fv) * self.inv_cell;
+        (a + fv * (b - a), gx, (b - a) * self.inv_cell)
+    }
+
+    /// Newton from an above-ground point at t (gap > 0, ground gradient
+    /// `grad` below it). Some(result) when it settles (a crossing, or the ray
+    /// leaving the range), None to go on with safe steps (the tangent plane
+    /// is not approaching).
+    fn refine(&self, o: DVec3, d: DVec3, t_safe: f64, gap: f64, grad: (f64, f64), t_max: f64) -> Option<Option<(f64, DVec3)>> {
+        let (mut t_above, mut g, mut grad) = (t_safe, gap, grad);
         for _ in 0..6 {
-            let p = o + d * t_above;
-            let n = self.normal(p.x, p.y);
             // Rate at which the gap closes along the ray: -(d . n) / n.z.
-            let rate = -d.dot(n) / n.z;
+            let rate = d.x * grad.0 + d.y * grad.1 - d.z;
             if rate <= 1e-6 {
                 return None;
             }
@@ -256,9 +271,10 @@ impl Ground {
                 return None;
             }
             let q = o + d * t_new;
-            let g_new = q.z - self.height(q.x, q.y);
+            let (hq, qx, qy) = self.sample(q.x, q.y);
+            let g_new = q.z - hq;
             if g_new.abs() < 5e-4 {
-                return Some(Some((t_new, self.normal(q.x, q.y))));
+                return Some(Some((t_new, surface_normal(qx, qy))));
             }
             if g_new < 0.0 {
                 // Overshot: bisect the bracket [t_above, t_new].
@@ -266,9 +282,10 @@ impl Ground {
                 for _ in 0..40 {
                     let m = 0.5 * (a + b);
                     let r = o + d * m;
-                    let gm = r.z - self.height(r.x, r.y);
+                    let (hm, mx, my) = self.sample(r.x, r.y);
+                    let gm = r.z - hm;
                     if gm.abs() < 5e-4 {
-                        return Some(Some((m, self.normal(r.x, r.y))));
+                        return Some(Some((m, surface_normal(mx, my))));
                     }
                     if gm > 0.0 {
                         a = m;
@@ -284,14 +301,16 @@ impl Ground {
             }
             t_above = t_new;
             g = g_new;
+            grad = (qx, qy);
         }
         None
     }
 
     /// Slope bound valid within one tile width of (x, y).
+    #[inline(always)]
     fn local_slope(&self, x: f64, y: f64) -> f64 {
-        let u = ((x - self.x0) / (self.cell * TILE as f64)).clamp(0.0, (self.tiles_x - 1) as f64);
-        let v = ((y - self.y0) / (self.cell * TILE as f64)).clamp(0.0, (self.tiles_y - 1) as f64);
+        let u = ((x - self.x0) * self.inv_tile).clamp(0.0, (self.tiles_x - 1) as f64);
+        let v = ((y - self.y0) * self.inv_tile).clamp(0.0, (self.tiles_y - 1) as f64);
         self.tile_slope[v as usize * self.tiles_x + u as usize] as f64
     }
 
@@ -307,12 +326,13 @@ impl Ground {
         let mut t = 0.0;
         for _ in 0..128 {
             let p = o + d * t;
-            let gap = p.z - self.height(p.x, p.y);
+            let (h, gx, gy) = self.sample(p.x, p.y);
+            let gap = p.z - h;
             if gap < 5e-4 {
                 if gap < -0.05 && t == 0.0 {
                     return None; // origin below ground: not a sensor position
                 }
-                return Some((t, self.normal(p.x, p.y)));
+                return Some((t, surface_normal(gx, gy)));
             }
             if p.z > self.h_max && d.z >= 0.0 {
                 return None;
@@ -320,7 +340,7 @@ impl Ground {
             if gap < 0.3 {
                 // Close to the surface: Newton on the local tangent plane
                 // converges in a few steps where safe steps crawl.
-                if let Some(hit) = self.refine(o, d, t, gap, t_max) {
+                if let Some(hit) = self.refine(o, d, t, gap, (gx, gy), t_max) {
                     return hit;
                 }
             }
@@ -337,9 +357,15 @@ impl Ground {
         // Grazing rays converge slowly; accept when the remaining gap is
         // within the range noise, reject otherwise.
         let p = o + d * t;
-        let gap = p.z - self.height(p.x, p.y);
-        (gap.abs() < 0.02).then(|| (t, self.normal(p.x, p.y)))
+        let (h, gx, gy) = self.sample(p.x, p.y);
+        ((p.z - h).abs() < 0.02).then(|| (t, surface_normal(gx, gy)))
     }
+}
+
+/// Unit normal of a height field with gradient (gx, gy).
+#[inline(always)]
+fn surface_normal(gx: f64, gy: f64) -> DVec3 {
+    DVec3::new(-gx, -gy, 1.0).normalize()
 }
 
 fn smooth(x: f64) -> f64 {
