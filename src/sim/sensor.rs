@@ -98,6 +98,11 @@ pub struct Scan {
 /// Moving objects posed for one frame.
 pub struct FrameMovers {
     items: Vec<(DAffine3, DMat3, DVec3, f64, usize)>,
+    /// The frame's sensor origin, and per item its offset from the centre
+    /// and |offset|^2 - r^2: every ray of a scan starts there, so the
+    /// bounding-sphere test needs one dot product per mover.
+    origin: DVec3,
+    spheres: Vec<(DVec3, f64)>,
 }
 
 impl FrameMovers {
@@ -110,8 +115,13 @@ impl FrameMovers {
                 let pose = m.poses[frame];
                 (pose.inverse(), pose.matrix3, pose.translation, m.radius, i)
             })
-            .collect();
-        Self { items }
+            .collect::<Vec<_>>();
+        let origin = street.lidar_poses[frame].translation;
+        let spheres = items.iter().map(|(_, _, centre, radius, _)| {
+            let oc = origin - *centre;
+            (oc, oc.length_squared() - radius * radius)
+        }).collect();
+        Self { items, origin, spheres }
     }
 }
 
@@ -119,22 +129,28 @@ impl FrameMovers {
 /// grid, then moving objects brute force), up to MAX_RANGE + 1 m.
 pub fn cast_street(street: &Street, movers: &FrameMovers, o: DVec3, d: DVec3) -> Option<Hit> {
     let t_max = MAX_RANGE + 1.0;
-    let mut best: Option<Hit> = street.ground.cast(o, d, t_max).map(|(t, normal)| {
-        let p = o + d * t;
-        let (material, rho) = ground_material(street, p);
-        Hit { t, normal, material, rho, label: 0 }
+    // Static scene first, only as far as the ray stays above the lowest
+    // ground; then the ground, only up to the static hit: each bounds the
+    // other's walk, and the nearer of the two is the same as before.
+    let static_limit = street.ground.below_ground_t(o, d, t_max);
+    let mut best: Option<Hit> = street.scene.cast(o, d, static_limit).map(|h| {
+        let prim = &street.scene.prims[h.prim as usize];
+        Hit { t: h.t, normal: h.normal, material: prim.material, rho: prim.rho, label: 0 }
     });
     let limit = best.map_or(t_max, |h| h.t);
-    if let Some(h) = street.scene.cast(o, d, limit) {
-        let prim = &street.scene.prims[h.prim as usize];
-        best = Some(Hit { t: h.t, normal: h.normal, material: prim.material, rho: prim.rho, label: 0 });
+    if let Some((t, normal)) = street.ground.cast(o, d, limit) {
+        let (material, rho) = ground_material(street, o + d * t);
+        best = Some(Hit { t, normal, material, rho, label: 0 });
     }
-    for (to_obj, rot, centre, radius, idx) in &movers.items {
+    let from_origin = o == movers.origin;
+    for ((to_obj, rot, centre, radius, idx), &(oc0, c0)) in movers.items.iter().zip(&movers.spheres) {
         let limit = best.map_or(t_max, |h| h.t);
         // Bounding-sphere reject first: most rays miss every mover.
-        let oc = o - *centre;
+        let (oc, c) = if from_origin { (oc0, c0) } else {
+            let oc = o - *centre;
+            (oc, oc.length_squared() - radius * radius)
+        };
         let b = oc.dot(d);
-        let c = oc.length_squared() - radius * radius;
         if c > 0.0 && (b > 0.0 || b * b < c) || -b - (b * b - c).max(0.0).sqrt() > limit {
             continue;
         }
@@ -176,7 +192,9 @@ fn measure(sensor: &Hdl64, frame: usize, beam: usize, column: usize, d_world: DV
     let hit = hit?;
     let mut rng = keyed(sensor.seed, STREAM_RAY, frame as u64, beam as u64, column as u64);
     let u_drop = rng.uniform();
-    let mut r = hit.t + RANGE_SIGMA * rng.gaussian();
+    // Both Box-Muller outputs: one log and one sin/cos per ray, not two.
+    let (g_range, g_refl) = rng.gaussian_pair();
+    let mut r = hit.t + RANGE_SIGMA * g_range;
     if hit.material == Material::Vegetation {
         r += rng.exponential(0.3);
     }
@@ -188,7 +206,7 @@ fn measure(sensor: &Hdl64, frame: usize, beam: usize, column: usize, d_world: DV
     if u_drop < p_drop {
         return None;
     }
-    let refl = hit.rho as f64 * (0.25 + 0.75 * cos_inc) * (-r / 250.0).exp() + 0.02 * rng.gaussian();
+    let refl = hit.rho as f64 * (0.25 + 0.75 * cos_inc) * (-r / 250.0).exp() + 0.02 * g_refl;
     Some((r, refl.clamp(0.0, 0.99) as f32, hit))
 }
 
@@ -197,17 +215,20 @@ pub fn scan_street(street: &Street, sensor: &Hdl64, frame: usize) -> Scan {
     let pose = street.lidar_poses[frame];
     let movers = FrameMovers::new(street, frame);
     let phase = sensor.azimuth_phase(frame);
+    // One sin/cos per column and per beam instead of two per ray; the
+    // products below are beam_direction's, term for term.
+    let azimuths: Vec<(f64, f64)> = (0..sensor.columns).map(|col| sensor.azimuth(phase, col).sin_cos()).collect();
     let rings: Vec<Vec<([f32; 4], u32, u16)>> = (0..BEAMS)
         .into_par_iter()
         .map(|beam| {
             let mut out = Vec::with_capacity(sensor.columns);
-            let (e_true, e_rep) = (sensor.elevation_true[beam], sensor.reported_elevation(beam));
-            for col in 0..sensor.columns {
-                let az = sensor.azimuth(phase, col);
-                let d = pose.transform_vector3(beam_direction(e_true, az));
+            let (se_true, ce_true) = sensor.elevation_true[beam].sin_cos();
+            let (se_rep, ce_rep) = sensor.reported_elevation(beam).sin_cos();
+            for (col, &(sa, ca)) in azimuths.iter().enumerate() {
+                let d = pose.transform_vector3(DVec3::new(ce_true * ca, ce_true * sa, se_true));
                 let hit = cast_street(street, &movers, pose.translation, d);
                 if let Some((r, refl, hit)) = measure(sensor, frame, beam, col, d, hit) {
-                    let p = beam_direction(e_rep, az) * r;
+                    let p = DVec3::new(ce_rep * ca, ce_rep * sa, se_rep) * r;
                     let semantic = match (hit.label, hit.material) {
                         (0, m) => m.semantic_id(),
                         (_, Material::Person) => 254,
