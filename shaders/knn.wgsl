@@ -33,6 +33,8 @@ const NONE: u32 = 0xffffffffu;
 
 var<private> ld: array<f32, 64>;
 var<private> li: array<u32, 64>;
+// From this K up insertions sweep the whole list (see insert_sweep).
+const SWEEP_MIN_K: u32 = 48u;
 
 // Distance histogram: bin = 2 * exponent + top mantissa bit of d, offset so
 // that bin 0 ends at 1.5 * 2^-18 m² and bin 63 holds everything from 2^14 m²
@@ -75,10 +77,9 @@ fn shift_down(pos: ptr<function, u32>, d: f32) -> bool {
     return true;
 }
 
-// Insert (d, j), known to beat the current K-th entry; j exceeds every index in the list.
-fn insert(d: f32, j: u32) {
+// Insert by shifting from the bottom (K < SWEEP_MIN_K): at most ceil(K / 8) loop iterations.
+fn insert_shift(d: f32, j: u32) {
     var pos = K - 1u;
-    // Unrolled by 8: at most ceil(K / 8) loop iterations per insertion.
     loop {
         if (!shift_down(&pos, d)) { break; }
         if (!shift_down(&pos, d)) { break; }
@@ -91,6 +92,61 @@ fn insert(d: f32, j: u32) {
     }
     ld[pos] = d;
     li[pos] = j;
+}
+
+// One step of the sweep insertion at a position `r` that is the same for every
+// invocation: entries before the new one stay, the new one lands at the first
+// entry it beats, and every later entry moves down one (carried in `cd`, `ci`).
+// Branch-free with a uniform index, so SIMD lanes need no gathers or masking.
+fn place(r: u32, cd: ptr<function, f32>, ci: ptr<function, u32>, placed: ptr<function, bool>) {
+    let od = ld[r];
+    let oi = li[r];
+    let take = *placed || *cd < od;
+    ld[r] = select(od, *cd, take);
+    li[r] = select(oi, *ci, take);
+    *cd = select(*cd, od, take);
+    *ci = select(*ci, oi, take);
+    *placed = take;
+}
+
+// Insert by sweeping the whole list in blocks of 8 (ceil(K / 8) loop iterations;
+// entries from K on are scratch). Always K steps, but uniform ones: on lavapipe
+// this beats the divergent shift at K = 64 (16384 x 16384: 2.9 -> 1.3 s) and
+// loses at K = 32 (2048 x 8192: 143 -> 220 ms) and K = 16.
+fn insert_sweep(d: f32, j: u32) {
+    var cd = d;
+    var ci = j;
+    var placed = false;
+    for (var r = 0u; r < K; r += 8u) {
+        place(r, &cd, &ci, &placed);
+        place(r + 1u, &cd, &ci, &placed);
+        place(r + 2u, &cd, &ci, &placed);
+        place(r + 3u, &cd, &ci, &placed);
+        place(r + 4u, &cd, &ci, &placed);
+        place(r + 5u, &cd, &ci, &placed);
+        place(r + 6u, &cd, &ci, &placed);
+        place(r + 7u, &cd, &ci, &placed);
+    }
+}
+
+// Insert (d, j), known to beat the current K-th entry; j exceeds every index in
+// the list, so an equal distance already listed stays first.
+fn insert(d: f32, j: u32) {
+    if (K >= SWEEP_MIN_K) {
+        insert_sweep(d, j);
+    } else {
+        insert_shift(d, j);
+    }
+}
+
+// Inserts source j at distance d if it beats `bound` and the current K-th entry `*worst`.
+fn consider(d: f32, j: u32, bound: f32, worst: ptr<function, f32>) {
+    // An equal distance never enters: every listed index is lower.
+    // (Distances must be finite: coordinates below ~1e19.)
+    if (d < bound && d < *worst) {
+        insert(d, j);
+        *worst = ld[K - 1u];
+    }
 }
 
 fn before(da: f32, ia: u32, db: f32, ib: u32) -> bool {
@@ -153,13 +209,7 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
         }
         var worst = ld[K - 1u];
         for (var j = first; j < end; j++) {
-            let d = dist2_to(qp, sbase + j);
-            // An equal distance never enters: every listed index is lower.
-            // (Distances must be finite: coordinates below ~1e19.)
-            if (d < bound && d < worst) {
-                insert(d, j);
-                worst = ld[K - 1u];
-            }
+            consider(dist2_to(qp, sbase + j), j, bound, &worst);
         }
     }
     let row = qg * K;

@@ -195,3 +195,18 @@ fn knn_histogram_bound_holds_at_extreme_scales() {
         check(s, &query, &source, None);
     }
 }
+
+#[test]
+fn knn_planted_at_end_of_uneven_slices() {
+    // The planted nearest sources are the last few of odd-sized clouds (S = 1; then
+    // S = 4 with a shorter last slice, K = 64 inserting by sweep). Queries per cloud
+    // are no multiple of the workgroup size.
+    for (s, per) in [
+        (KnnShape { batch: 2, nq: 37, ns: 1027, k: 16 }, 3),
+        (KnnShape { batch: 2, nq: 45, ns: 1025, k: 5 }, 1),
+        (KnnShape { batch: 1, nq: 70, ns: 16383, k: 64 }, 2),
+    ] {
+        let (q, src) = planted_clouds(90 + s.ns as u64, s, &[0, s.nq as usize - 1], per);
+        check(s, &q, &src, None);
+    }
+}
