@@ -420,6 +420,24 @@ fn info_lists_an_adapter() {
 }
 
 #[test]
+fn eval_reads_simulator_output() {
+    // Both layouts `halflow simulate` writes: flying-objects pairs (HPLFlowNet
+    // folders) and a street sequence (velodyne/ + flow/).
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    assert_ok(&halflow(&["simulate", "fly", "--mode", "flying", "--frames", "2", "--seed", "3", "-q"], d), "simulate flying");
+    assert_ok(&halflow(&["simulate", "street", "--frames", "3", "--seed", "3", "--columns", "500", "-q"], d), "simulate street");
+    for (data, protocol, pairs) in [("fly", "ft3d", 2), ("street", "kitti", 2)] {
+        let o = halflow(&["eval", data, "--protocol", protocol, "--json", "m.json"], d);
+        assert_ok(&o, "eval on simulator output");
+        assert!(stdout(&o).contains("EPE3D"), "{}", stdout(&o));
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).unwrap()).unwrap();
+        assert_eq!(json["pairs"], pairs, "{data}: {json}");
+        assert!(json["mean"]["epe3d"].as_f64().unwrap().is_finite());
+    }
+}
+
+#[test]
 fn bench_reports_pair_time_memory_and_stages() {
     let o = halflow(&["bench", "--iters", "1"], Path::new("."));
     assert_ok(&o, "bench");
