@@ -92,12 +92,13 @@ pub fn write_viz(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32; 
     bird_eye_flow(&p1, pc2, &moved, &BirdEyeOptions::default())?.save_png(path)
 }
 
-/// Rows of `cols` floats to `.npy` (N, cols) or raw `.bin`; `.ply` takes the first 3 as points.
-pub fn write_rows(path: &Path, rows: &[[f32; 6]], cols: usize, _frame: Frame) -> Result<()> {
-    let flat: Vec<f32> = rows.iter().flat_map(|r| r[..cols].to_vec()).collect();
+/// `--sampled` rows (x, y, z, fx, fy, fz) to `.npy` (N, 6) or raw `.bin`;
+/// `.ply` shows the points moved by their flow.
+pub fn write_sampled(path: &Path, rows: &[[f32; 6]]) -> Result<()> {
+    let flat = rows.as_flattened();
     match ext(path).as_str() {
-        "npy" => io::write_npy_f32_matrix(path, &flat, cols),
-        "bin" => io::write_bin_f32(path, &flat),
+        "npy" => io::write_npy_f32_matrix(path, flat, 6),
+        "bin" => io::write_bin_f32(path, flat),
         _ => {
             let pts: Vec<[f32; 3]> = rows.iter().map(|r| [r[0], r[1], r[2]]).collect();
             let flow: Vec<[f32; 3]> = rows.iter().map(|r| [r[3], r[4], r[5]]).collect();

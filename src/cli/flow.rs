@@ -194,7 +194,7 @@ pub fn run(a: Args) -> Result<()> {
                 rows.push([p[0], p[1], p[2], f[0], f[1], f[2]]);
             }
         }
-        super::common::write_rows(&a.output, &rows, 6, frame1)?;
+        super::common::write_sampled(&a.output, &rows)?;
     } else if !a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply")) && rows1.is_some() {
         // Rows dropped as non-finite get NaN flow, so row i is still the file's row i.
         let mut full = vec![[f32::NAN; 3]; file_rows1];
