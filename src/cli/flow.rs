@@ -58,7 +58,8 @@ pub struct Args {
     /// Keep points behind the sensor too (default: only depth > 0, as the paper).
     #[arg(long)]
     keep_behind: bool,
-    /// Ground removal: drop points lower than this (net y, metres; the sensor is at 0).
+    /// Ground removal for LiDAR (Velodyne-frame) input: drop points lower than this
+    /// (net y, metres; the sensor is at 0). Network-frame input keeps its ground.
     #[arg(long, default_value_t = -1.35, allow_hyphen_values = true)]
     ground_height: f32,
     /// Keep ground points.
@@ -140,7 +141,8 @@ pub fn run(a: Args) -> Result<()> {
         Region {
             min_depth: (!a.keep_behind).then_some(0.0),
             max_depth: Some(a.max_depth),
-            ground_y: (!a.keep_ground).then_some(a.ground_height),
+            // The paper removes ground on KITTI LiDAR only (not on FlyingThings3D).
+            ground_y: (!a.keep_ground && frame1 == Frame::Velodyne).then_some(a.ground_height),
             max_radius: a.max_radius,
         }
     };
