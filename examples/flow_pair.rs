@@ -1,14 +1,13 @@
 //! Scene flow for the shipped KITTI pair from Rust:
 //! `cargo run --release --example flow_pair`.
 
-use halflow::io::{read_cloud, Frame};
-use halflow::scan_flow::Region;
+use halflow::scan_flow::{read_velodyne_scan, Region};
 use halflow::{default_weights, Engine, EngineOptions, FlowOptions};
 
 fn main() -> halflow::Result<()> {
     let load = |f: &str| -> halflow::Result<Vec<[f32; 3]>> {
-        let mut pts = read_cloud(std::path::Path::new(&format!("{}/data/kitti-00/{f}", env!("CARGO_MANIFEST_DIR"))))?.points;
-        Frame::Velodyne.convert_all(Frame::Net, &mut pts); // network frame: x left, y up, z forward
+        // Network frame: x left, y up, z forward.
+        let pts = read_velodyne_scan(std::path::Path::new(&format!("{}/data/kitti-00/{f}", env!("CARGO_MANIFEST_DIR"))))?;
         Ok(pts.into_iter().filter(|p| Region::LIDAR.keeps(*p)).collect()) // 0 < z < 35 m, no ground
     };
     let (pc1, pc2) = (load("000000.bin")?, load("000001.bin")?);

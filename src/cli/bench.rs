@@ -33,9 +33,8 @@ pub struct Args {
 fn input_pair() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, &'static str) {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/data/kitti-00");
     let read = |f: &str| -> Option<Vec<[f32; 3]>> {
-        let mut c = halflow::io::read_cloud(std::path::Path::new(&format!("{dir}/{f}"))).ok()?;
-        halflow::io::Frame::Velodyne.convert_all(halflow::io::Frame::Net, &mut c.points);
-        Some(c.points.into_iter().filter(|p| halflow::scan_flow::Region::LIDAR.keeps(*p)).collect())
+        let points = halflow::scan_flow::read_velodyne_scan(std::path::Path::new(&format!("{dir}/{f}"))).ok()?;
+        Some(points.into_iter().filter(|p| halflow::scan_flow::Region::LIDAR.keeps(*p)).collect())
     };
     if let (Some(a), Some(b)) = (read("000000.bin"), read("000001.bin")) {
         return (a, b, "KITTI 00 frames 0-1");

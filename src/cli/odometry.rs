@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use halflow::io::{self, Frame};
+use halflow::io;
 use halflow::odometry::{self, Rigid, Solver};
-use halflow::scan_flow::{net_to_velodyne, pair_increment, Region};
+use halflow::scan_flow::{net_to_velodyne, pair_increment, read_velodyne_scan, Region};
 use halflow::{Error, Result};
 
 use super::common::{check_writable, EngineArgs};
@@ -73,14 +73,6 @@ fn scans(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(v)
 }
 
-fn read_net(path: &Path) -> Result<Vec<[f32; 3]>> {
-    let mut c = io::read_cloud(path)?;
-    io::drop_non_finite(&mut c);
-    let mut pts = c.points;
-    Frame::Velodyne.convert_all(Frame::Net, &mut pts);
-    Ok(pts)
-}
-
 pub fn run(a: Args) -> Result<()> {
     let files = scans(&a.dir)?;
     check_writable(&a.output)?;
@@ -115,9 +107,9 @@ pub fn run(a: Args) -> Result<()> {
     for k in increments.len()..files.len() - 1 {
         let pc1 = match prev.take() {
             Some(p) => p,
-            None => read_net(&files[k])?,
+            None => read_velodyne_scan(&files[k])?,
         };
-        let pc2 = read_net(&files[k + 1])?;
+        let pc2 = read_velodyne_scan(&files[k + 1])?;
         let inc = pair_increment(&engine, &pc1, &pc2, region, solver, a.seed)?;
         increments.push(net_to_velodyne(&inc));
         let poses = to_out(&odometry::chain_increments(&increments));
