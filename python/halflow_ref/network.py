@@ -87,19 +87,29 @@ def forward(pc1, pc2, weights, preset_name="ft3d", intermediates=False):
     p = preset(preset_name)
     if len(pc1) != p.n or len(pc2) != p.n:
         raise ValueError(f"preset {p.name} needs {p.n} points per cloud, got {len(pc1)} and {len(pc2)}")
-    w = weights
-    r = {}
     x1, x2, center = center_clouds(pc1, pc2)
-    zeros = np.zeros((p.n, 3))
-    l0 = np.arange(p.n0)
+    r = forward_centred(x1, x2, weights, p)
+    r.update(center=center, pc1=np.asarray(pc1, np.float32)[:, :3], pc2=np.asarray(pc2, np.float32)[:, :3])
+    if intermediates:
+        return r
+    return {k: r[k] for k in ("flow_l0", "flow_l1", "flow_l2", "flow_l3")}
+
+
+def forward_centred(x1, x2, w, p, be=ops.NUMPY):
+    """The graph after centring, on backend `be` (ops.NUMPY: the float64
+    oracle; the trainer passes its JAX backend). Returns every intermediate."""
+    xp = be.xp
+    r = {}
+    zeros = xp.zeros((p.n, 3), x1.dtype)
+    l0 = xp.arange(p.n0)
 
     # Encoder (weights shared by both clouds).
     def encoder(xyz, tag, levels):
-        c0, f0, nn0 = ops.set_conv(xyz, zeros, l0, p.k0, w, "sa1.layer0")
+        c0, f0, nn0 = ops.set_conv(xyz, zeros, l0, p.k0, w, "sa1.layer0", be=be)
         xs, fs, nns, fp = [c0], [f0], [nn0], []
         for lvl, (npt, k) in enumerate([(1024, p.k1), (256, 16), (64, 16)][:levels], start=1):
-            idx = ops.fps(xs[-1], npt)
-            c, f, nn = ops.set_conv(xs[-1], fs[-1], idx, k, w, f"sa1.layer{lvl}")
+            idx = be.fps(xs[-1], npt)
+            c, f, nn = ops.set_conv(xs[-1], fs[-1], idx, k, w, f"sa1.layer{lvl}", be=be)
             xs.append(c); fs.append(f); nns.append(nn); fp.append(idx)
         for lvl in range(len(xs)):
             r[f"feat.{tag}.l{lvl}"] = fs[lvl]
@@ -112,54 +122,50 @@ def forward(pc1, pc2, weights, preset_name="ft3d", intermediates=False):
     (x1_0, x1_1, x1_2), (f1_0, f1_1, f1_2) = encoder(x1, "pc1", 2)  # PC1 layer3 is unused
     (_, x2_1, x2_2, x2_3), (_, f2_1, f2_2, f2_3) = encoder(x2, "pc2", 3)
 
-    emb, info = ops.cost_volume(x1_2, f1_2, x2_2, f2_2, 4, 32, w, "flow_embedding_2")
+    emb, info = ops.cost_volume(x1_2, f1_2, x2_2, f2_2, 4, 32, w, "flow_embedding_2", be=be)
     r["emb_l2"] = emb
     _store_cv(r, "flow_embedding_2", info)
 
-    idx3 = ops.fps(x1_2, 64)
-    x1_3, feat3, nn = ops.set_conv(x1_2, emb, idx3, 16, w, "layer3_flow")
+    idx3 = be.fps(x1_2, 64)
+    x1_3, feat3, nn = ops.set_conv(x1_2, emb, idx3, 16, w, "layer3_flow", be=be)
     r["fps.l3_flow"], r["knn.l3_flow"], r["feat_l3"], r["xyz.pc1.l3"] = idx3, nn, feat3, x1_3
-    idx4 = ops.fps(x1_3, 16)
-    x1_4, feat4, nn = ops.set_conv(x1_3, feat3, idx4, 8, w, "layer4")
+    idx4 = be.fps(x1_3, 16)
+    x1_4, feat4, nn = ops.set_conv(x1_3, feat3, idx4, 8, w, "layer4", be=be)
     r["fps.l4"], r["knn.l4"], r["feat_l4"], r["xyz.pc1.l4"] = idx4, nn, feat4, x1_4
 
-    up3, r["knn.up_l3"] = ops.set_upconv(x1_3, feat3, x1_4, feat4, 8, w, "up_sa_layer1")
-    coarse3 = ops.conv(up3, w, "fc2_flow3", bn=False)
-    cv3, info = ops.cost_volume(x1_3 + coarse3, feat3, x2_3, f2_3, 4, 6, w, "l3_cost_volume")
+    up3, r["knn.up_l3"] = ops.set_upconv(x1_3, feat3, x1_4, feat4, 8, w, "up_sa_layer1", be=be)
+    coarse3 = ops.conv(up3, w, "fc2_flow3", bn=False, be=be)
+    cv3, info = ops.cost_volume(x1_3 + coarse3, feat3, x2_3, f2_3, 4, 6, w, "l3_cost_volume", be=be)
     _store_cv(r, "l3_cost_volume", info)
-    fine3 = ops.mlp(np.concatenate([coarse3, feat3, cv3, up3], -1), w,
-                    [f"l3_finer.conv_predictor{j}" for j in range(3)])
-    flow3 = ops.conv(fine3, w, "flow3", bn=False)
+    fine3 = ops.mlp(xp.concatenate([coarse3, feat3, cv3, up3], -1), w,
+                    [f"l3_finer.conv_predictor{j}" for j in range(3)], be=be)
+    flow3 = ops.conv(fine3, w, "flow3", bn=False, be=be)
     r.update(up_l3=up3, coarse_l3=coarse3, cv_l3=cv3, fine_l3=fine3, flow_l3=flow3)
 
-    up2, r["knn.up_l2"] = ops.set_upconv(x1_2, f1_2, x1_3, fine3, 8, w, "up_sa_layer2")
-    coarse2, _ = ops.interpolate3(x1_2, x1_3, flow3)
-    cv2, info = ops.cost_volume(x1_2 + coarse2, f1_2, x2_2, f2_2, 4, 6, w, "l2_cost_volume")
+    up2, r["knn.up_l2"] = ops.set_upconv(x1_2, f1_2, x1_3, fine3, 8, w, "up_sa_layer2", be=be)
+    coarse2, _ = ops.interpolate3(x1_2, x1_3, flow3, be)
+    cv2, info = ops.cost_volume(x1_2 + coarse2, f1_2, x2_2, f2_2, 4, 6, w, "l2_cost_volume", be=be)
     _store_cv(r, "l2_cost_volume", info)
-    fine2 = ops.mlp(np.concatenate([coarse2, f1_2, cv2, up2], -1), w,
-                    [f"l2_finer.conv_predictor{j}" for j in range(3)])
-    flow2 = ops.conv(fine2, w, "flow2", bn=False)
+    fine2 = ops.mlp(xp.concatenate([coarse2, f1_2, cv2, up2], -1), w,
+                    [f"l2_finer.conv_predictor{j}" for j in range(3)], be=be)
+    flow2 = ops.conv(fine2, w, "flow2", bn=False, be=be)
     r.update(up_l2=up2, coarse_l2=coarse2, cv_l2=cv2, fine_l2=fine2, flow_l2=flow2)
 
-    up1, r["knn.up_l1"] = ops.set_upconv(x1_1, f1_1, x1_2, fine2, 8, w, "up_sa_layer1_folw")
-    coarse1, _ = ops.interpolate3(x1_1, x1_2, flow2)
-    cv1, info = ops.cost_volume(x1_1 + coarse1, f1_1, x2_1, f2_1, 4, 6, w, "l1_cost_volume")
+    up1, r["knn.up_l1"] = ops.set_upconv(x1_1, f1_1, x1_2, fine2, 8, w, "up_sa_layer1_folw", be=be)
+    coarse1, _ = ops.interpolate3(x1_1, x1_2, flow2, be)
+    cv1, info = ops.cost_volume(x1_1 + coarse1, f1_1, x2_1, f2_1, 4, 6, w, "l1_cost_volume", be=be)
     _store_cv(r, "l1_cost_volume", info)
-    fine1 = ops.mlp(np.concatenate([coarse1, f1_1, cv1, up1], -1), w,
-                    [f"l1_finer.conv_predictor{j}" for j in range(3)])
-    flow1 = ops.conv(fine1, w, "flow1", bn=False)
+    fine1 = ops.mlp(xp.concatenate([coarse1, f1_1, cv1, up1], -1), w,
+                    [f"l1_finer.conv_predictor{j}" for j in range(3)], be=be)
+    flow1 = ops.conv(fine1, w, "flow1", bn=False, be=be)
     r.update(up_l1=up1, coarse_l1=coarse1, cv_l1=cv1, fine_l1=fine1, flow_l1=flow1)
 
-    interp, _ = ops.interpolate3(x1_0, x1_1, fine1)
-    h0 = ops.mlp(np.concatenate([interp, f1_0], -1), w, ["fa_layer4.conv_0", "fa_layer4.conv_1"])
-    h0 = ops.conv(h0, w, "fc1")
-    flow0 = ops.conv(h0, w, "fc2", bn=False)
-    r.update(h_l0=h0, flow_l0=flow0, center=center,
-             pc1=np.asarray(pc1, np.float32)[:, :3], pc2=np.asarray(pc2, np.float32)[:, :3])
-
-    if intermediates:
-        return r
-    return {k: r[k] for k in ("flow_l0", "flow_l1", "flow_l2", "flow_l3")}
+    interp, _ = ops.interpolate3(x1_0, x1_1, fine1, be)
+    h0 = ops.mlp(xp.concatenate([interp, f1_0], -1), w, ["fa_layer4.conv_0", "fa_layer4.conv_1"], be=be)
+    h0 = ops.conv(h0, w, "fc1", be=be)
+    flow0 = ops.conv(h0, w, "fc2", bn=False, be=be)
+    r.update(h_l0=h0, flow_l0=flow0)
+    return r
 
 
 def _store_cv(r, scope, info):
