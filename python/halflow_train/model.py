@@ -1,0 +1,95 @@
+"""The trainable network: parameters, the multi-scale loss, BatchNorm
+statistics, all on halflow_ref.network.forward_centred (the oracle's code)."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from halflow_ref import network
+from halflow_ref.weights import load_manifest
+
+from .jax_backend import JaxBackend
+
+# NETWORK.md, "Multi-scale training loss": flow_l0..l3 weights.
+LEVEL_WEIGHTS = (0.2, 0.4, 0.8, 1.6)
+STATE_SUFFIXES = (".bn.moving_mean", ".bn.moving_variance")
+
+
+def is_state(name):
+    return name.endswith(STATE_SUFFIXES)
+
+
+def init_params(seed, manifest=None):
+    """Glorot-uniform weights (the released code's xavier initialiser), zero
+    biases, BatchNorm gamma 1 / beta 0, moving statistics 0 / 1. Returns
+    (params, state): trainable tensors and BatchNorm moving statistics."""
+    rng = np.random.default_rng(seed)
+    params, state = {}, {}
+    for t in manifest or load_manifest():
+        name, shape = t["name"], tuple(t["shape"])
+        if name.endswith(".bn.moving_mean") or name.endswith(".bn.beta") or name.endswith(".bias"):
+            a = np.zeros(shape, np.float32)
+        elif name.endswith(".bn.moving_variance") or name.endswith(".bn.gamma"):
+            a = np.ones(shape, np.float32)
+        else:
+            lim = np.sqrt(6.0 / (shape[0] + shape[1]))
+            a = rng.uniform(-lim, lim, shape).astype(np.float32)
+        (state if is_state(name) else params)[name] = a
+    return params, state
+
+
+def run(params, state, pc1, pc2, preset, train):
+    """Forward pass on one pair as the engine runs it: both clouds centred by
+    PC1's mean. Returns (intermediates, BatchNorm batch statistics)."""
+    be = JaxBackend(train)
+    c = pc1.mean(0)
+    r = network.forward_centred(pc1 - c, pc2 - c, {**params, **state}, preset, be)
+    return r, be.stats
+
+
+def level_targets(r, gt0):
+    """Ground truth at each level: level l's points are FPS picks of level l-1's."""
+    g1 = gt0[r["fps.pc1.l1"]]
+    g2 = g1[r["fps.pc1.l2"]]
+    g3 = g2[r["fps.l3_flow"]]
+    return gt0, g1, g2, g3
+
+
+def multiscale_loss(r, gt0):
+    """sum_l w_l * mean over level-l points of |pred - gt|^2 / 2."""
+    terms = [jnp.mean(jnp.sum(jnp.square(r[f"flow_l{l}"] - g), -1)) / 2
+             for l, g in enumerate(level_targets(r, gt0))]
+    return sum(w * t for w, t in zip(LEVEL_WEIGHTS, terms)), terms
+
+
+def make_loss(preset, train_bn):
+    def loss_fn(params, state, pc1, pc2, flow):
+        r, stats = run(params, state, pc1, pc2, preset, train_bn)
+        total, terms = multiscale_loss(r, flow[: preset.n0])
+        epe = jnp.mean(jnp.linalg.norm(r["flow_l0"] - flow[: preset.n0], axis=-1))
+        return total, (stats, jnp.stack(terms), epe)
+    return loss_fn
+
+
+def update_moving(state, stats, momentum):
+    """Exponential moving averages of the batch statistics (TF BatchNorm)."""
+    out = dict(state)
+    for scope, (mean, var) in stats.items():
+        out[scope + ".bn.moving_mean"] = momentum * state[scope + ".bn.moving_mean"] + (1 - momentum) * mean
+        out[scope + ".bn.moving_variance"] = momentum * state[scope + ".bn.moving_variance"] + (1 - momentum) * var
+    return out
+
+
+def make_stats_fn(preset):
+    """Batch statistics of every BatchNorm on one pair (training-mode pass)."""
+    @jax.jit
+    def stats_fn(params, state, pc1, pc2):
+        return run(params, state, pc1, pc2, preset, True)[1]
+    return stats_fn
+
+
+def make_predict(preset):
+    """Inference pass (moving statistics): flow at the n0 layer-0 points."""
+    @jax.jit
+    def predict(params, state, pc1, pc2):
+        return run(params, state, pc1, pc2, preset, False)[0]["flow_l0"]
+    return predict

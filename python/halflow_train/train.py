@@ -1,0 +1,203 @@
+"""Train HALFlow: `python -m halflow_train.train RUN_DIR --data KIND:DIR ...`.
+
+One pair per step (the released code used batch 16 on a GPU; this is sized
+for a CPU), Adam with exponentially decaying learning rate, the paper's
+multi-scale loss, augmentation (data.augment). The run directory holds
+`checkpoint.npz` (rewritten every --ckpt-every steps and on SIGINT/SIGTERM;
+a new invocation with the same RUN_DIR resumes from it), `log.jsonl` (one
+line per logged step and per validation) and, at the end or with --export,
+the weights in the project format.
+
+BatchNorm: training steps normalise with the pair's own statistics and keep
+moving averages; at `--freeze-bn-at` the statistics are re-estimated over
+`--bn-pairs` training pairs and frozen, and the remaining steps train with
+inference-mode BatchNorm, so the exported network is the one that was trained.
+"""
+import argparse
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from halflow_ref import network
+
+from . import checkpoint, data, model
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(prog="python -m halflow_train.train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run_dir", type=Path, help="checkpoints, log and exported weights go here (resumes if present)")
+    ap.add_argument("--data", action="append", required=True, help="KIND:DIR (sim-street, sim-flying, ft3d, kitti); repeatable")
+    ap.add_argument("--data-weights", help="comma list of draw probabilities per --data (default: equal)")
+    ap.add_argument("--val", action="append", default=[], help="KIND:DIR held-out pairs for validation; repeatable")
+    ap.add_argument("--val-pairs", type=int, default=16, help="pairs per validation source")
+    ap.add_argument("--preset", default="ft3d", help="ft3d, kitti or N (points per cloud)")
+    ap.add_argument("--steps", type=int, default=10000)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--decay-steps", type=int, default=2500, help="lr *= decay-rate every this many steps (smoothly)")
+    ap.add_argument("--decay-rate", type=float, default=0.5)
+    ap.add_argument("--min-lr", type=float, default=1e-5)
+    ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
+    ap.add_argument("--bn-momentum", type=float, default=0.99)
+    ap.add_argument("--freeze-bn-at", type=int, default=None, help="step at which BatchNorm statistics are re-estimated and frozen (default: 90%% of --steps)")
+    ap.add_argument("--bn-pairs", type=int, default=64)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--ckpt-every", type=int, default=200)
+    ap.add_argument("--log-every", type=int, default=20)
+    ap.add_argument("--val-every", type=int, default=1000)
+    ap.add_argument("--time-budget", type=float, default=None, help="minutes; checkpoint and stop when spent (resume later)")
+    ap.add_argument("--export", type=Path, default=None, help="weights file to write at the end (default RUN_DIR/halflow.safetensors)")
+    ap.add_argument("--note", default="", help="free text stored in the exported weights' metadata")
+    return ap.parse_args(argv)
+
+
+def schedule(a):
+    def lr(step):
+        return jnp.maximum(a.lr * a.decay_rate ** (step / a.decay_steps), a.min_lr)
+    return lr
+
+
+def make_step(preset, opt, train_bn):
+    loss_fn = model.make_loss(preset, train_bn)
+
+    @jax.jit
+    def step(params, state, opt_state, pc1, pc2, flow):
+        (loss, (stats, terms, epe)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, state, pc1, pc2, flow)
+        updates, opt_state = opt.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state, loss, stats, terms, epe, optax.global_norm(grads)
+    return step
+
+
+def draw(mix, preset, rng, augment=True):
+    pair = mix.draw(rng)
+    if augment:
+        pair = data.augment(pair, rng)
+    return data.sample(pair, preset.n, rng)
+
+
+def validate(params, state, predict, val_sets, preset):
+    """EPE3D and Acc3D Relax at the layer-0 points, inference-mode BatchNorm,
+    fixed samples (seed 0 per pair)."""
+    out = {}
+    for name, pairs in val_sets.items():
+        epe, acc = [], []
+        for pc1, pc2, flow in pairs:
+            pred = np.asarray(predict(params, state, pc1, pc2))
+            gt = flow[: preset.n0]
+            e = np.linalg.norm(pred - gt, axis=1)
+            rel = e / np.maximum(np.linalg.norm(gt, axis=1), 1e-20)
+            epe.append(e.mean())
+            acc.append(np.mean((e < 0.1) | (rel < 0.1)))
+        out[name] = {"epe3d": float(np.mean(epe)), "acc3d_relax": float(np.mean(acc))}
+    return out
+
+
+def estimate_bn(params, state, stats_fn, mix, preset, rng, pairs):
+    """Moving statistics = mean over `pairs` training pairs of each pair's batch statistics."""
+    acc = None
+    for _ in range(pairs):
+        pc1, pc2, _ = draw(mix, preset, rng)
+        s = jax.tree_util.tree_map(np.asarray, stats_fn(params, state, pc1, pc2))
+        acc = s if acc is None else jax.tree_util.tree_map(np.add, acc, s)
+    out = dict(state)
+    for scope, (mean, var) in acc.items():
+        out[scope + ".bn.moving_mean"] = jnp.asarray(mean / pairs)
+        out[scope + ".bn.moving_variance"] = jnp.asarray(var / pairs)
+    return out
+
+
+def main(argv=None):
+    a = parse_args(argv)
+    a.run_dir.mkdir(parents=True, exist_ok=True)
+    preset = network.preset(int(a.preset) if a.preset.isdigit() else a.preset)
+    freeze_at = a.freeze_bn_at if a.freeze_bn_at is not None else int(0.9 * a.steps)
+    sources = [data.open_source(s) for s in a.data]
+    weights = [float(x) for x in a.data_weights.split(",")] if a.data_weights else None
+    if weights is not None and len(weights) != len(sources):
+        sys.exit(f"error: --data-weights has {len(weights)} values for {len(sources)} --data sources")
+    mix = data.Mixture(sources, weights)
+    val_sets = {}
+    for spec in a.val:
+        src = data.open_source(spec)
+        vr = np.random.default_rng(0)
+        idx = np.linspace(0, len(src) - 1, min(a.val_pairs, len(src))).astype(int)
+        val_sets[spec.split(":", 1)[1].rstrip("/").split("/")[-1]] = [data.sample(src.load(int(i)), preset.n, vr) for i in idx]
+
+    opt = optax.chain(optax.clip_by_global_norm(a.clip), optax.adam(schedule(a)))
+    ckpt_path = a.run_dir / "checkpoint.npz"
+    if ckpt_path.exists():
+        params, state, opt_state, step, rng, bn_frozen = checkpoint.load(ckpt_path, opt)
+        print(f"resuming {ckpt_path} at step {step}", flush=True)
+    else:
+        params, state = model.init_params(a.seed)
+        params = {k: jnp.asarray(v) for k, v in params.items()}
+        state = {k: jnp.asarray(v) for k, v in state.items()}
+        opt_state, step, rng, bn_frozen = opt.init(params), 0, np.random.default_rng(a.seed), False
+        (a.run_dir / "config.json").write_text(json.dumps({k: str(v) for k, v in vars(a).items()}, indent=1))
+
+    train_step = make_step(preset, opt, train_bn=True)
+    frozen_step = make_step(preset, opt, train_bn=False)
+    predict, stats_fn = model.make_predict(preset), model.make_stats_fn(preset)
+    log = open(a.run_dir / "log.jsonl", "a")
+    stop = {"now": False}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.__setitem__("now", True))
+    t_start, deadline = time.time(), (time.time() + 60 * a.time_budget) if a.time_budget else None
+    run_loss = None
+
+    def save():
+        checkpoint.save(ckpt_path, params, state, opt_state, step, rng, bn_frozen)
+
+    while step < a.steps and not stop["now"] and (deadline is None or time.time() < deadline):
+        if step >= freeze_at and not bn_frozen:
+            state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs)
+            bn_frozen = True
+            log.write(json.dumps({"step": step, "event": "batchnorm statistics re-estimated and frozen"}) + "\n")
+        pc1, pc2, flow = draw(mix, preset, rng)
+        if bn_frozen:
+            params, opt_state, loss, _, terms, epe, gnorm = frozen_step(params, state, opt_state, pc1, pc2, flow)
+        else:
+            params, opt_state, loss, stats, terms, epe, gnorm = train_step(params, state, opt_state, pc1, pc2, flow)
+            state = model.update_moving(state, stats, a.bn_momentum)
+        step += 1
+        loss = float(loss)
+        run_loss = loss if run_loss is None else 0.98 * run_loss + 0.02 * loss
+        if step % a.log_every == 0:
+            rec = {"step": step, "loss": loss, "loss_avg": run_loss, "epe_l0": float(epe), "levels": np.asarray(terms).tolist(),
+                   "grad_norm": float(gnorm), "lr": float(schedule(a)(step)), "elapsed_s": round(time.time() - t_start, 1)}
+            log.write(json.dumps(rec) + "\n"); log.flush()
+            print(f"step {step} loss {loss:.4f} (avg {run_loss:.4f}) epe_l0 {float(epe):.3f} |g| {float(gnorm):.2f} "
+                  f"lr {rec['lr']:.2e} {rec['elapsed_s']}s", flush=True)
+        if step % a.ckpt_every == 0:
+            save()
+        if val_sets and step % a.val_every == 0:
+            v = validate(params, state, predict, val_sets, preset)
+            log.write(json.dumps({"step": step, "val": v}) + "\n"); log.flush()
+            print(f"step {step} validation {v}", flush=True)
+    save()
+    if step < a.steps:
+        print(f"stopped at step {step} of {a.steps}; run the same command to resume", flush=True)
+        return 0
+    if not bn_frozen:
+        state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs)
+        bn_frozen = True
+        save()
+    if val_sets:
+        v = validate(params, state, predict, val_sets, preset)
+        log.write(json.dumps({"step": step, "val": v, "final": True}) + "\n"); log.flush()
+        print(f"final validation {v}", flush=True)
+    out = a.export or a.run_dir / "halflow.safetensors"
+    checkpoint.export(out, params, state, preset, a, step)
+    print(f"wrote {out}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""The trainer: its JAX network is the oracle's network, its data and
+checkpoints round-trip, and training lowers the loss. Skipped without JAX."""
+import numpy as np
+import pytest
+
+jax = pytest.importorskip("jax")
+import jax.numpy as jnp  # noqa: E402
+import optax  # noqa: E402
+
+from halflow_ref import network, random_weights  # noqa: E402
+from halflow_train import checkpoint, data, model  # noqa: E402
+
+PRESET = network.preset(4096)
+
+
+def cloud(seed, n=PRESET.n):
+    r = np.random.default_rng(seed)
+    return (r.uniform([-8, -1, 1], [8, 3, 30], (n, 3))).astype(np.float32)
+
+
+def split(w):
+    params = {k: jnp.asarray(v) for k, v in w.items() if not model.is_state(k)}
+    state = {k: jnp.asarray(v) for k, v in w.items() if model.is_state(k)}
+    return params, state
+
+
+def test_jax_inference_matches_oracle():
+    w = random_weights.random_weights(1)
+    pc1 = cloud(1)
+    pc2 = pc1 + np.array([0.3, 0.0, 0.8], np.float32) + np.random.default_rng(2).normal(0, 0.02, pc1.shape).astype(np.float32)
+    ref = network.forward(pc1, pc2, w, PRESET)["flow_l0"]
+    params, state = split(w)
+    got = np.asarray(model.make_predict(PRESET)(params, state, pc1, pc2))
+    err = np.abs(got - ref).max(axis=1)
+    # float32 vs float64: a rare near-tie may pick another neighbour; nearly all points agree closely.
+    assert np.mean(err < 1e-3 * (1 + np.abs(ref).max())) > 0.99, np.sort(err)[-10:]
+
+
+def test_training_lowers_the_loss_and_resumes(tmp_path):
+    params, state = model.init_params(0)
+    params = {k: jnp.asarray(v) for k, v in params.items()}
+    state = {k: jnp.asarray(v) for k, v in state.items()}
+    pc1 = cloud(3)
+    flow = np.tile(np.array([[0.2, 0.0, 1.0]], np.float32), (PRESET.n, 1))
+    pc2 = pc1 + flow
+    from halflow_train.train import make_step
+    opt = optax.adam(1e-3)
+    opt_state = opt.init(params)
+    step = make_step(PRESET, opt, train_bn=True)
+    losses = []
+    for _ in range(8):
+        params, opt_state, loss, stats, *_ = step(params, state, opt_state, pc1, pc2, flow)
+        state = model.update_moving(state, stats, 0.9)
+        losses.append(float(loss))
+    assert losses[-1] < 0.5 * losses[0], losses
+    rng = np.random.default_rng(5)
+    rng.random()
+    path = tmp_path / "checkpoint.npz"
+    checkpoint.save(path, params, state, opt_state, 8, rng, False)
+    p2, s2, o2, step2, rng2, frozen = checkpoint.load(path, opt)
+    assert step2 == 8 and not frozen
+    assert rng2.random() == rng.random()
+    for k in params:
+        np.testing.assert_array_equal(np.asarray(p2[k]), np.asarray(params[k]))
+    for a, b in zip(jax.tree_util.tree_leaves(o2), jax.tree_util.tree_leaves(opt_state)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # The exported file is valid project-format weights.
+    out = tmp_path / "w.safetensors"
+    checkpoint.export_checkpoint(path, out, PRESET.name, "test")
+    from halflow_ref.weights import load_weights
+    w, meta = load_weights(out)
+    assert meta["network"] == "halflow" and meta["preset"] == PRESET.name
+
+
+def test_augment_keeps_the_flow_consistent():
+    rng = np.random.default_rng(0)
+    pc1 = cloud(4, 500)
+    flow = rng.normal(0, 0.5, pc1.shape).astype(np.float32)
+    pair = data.Pair("t", pc1, pc1 + flow, flow)
+    aug = data.augment(pair, rng, dropout=0.0)
+    # Without dropout rows stay paired: PC2 row i is still where PC1 row i moved to.
+    np.testing.assert_allclose(aug.pc1 + aug.flow, aug.pc2, atol=1e-4)
+    # The pair was moved rigidly: distances within PC1 are unchanged.
+    d0 = np.linalg.norm(pc1[1:] - pc1[:-1], axis=1)
+    d1 = np.linalg.norm(aug.pc1[1:] - aug.pc1[:-1], axis=1)
+    np.testing.assert_allclose(d0, d1, rtol=1e-4, atol=1e-4)
+
+
+def test_sample_repeats_only_when_short():
+    rng = np.random.default_rng(0)
+    small = data.Pair("t", cloud(5, 100), cloud(6, 5000), np.zeros((100, 3), np.float32))
+    a, b, f = data.sample(small, 1000, rng)
+    assert len(a) == len(b) == len(f) == 1000
+    assert len(np.unique(a, axis=0)) == 100  # every point, then repeats
+    assert len(np.unique(b, axis=0)) == 1000  # enough points: no repeats
+
+
+def test_sim_street_region(tmp_path):
+    (tmp_path / "velodyne").mkdir()
+    (tmp_path / "flow").mkdir()
+    # Velodyne x forward, z up: one point ahead, one behind, one on the ground, one beyond 35 m.
+    pts = np.array([[10, 1, 0, 0], [-10, 1, 0, 0], [10, 1, -1.7, 0], [40, 0, 0, 0]], np.float32)
+    for k in range(2):
+        pts.tofile(tmp_path / "velodyne" / f"{k:06}.bin")
+    np.save(tmp_path / "flow" / "000000.npy", np.tile(np.array([[-1, 0, 0]], np.float32), (4, 1)))
+    p = data.open_source(f"sim-street:{tmp_path}").load(0)
+    np.testing.assert_array_equal(p.pc1, [[1, 0, 10]])  # network frame: x left, y up, z forward
+    np.testing.assert_array_equal(p.flow, [[0, 0, -1]])
+    with pytest.raises(ValueError, match="unknown kind"):
+        data.open_source(f"lidar:{tmp_path}")
+
+
+def test_hplflownet_layouts(tmp_path):
+    pc1 = np.array([[1, 0, 5], [0, 1, 40], [2, 2, 10]], np.float32)
+    pc2 = pc1 + np.array([0.5, 0, 1], np.float32)
+    d = tmp_path / "train" / "0000000"
+    d.mkdir(parents=True)
+    np.save(d / "pc1.npy", pc1)
+    np.save(d / "pc2.npy", pc2)
+    # KITTI (HPLFlowNet): as stored, depth < 35 m on both clouds.
+    k = data.open_source(f"kitti:{tmp_path}").load(0)
+    np.testing.assert_array_equal(k.pc1, pc1[[0, 2]])
+    np.testing.assert_allclose(k.flow, [[0.5, 0, 1]] * 2)
+    # FlyingThings3D subset: HPLFlowNet's loader negates x and z.
+    f = data.open_source(f"ft3d:{tmp_path}").load(0)
+    flip = np.array([-1, 1, -1], np.float32)
+    np.testing.assert_array_equal(f.pc1, pc1 * flip)
+    np.testing.assert_allclose(f.flow, (pc2 - pc1) * flip)
