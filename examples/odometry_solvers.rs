@@ -37,8 +37,7 @@ fn main() -> halflow::Result<()> {
     }
     for (s, (name, _)) in solvers.iter().enumerate() {
         let est = odometry::chain_increments(&incs[s]);
-        let m = odometry::kitti_metric(&gt, &est, &odometry::KITTI_LENGTHS, odometry::KITTI_STEP)?;
-        let m = if m.n_segments > 0 { m } else { odometry::short_length_metric(&gt, &est, 1)? };
+        let m = odometry::kitti_or_short_metric(&gt, &est)?;
         println!("{name:>6}: {}", m.summary());
     }
     Ok(())

@@ -262,10 +262,34 @@ impl<'a> Nearest3<'a> {
     }
 }
 
-/// The pose of frame k+1 in frame k's coordinates from one network pass over
-/// a pair (both in the network frame): a rigid fit of the network's points
-/// `p → p + f` (plain Kabsch or robust), inverted. The result is in the
-/// network frame; see [`net_to_velodyne`].
+/// One network pass over a pair (both in the network frame), inside `region`:
+/// the network's sampled PC1 points and their flow, ready for rigid fits.
+pub fn pair_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], region: Region, seed: u64) -> Result<FlowResult> {
+    let k1: Vec<[f32; 3]> = pc1.iter().copied().filter(|p| region.keeps(*p)).collect();
+    let k2: Vec<[f32; 3]> = pc2.iter().copied().filter(|p| region.keeps(*p)).collect();
+    if k1.len() < 3 || k2.len() < 3 {
+        return Err(Error::invalid(format!("only {} and {} points inside the region", k1.len(), k2.len())));
+    }
+    engine.flow(&k1, &k2, &FlowOptions { sampling: Sampling::Random { seed }, all_levels: false })
+}
+
+/// The pose of frame k+1 in frame k's coordinates, once per solver, from ONE
+/// network pass over a pair ([`pair_flow`]; the pass is the expensive part):
+/// a rigid fit of the network's points `p → p + f`, inverted. Results are in
+/// the network frame, in `solvers` order; see [`net_to_velodyne`].
+pub fn pair_increments(
+    engine: &Engine,
+    pc1: &[[f32; 3]],
+    pc2: &[[f32; 3]],
+    region: Region,
+    solvers: &[crate::odometry::Solver],
+    seed: u64,
+) -> Result<Vec<crate::odometry::Rigid>> {
+    let r = pair_flow(engine, pc1, pc2, region, seed)?;
+    solvers.iter().map(|&s| crate::odometry::increment_from_flow(&r.points, &r.flow, None, s)).collect()
+}
+
+/// [`pair_increments`] with one solver.
 pub fn pair_increment(
     engine: &Engine,
     pc1: &[[f32; 3]],
@@ -274,13 +298,7 @@ pub fn pair_increment(
     solver: crate::odometry::Solver,
     seed: u64,
 ) -> Result<crate::odometry::Rigid> {
-    let k1: Vec<[f32; 3]> = pc1.iter().copied().filter(|p| region.keeps(*p)).collect();
-    let k2: Vec<[f32; 3]> = pc2.iter().copied().filter(|p| region.keeps(*p)).collect();
-    if k1.len() < 3 || k2.len() < 3 {
-        return Err(Error::invalid(format!("only {} and {} points inside the region", k1.len(), k2.len())));
-    }
-    let r = engine.flow(&k1, &k2, &FlowOptions { sampling: Sampling::Random { seed }, all_levels: false })?;
-    crate::odometry::increment_from_flow(&r.points, &r.flow, None, solver)
+    Ok(pair_increments(engine, pc1, pc2, region, &[solver], seed)?.remove(0))
 }
 
 /// A rigid transform expressed in the network frame, re-expressed in the

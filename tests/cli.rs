@@ -1,65 +1,19 @@
 //! The `halflow` binary end to end: bad inputs fail with one `error:` line
 //! and leave no output behind; `flow`, `odometry`, `eval`, `convert` and
 //! `info` work on real scans and the official-graph fixture (lavapipe is
-//! enough; each network run costs a few seconds in debug builds).
+//! enough; each network run costs a few seconds in debug builds). Odometry
+//! and score-poses: cli_odometry.rs.
 
-use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use halflow::rng::SplitMix64;
 
-fn halflow(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_halflow")).args(args).current_dir(cwd).output().expect("cannot start halflow")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn assert_ok(o: &Output, what: &str) {
-    assert!(o.status.success(), "{what} failed ({:?}):\n{}", o.status, stderr(o));
-}
+mod cli_support;
+use cli_support::*;
 
 /// The repo's KITTI scans `data/kitti-00/00000N.bin`.
 fn kitti(n: u32) -> String {
     format!("{}/data/kitti-00/{n:06}.bin", env!("CARGO_MANIFEST_DIR"))
-}
-
-/// `shared/fixtures/<rel>` beside the repo (main) or two levels up (worktrees).
-fn fixture(rel: &str) -> PathBuf {
-    for base in [concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/"), concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/fixtures/")] {
-        let p = Path::new(base).join(rel);
-        if p.exists() {
-            return p;
-        }
-    }
-    panic!("fixture {rel} not found beside the repository");
-}
-
-fn names(dir: &Path) -> BTreeSet<String> {
-    std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()
-}
-
-/// Runs `halflow flow ARGS -o out` in `dir` and checks the failure contract:
-/// non-zero exit, exactly one stderr line, starting `error:`, naming
-/// `names_file` and containing `cause`; the output and no temp file left.
-fn assert_clean_failure(dir: &Path, args: &[&str], output: &str, names_file: &str, cause: &str) {
-    let before = names(dir);
-    let o = halflow(args, dir);
-    let err = stderr(&o);
-    assert!(!o.status.success(), "{args:?} succeeded:\n{err}");
-    let lines: Vec<&str> = err.lines().collect();
-    assert_eq!(lines.len(), 1, "{args:?}: expected one stderr line, got:\n{err}");
-    assert!(lines[0].starts_with("error: "), "{args:?}: {err}");
-    assert!(lines[0].contains(names_file), "{args:?}: does not name {names_file}: {err}");
-    assert!(lines[0].to_lowercase().contains(&cause.to_lowercase()), "{args:?}: cause {cause:?} missing: {err}");
-    assert!(!dir.join(output).exists(), "{args:?}: left {output} behind");
-    assert_eq!(names(dir), before, "{args:?}: files appeared or vanished");
 }
 
 /// KITTI-format records x, y, z, reflectance.
@@ -91,12 +45,6 @@ fn kept_count(err: &str) -> usize {
 
 fn finite_rows(v: &[f32]) -> usize {
     v.chunks_exact(3).filter(|r| r.iter().all(|x| x.is_finite())).count()
-}
-
-fn png_size(path: &Path) -> (u32, u32) {
-    let reader = png::Decoder::new(std::fs::File::open(path).unwrap()).read_info().unwrap();
-    let info = reader.info();
-    (info.width, info.height)
 }
 
 // ---------------------------------------------------------------- bad inputs
@@ -334,52 +282,6 @@ fn flow_on_ten_million_points() {
 }
 
 // ------------------------------------------------------- other subcommands
-
-fn read_poses(path: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(path).unwrap().lines().map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect()).collect()
-}
-
-#[test]
-fn odometry_on_fixture_sequence() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let seq = fixture("kitti-odometry-00");
-    let s = |p: &Path| p.to_str().unwrap().to_owned();
-    let (calib, gt) = (s(&seq.join("calib.txt")), s(&seq.join("poses.txt")));
-    let o = halflow(&["odometry", &s(&seq), "--calib", &calib, "--gt", &gt, "-o", "poses.txt", "--plot", "traj.png"], d);
-    assert_ok(&o, "odometry");
-    let poses = read_poses(&d.join("poses.txt"));
-    assert_eq!(poses.len(), 4);
-    assert!(poses.iter().all(|p| p.len() == 12));
-    assert_eq!(poses[0], [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
-    assert!(poses.iter().flatten().all(|v| v.is_finite()));
-    assert!(stdout(&o).contains("NOT the KITTI metric"), "{}", stdout(&o));
-    let (w, h) = png_size(&d.join("traj.png"));
-    assert!(w > 100 && h > 100);
-
-    let o = halflow(&["odometry", &s(&seq), "--solver", "plain", "-o", "plain.txt"], d);
-    assert_ok(&o, "odometry --solver plain");
-    let plain = read_poses(&d.join("plain.txt"));
-    assert_eq!(plain.len(), 4);
-    assert!(plain.iter().flatten().all(|v| v.is_finite()));
-
-    // An interrupted run leaves a valid prefix; --resume completes it to the same poses.
-    let full = std::fs::read_to_string(d.join("poses.txt")).unwrap();
-    let prefix: String = full.lines().take(2).map(|l| format!("{l}\n")).collect();
-    std::fs::write(d.join("resumed.txt"), prefix).unwrap();
-    let o = halflow(&["odometry", &s(&seq), "--calib", &calib, "-o", "resumed.txt", "--resume"], d);
-    assert_ok(&o, "odometry --resume");
-    assert!(stderr(&o).contains("resuming after 2 poses"), "{}", stderr(&o));
-    let resumed = read_poses(&d.join("resumed.txt"));
-    for (a, b) in resumed.iter().zip(&poses) {
-        for (x, y) in a.iter().zip(b) {
-            // Resuming maps the camera-frame prefix back through KITTI's Tr, which is
-            // orthonormal only to ~1e-7 (inverse by transpose): round-off, not drift.
-            assert!((x - y).abs() < 1e-5, "resumed poses differ from the uninterrupted run: {a:?} vs {b:?}");
-        }
-    }
-    assert_eq!(resumed.len(), 4);
-}
 
 #[test]
 fn eval_on_tiny_hplflownet_dataset() {

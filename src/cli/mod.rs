@@ -10,6 +10,7 @@ mod odometry;
 mod eval;
 mod convert;
 mod simulate;
+mod score_poses;
 
 #[derive(Parser)]
 #[command(name = "halflow", version, about = "HALFlow 3D scene flow between two point clouds, on any GPU or on lavapipe")]
@@ -34,6 +35,8 @@ enum Command {
     Convert(convert::Args),
     /// Synthetic KITTI-style LiDAR sequences with ground truth.
     Simulate(simulate::Args),
+    /// KITTI odometry metric of a pose file against ground truth (for comparing with baselines).
+    ScorePoses(score_poses::Args),
 }
 
 pub fn main() -> i32 {
@@ -46,6 +49,7 @@ pub fn main() -> i32 {
         Command::Eval(a) => eval::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::ScorePoses(a) => score_poses::run(a),
     };
     match result {
         Ok(()) => 0,

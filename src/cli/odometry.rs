@@ -4,17 +4,30 @@ use std::path::{Path, PathBuf};
 
 use halflow::io;
 use halflow::odometry::{self, Rigid, Solver};
-use halflow::scan_flow::{net_to_velodyne, pair_increment, read_velodyne_scan, Region};
+use halflow::scan_flow::{net_to_velodyne, pair_increments, read_velodyne_scan, Region};
 use halflow::{Error, Result};
 
 use super::common::{check_writable, EngineArgs};
 
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
 pub enum SolverArg {
     /// One closed-form SVD (Kabsch) on all network points, as the paper.
     Plain,
     /// Iteratively reweighted SVD with Cauchy weights (c = 0.1 m, 3 passes): robust to moving objects.
     Cauchy,
+}
+
+impl SolverArg {
+    fn name(self) -> String {
+        clap::ValueEnum::to_possible_value(&self).map(|v| v.get_name().to_owned()).unwrap_or_default()
+    }
+
+    fn solver(self) -> Solver {
+        match self {
+            SolverArg::Plain => Solver::Plain,
+            SolverArg::Cauchy => Solver::cauchy_default(),
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -23,20 +36,26 @@ Examples:
   halflow odometry seq00/velodyne -o poses.txt
   halflow odometry data/kitti-00 --calib data/kitti-00/calib.txt --gt data/kitti-00/poses.txt --plot traj.png
   halflow odometry sim/velodyne --gt sim/poses.txt --solver plain
+  halflow odometry sim/velodyne --gt sim/poses.txt --solver cauchy,plain -o ours.txt
+      one network pass per pair, both fits: ours.txt (cauchy) and ours-plain.txt
 
 Every .bin in DIR, in name order; for each consecutive pair the network's
 flow, a rigid fit, and the chained pose (KITTI format, 12 numbers a line,
 first pose identity). Poses are in the Velodyne frame, or in the camera-0
 frame with --calib (as KITTI ground truth is). The pose file is rewritten
 after every pair, so an interrupted run leaves a valid prefix; --resume
-continues from it. With --gt: the KITTI devkit metric (100..800 m), or for
-shorter sequences the same formula over shorter lengths (labelled).")]
+continues from it. Several solvers (--solver a,b,...) share each pair's
+network pass: the first writes OUTPUT, each other one <stem>-<solver>.<ext>
+beside it (poses.txt -> poses-plain.txt); --resume continues all of them
+from the shortest. With --gt: the KITTI devkit metric (100..800 m), or for
+shorter sequences the same formula over shorter lengths (labelled), one line
+per solver. --plot draws the first solver's trajectory.")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
     /// Folder of KITTI Velodyne .bin scans.
     dir: PathBuf,
-    /// Output poses (KITTI format).
+    /// Output poses (KITTI format) of the first solver.
     #[arg(short, long, default_value = "poses.txt")]
     output: PathBuf,
     /// KITTI calib.txt with Tr (velodyne -> camera 0): write camera-frame poses.
@@ -48,11 +67,12 @@ pub struct Args {
     /// Trajectory picture (PNG), estimate vs ground truth.
     #[arg(long)]
     plot: Option<PathBuf>,
-    #[arg(long, value_enum, default_value = "cauchy")]
-    solver: SolverArg,
+    /// Rigid fit(s) of each pair's flow, comma-separated (e.g. cauchy,plain).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "cauchy")]
+    solver: Vec<SolverArg>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Continue an interrupted run from the poses already in OUTPUT.
+    /// Continue an interrupted run from the poses already in the output(s).
     #[arg(long)]
     resume: bool,
     /// Use all points (default: the paper's region, 0 < depth < 35 m, ground removed).
@@ -73,9 +93,33 @@ fn scans(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(v)
 }
 
+/// OUTPUT for the first solver, `<stem>-<solver>.<ext>` beside it for the others.
+fn output_paths(output: &Path, solvers: &[SolverArg]) -> Result<Vec<PathBuf>> {
+    let mut paths = Vec::new();
+    for (i, s) in solvers.iter().enumerate() {
+        if solvers[..i].contains(s) {
+            return Err(Error::invalid(format!("--solver lists {} twice", s.name())));
+        }
+        if i == 0 {
+            paths.push(output.to_path_buf());
+            continue;
+        }
+        let stem = output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = match output.extension() {
+            Some(ext) => format!("{stem}-{}.{}", s.name(), ext.to_string_lossy()),
+            None => format!("{stem}-{}", s.name()),
+        };
+        paths.push(output.with_file_name(name));
+    }
+    Ok(paths)
+}
+
 pub fn run(a: Args) -> Result<()> {
     let files = scans(&a.dir)?;
-    check_writable(&a.output)?;
+    let outputs = output_paths(&a.output, &a.solver)?;
+    for o in &outputs {
+        check_writable(o)?;
+    }
     let tr = a.calib.as_deref().map(io::read_calib_tr).transpose()?.map(|m| Rigid::from_matrix(&m));
     let to_out = |p: &[Rigid]| -> Vec<Rigid> {
         let mut out = tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_camera_frame(p, tr));
@@ -86,15 +130,30 @@ pub fn run(a: Args) -> Result<()> {
         out
     };
     let from_out = |p: &[Rigid]| -> Vec<Rigid> { tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_sensor_frame(p, tr)) };
-    let solver = match a.solver {
-        SolverArg::Plain => Solver::Plain,
-        SolverArg::Cauchy => Solver::cauchy_default(),
-    };
-    let mut increments: Vec<Rigid> = Vec::new();
-    if a.resume && a.output.exists() {
-        let done: Vec<Rigid> = io::read_poses(&a.output)?.iter().map(Rigid::from_matrix).collect();
-        increments = odometry::increments_of(&from_out(&done));
-        eprintln!("resuming after {} poses", done.len());
+    // Read before the (long) run so a bad GT file fails at once.
+    let gt: Option<Vec<Rigid>> = a.gt.as_deref().map(io::read_poses).transpose()?.map(|g| g.iter().map(Rigid::from_matrix).collect());
+    if let (Some(gt), Some(path)) = (&gt, &a.gt) {
+        if gt.len() < files.len() {
+            return Err(Error::file(path, format!("{} poses for {} scans", gt.len(), files.len())));
+        }
+    }
+    let solvers: Vec<Solver> = a.solver.iter().map(|s| s.solver()).collect();
+    let mut increments: Vec<Vec<Rigid>> = vec![Vec::new(); solvers.len()];
+    if a.resume {
+        // Outputs are rewritten one after another, so an interruption can leave
+        // them one pose apart: all continue from the shortest (a missing one: 0).
+        for (inc, path) in increments.iter_mut().zip(&outputs) {
+            if path.exists() {
+                let done: Vec<Rigid> = io::read_poses(path)?.iter().map(Rigid::from_matrix).collect();
+                *inc = odometry::increments_of(&from_out(&done));
+            }
+        }
+        let shortest = increments.iter().map(Vec::len).min().unwrap_or(0);
+        let common = if outputs.iter().all(|p| p.exists()) { shortest.min(files.len() - 1) } else { 0 };
+        increments.iter_mut().for_each(|inc| inc.truncate(common));
+        if outputs.iter().any(|p| p.exists()) {
+            eprintln!("resuming after {} poses", common + 1);
+        }
     }
     let engine = a.engine.engine()?;
     let frame_name = if tr.is_some() { "camera 0" } else { "Velodyne" };
@@ -102,37 +161,41 @@ pub fn run(a: Args) -> Result<()> {
     let region = if a.no_region { Region::ALL } else { Region::LIDAR };
     let bar = indicatif::ProgressBar::new((files.len() - 1) as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs, {elapsed} elapsed, ETA {eta}").unwrap());
-    bar.set_position(increments.len() as u64);
+    let start = increments[0].len();
+    bar.set_position(start as u64);
     let mut prev: Option<Vec<[f32; 3]>> = None;
-    for k in increments.len()..files.len() - 1 {
+    for k in start..files.len() - 1 {
         let pc1 = match prev.take() {
             Some(p) => p,
             None => read_velodyne_scan(&files[k])?,
         };
         let pc2 = read_velodyne_scan(&files[k + 1])?;
-        let inc = pair_increment(&engine, &pc1, &pc2, region, solver, a.seed)?;
-        increments.push(net_to_velodyne(&inc));
-        let poses = to_out(&odometry::chain_increments(&increments));
-        io::write_poses(&a.output, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;
+        // One network pass, one fit per solver.
+        let incs = pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed)?;
+        for ((inc, all), path) in incs.iter().zip(&mut increments).zip(&outputs) {
+            all.push(net_to_velodyne(inc));
+            let poses = to_out(&odometry::chain_increments(all));
+            io::write_poses(path, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;
+        }
         prev = Some(pc2);
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let poses = to_out(&odometry::chain_increments(&increments));
-    println!("wrote {}: {} poses ({frame_name} frame)", a.output.display(), poses.len());
-
-    let gt: Option<Vec<Rigid>> = a.gt.as_deref().map(io::read_poses).transpose()?.map(|g| g.iter().map(Rigid::from_matrix).collect());
-    if let Some(gt) = &gt {
-        if gt.len() < poses.len() {
-            return Err(Error::file(a.gt.as_ref().unwrap(), format!("{} poses for {} scans", gt.len(), poses.len())));
-        }
-        let gt = odometry::relative_to_first(&gt[..poses.len()]);
-        let m = odometry::kitti_metric(&gt, &poses, &odometry::KITTI_LENGTHS, odometry::KITTI_STEP)?;
-        let m = if m.n_segments > 0 { m } else { odometry::short_length_metric(&gt, &poses, 1)? };
-        println!("{}", m.summary());
+    let all_poses: Vec<Vec<Rigid>> = increments.iter().map(|inc| to_out(&odometry::chain_increments(inc))).collect();
+    for (poses, path) in all_poses.iter().zip(&outputs) {
+        // Again at the end: a resumed run with nothing left to do still leaves equal lengths.
+        io::write_poses(path, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;
+        println!("wrote {}: {} poses ({frame_name} frame)", path.display(), poses.len());
     }
+    if let Some(gt) = &gt {
+        for (poses, s) in all_poses.iter().zip(&a.solver) {
+            let m = odometry::kitti_or_short_metric(&gt[..poses.len()], poses)?;
+            println!("{}: {}", s.name(), m.summary());
+        }
+    }
+    let poses = &all_poses[0];
     if let Some(png) = &a.plot {
-        let est = odometry::positions(&poses);
+        let est = odometry::positions(poses);
         let gtp = gt.as_ref().map(|g| odometry::positions(&odometry::relative_to_first(&g[..poses.len()])));
         let view = if tr.is_some() { halflow::viz::TopView::Camera } else { halflow::viz::TopView::Velodyne };
         let opts = halflow::viz::TrajectoryOptions { view, ..Default::default() };

@@ -2,7 +2,7 @@
 //! SIMULATION.md "KITTI odometry devkit metric (exact)" writes it down, and a clearly
 //! labelled short-length variant for sequences under 100 m.
 
-use super::Rigid;
+use super::{relative_to_first, Rigid};
 use crate::{Error, Result};
 use serde::Serialize;
 
@@ -174,4 +174,18 @@ pub fn short_length_metric(gt: &[Rigid], est: &[Rigid], step: usize) -> Result<M
     let mut r = kitti_metric(gt, est, &lengths, step)?;
     r.kind = MetricKind::Custom;
     Ok(r)
+}
+
+/// The score `halflow odometry --gt` and `halflow score-poses` print: the KITTI
+/// metric (100..800 m, step 10) of `est` against `gt` (same frame, one pose
+/// per scan), or, when the GT path is too short for any KITTI segment, the
+/// [`short_length_metric`] (step 1, kind `Custom`). Both are re-expressed
+/// relative to their first pose (the metric does not depend on it).
+pub fn kitti_or_short_metric(gt: &[Rigid], est: &[Rigid]) -> Result<MetricResult> {
+    let (gt, est) = (relative_to_first(gt), relative_to_first(est));
+    let m = kitti_metric(&gt, &est, &KITTI_LENGTHS, KITTI_STEP)?;
+    if m.n_segments > 0 {
+        return Ok(m);
+    }
+    short_length_metric(&gt, &est, 1)
 }

@@ -8,7 +8,7 @@ mod rigid;
 
 pub use kabsch::{kabsch, residuals, solve, solve_weighted, Solver};
 pub use metric::{
-    kitti_metric, short_length_metric, short_lengths, trajectory_distances, LengthError, MetricKind,
+    kitti_metric, kitti_or_short_metric, short_length_metric, short_lengths, trajectory_distances, LengthError, MetricKind,
     MetricResult, KITTI_LENGTHS, KITTI_STEP,
 };
 pub use poses::{

@@ -90,3 +90,15 @@ fn short_length_metric_is_labelled_and_consistent() {
     assert!((r.t_err_pct - want).abs() < 1e-9);
     assert!(short_length_metric(&straight(1, 1.0), &straight(1, 1.0), 1).is_err());
 }
+
+#[test]
+fn kitti_or_short_metric_falls_back_only_for_short_paths() {
+    let long = kitti_or_short_metric(&straight(1001, 1.0), &straight(1001, 0.97)).unwrap();
+    assert_eq!(long.kind, MetricKind::Kitti);
+    assert_eq!(long, kitti_metric(&straight(1001, 1.0), &straight(1001, 0.97), &KITTI_LENGTHS, KITTI_STEP).unwrap());
+    let short = kitti_or_short_metric(&straight(50, 1.0), &straight(50, 0.97)).unwrap();
+    assert_eq!(short.kind, MetricKind::Custom);
+    assert_eq!(short.step, 1);
+    assert!(short.n_segments > 0 && (short.t_err_pct - 3.0).abs() < 1.0, "{short:?}");
+    assert!(kitti_or_short_metric(&straight(50, 1.0), &straight(49, 1.0)).is_err());
+}

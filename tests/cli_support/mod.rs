@@ -1,0 +1,61 @@
+//! Helpers for the test binaries that run the `halflow` binary (cli.rs, cli_odometry.rs).
+#![allow(dead_code)]
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn halflow(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_halflow")).args(args).current_dir(cwd).output().expect("cannot start halflow")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+pub fn assert_ok(o: &Output, what: &str) {
+    assert!(o.status.success(), "{what} failed ({:?}):\n{}", o.status, stderr(o));
+}
+
+/// `shared/fixtures/<rel>` beside the repo (main) or two levels up (worktrees).
+pub fn fixture(rel: &str) -> PathBuf {
+    for base in [concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/"), concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/fixtures/")] {
+        let p = Path::new(base).join(rel);
+        if p.exists() {
+            return p;
+        }
+    }
+    panic!("fixture {rel} not found beside the repository");
+}
+
+pub fn names(dir: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()
+}
+
+/// Runs `halflow ARGS` in `dir` and checks the failure contract:
+/// non-zero exit, exactly one stderr line, starting `error:`, naming
+/// `names_file` and containing `cause`; the output and no temp file left.
+pub fn assert_clean_failure(dir: &Path, args: &[&str], output: &str, names_file: &str, cause: &str) {
+    let before = names(dir);
+    let o = halflow(args, dir);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{args:?} succeeded:\n{err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{args:?}: expected one stderr line, got:\n{err}");
+    assert!(lines[0].starts_with("error: "), "{args:?}: {err}");
+    assert!(lines[0].contains(names_file), "{args:?}: does not name {names_file}: {err}");
+    assert!(lines[0].to_lowercase().contains(&cause.to_lowercase()), "{args:?}: cause {cause:?} missing: {err}");
+    assert!(!dir.join(output).exists(), "{args:?}: left {output} behind");
+    assert_eq!(names(dir), before, "{args:?}: files appeared or vanished");
+}
+
+pub fn png_size(path: &Path) -> (u32, u32) {
+    let reader = png::Decoder::new(std::fs::File::open(path).unwrap()).read_info().unwrap();
+    let info = reader.info();
+    (info.width, info.height)
+}
+
