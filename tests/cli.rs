@@ -361,8 +361,8 @@ fn stats(mut v: Vec<f32>) -> String {
 /// The error dense-flow interpolation adds, against the network's own flow:
 /// two passes with different seeds over the KITTI pair; on rows pass B fed
 /// to the network but pass A did not, B's flow vs A's 3-NN interpolation;
-/// on rows both fed, A vs B (the sampling noise floor). With the synthetic
-/// default weights the numbers are only indicative.
+/// on rows both fed, A vs B (the sampling noise floor), with the default
+/// (trained) weights and the official fixture's synthetic ones.
 /// `cargo test --test cli -- --ignored --nocapture interpolation_error`
 #[test]
 #[ignore]
@@ -377,7 +377,7 @@ fn interpolation_error_against_the_network() {
     };
     let (pc1, pc2) = (load(0), load(1));
     let official = halflow::weights::convert_checkpoint(&fixture("official-graph-ft3d/weights-tfnames.safetensors")).unwrap();
-    for (name, weights) in [("default synthetic", halflow::default_weights()), ("official-graph fixture (synthetic)", official)] {
+    for (name, weights) in [("default (trained)", halflow::default_weights()), ("official-graph fixture (synthetic)", official)] {
         println!("weights: {name}");
         measure_interpolation(&Engine::new(&weights, &EngineOptions::default()).unwrap(), &pc1, &pc2);
     }

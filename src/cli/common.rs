@@ -39,8 +39,8 @@ impl FrameArg {
 /// The options every command that runs the network shares.
 #[derive(clap::Args, Clone, Debug)]
 pub struct EngineArgs {
-    /// Weights (.safetensors, weights-format/); default: the built-in weights
-    /// (untrained synthetic until trained weights ship: see `halflow flow --help`).
+    /// Weights (.safetensors, weights-format/); default: the built-in weights,
+    /// trained on simulated LiDAR and flying-objects data (weights/README.md).
     #[arg(long)]
     pub weights: Option<PathBuf>,
     /// ft3d (8192 points), kitti (16384) or a point count N (N/4 >= 1024).

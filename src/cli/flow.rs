@@ -25,10 +25,10 @@ same rows as raw float32. .ply holds PC1 + flow, coloured by flow magnitude
 (--ply-layers adds PC1 in blue and PC2 in green). With --sampled only the
 network's own points are written: .npy/.bin rows are x, y, z, fx, fy, fz.
 
-Default weights: UNTRAINED synthetic weights (seeded, weights-format/
-random-weights.md) until trained weights ship; the flow they give is not
-meaningful. Convert the authors' released checkpoint with `halflow convert`
-and pass it with --weights.")]
+Default weights: built in, trained on `halflow simulate` data (LiDAR streets
+and flying objects); their measured accuracy is in weights/README.md. The
+authors' released checkpoint (trained on FlyingThings3D) converts with
+`halflow convert` and runs with --weights.")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
