@@ -438,6 +438,30 @@ fn eval_reads_simulator_output() {
 }
 
 #[test]
+fn eval_kitti_odometry_scores_ego_motion_with_baselines() {
+    // data/kitti-00: scans + poses.txt + calib.txt, ground truth from the ego-motion.
+    let dir = tempfile::tempdir().unwrap();
+    let data = format!("{}/data/kitti-00", env!("CARGO_MANIFEST_DIR"));
+    let o = halflow(&["eval", &data, "--baselines", "--limit", "1", "--json", "m.json"], dir.path());
+    assert_ok(&o, "eval on KITTI odometry");
+    let out = stdout(&o);
+    for want in ["ego-motion", "medEPE3D", "baseline: zero flow", "baseline: mean GT translation"] {
+        assert!(out.contains(want), "{want:?} missing:\n{out}");
+    }
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("m.json")).unwrap()).unwrap();
+    assert_eq!((json["pairs"].as_u64(), json["ground_truth"].as_str()), (Some(1), Some("ego_motion")), "{json}");
+    assert_eq!(json["protocol"]["min_depth"], 0.0, "the kitti protocol is the default: {json}");
+    assert_eq!(json["protocol"]["ground_y"], -1.35, "{json}");
+    let median = |key: &str| json["baselines"][key]["mean"]["epe3d_median"].as_f64().unwrap_or_else(|| panic!("no {key}: {json}"));
+    // Zero flow's error is the ego-motion (~0.86 m a frame), a property of the data.
+    let (zero, shift) = (median("zero"), median("mean_gt_translation"));
+    assert!((0.7..1.0).contains(&zero), "zero-flow median {zero}");
+    assert!(shift < 0.2 * zero, "one-translation median {shift} vs zero {zero}");
+    assert!(json["per_pair"][0]["metrics"]["epe3d_median"].as_f64().unwrap().is_finite(), "{json}");
+    assert_eq!(json["baselines"]["zero"]["mean"]["n"], json["mean"]["n"], "baselines are scored on the network's points");
+}
+
+#[test]
 fn bench_reports_pair_time_memory_and_stages() {
     let o = halflow(&["bench", "--iters", "1"], Path::new("."));
     assert_ok(&o, "bench");

@@ -1,8 +1,11 @@
 //! `halflow eval`: the paper's scene flow metrics on pairs with ground truth.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use halflow::eval::{discover_pairs, flow_metrics, format_summary, format_table, to_json, Camera, EvalSummary, PairResult, Protocol};
+use halflow::eval::{
+    discover_pairs, format_report, format_table, to_json, Baseline, Camera, EvalReport, EvalSummary, GroundTruth, PairResult, Protocol,
+};
 use halflow::{Error, FlowOptions, Result, Sampling};
 
 use super::common::{check_writable, EngineArgs};
@@ -23,19 +26,27 @@ Examples:
   halflow eval data/FlyingThings3D_subset_processed_35m/val --protocol ft3d
   halflow eval data/KITTI_processed_occ_final --protocol kitti --json kitti.json
   halflow eval sim_flying --weights halflow.safetensors
+  halflow eval data/kitti-00 --baselines
 
 Layouts: HPLFlowNet-processed folders (*/pc1.npy, */pc2.npy, flow = pc2 - pc1),
-FlowNet3D-style .npz (pos1, pos2, gt or flow), and `halflow simulate` output
-(velodyne/*.bin + flow/*.npy). Each pair is sampled with the fixed seed, run
-through the network, and scored on the network's points: EPE3D (m), Acc3D
-Strict/Relax, Outliers3D, EPE2D (px), Acc2D, averaged per pair then over pairs.")]
+FlowNet3D-style .npz (pos1, pos2, gt or flow), `halflow simulate` output
+(velodyne/*.bin + flow/*.npy), and KITTI odometry sequences (000000.bin, ...
+Velodyne scans with poses.txt and calib.txt, no flow/): pairs (k, k+1) whose
+ground truth is the ego-motion from the poses, right for static points only
+(moving objects count as errors); the kitti protocol is their default.
+Each pair is sampled with the fixed seed, run through the network, and scored
+on the network's points: EPE3D (m), its median, Acc3D Strict/Relax,
+Outliers3D, EPE2D (px), Acc2D, averaged per pair then over pairs (the median
+is over all scored points of all pairs). --baselines scores zero flow and the
+mean ground-truth translation on the same points, to put the numbers in scale.")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
     /// Dataset folder.
     dir: PathBuf,
-    #[arg(long, value_enum, default_value = "ft3d")]
-    protocol: ProtocolArg,
+    /// Which points count (default: kitti for KITTI odometry sequences, else ft3d).
+    #[arg(long, value_enum)]
+    protocol: Option<ProtocolArg>,
     /// KITTI calib file with P_rect_02 for the 2-D metrics (default: FlyingThings3D camera).
     #[arg(long)]
     camera_calib: Option<PathBuf>,
@@ -45,6 +56,10 @@ pub struct Args {
     /// Print every pair's metrics.
     #[arg(long)]
     per_pair: bool,
+    /// Also score zero flow and one constant translation (the mean ground-truth flow) on
+    /// the same points.
+    #[arg(long)]
+    baselines: bool,
     /// Evaluate at most this many pairs.
     #[arg(long)]
     limit: Option<usize>,
@@ -63,11 +78,15 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(n) = a.limit {
         pairs.truncate(n);
     }
-    let protocol = match a.protocol {
+    // Discovery returns a single layout, so the first pair tells the ground truth.
+    let ground_truth = pairs[0].ground_truth();
+    let default_protocol = if ground_truth == GroundTruth::EgoMotion { ProtocolArg::Kitti } else { ProtocolArg::Ft3d };
+    let protocol = match a.protocol.unwrap_or(default_protocol) {
         ProtocolArg::Ft3d => Protocol::FT3D,
         ProtocolArg::Kitti => Protocol::KITTI,
         ProtocolArg::None => Protocol::NONE,
     };
+    let baselines: &[Baseline] = if a.baselines { &Baseline::ALL } else { &[] };
     let camera = match &a.camera_calib {
         Some(p) => Camera::from_kitti_calib(&std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?)
             .map_err(|e| Error::file(p, e.to_string()))?,
@@ -78,27 +97,40 @@ pub fn run(a: Args) -> Result<()> {
     let bar = indicatif::ProgressBar::new(pairs.len() as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs, ETA {eta}").unwrap());
     let mut results = Vec::new();
+    let mut baseline_results: Vec<Vec<PairResult>> = vec![Vec::new(); baselines.len()];
     for src in &pairs {
         let pair = protocol.apply(&src.load()?.to_network_frame());
         if pair.pc1.len() < 3 || pair.pc2.len() < 3 {
-            bar.println(format!("skipping {}: fewer than 3 points after the protocol", pair.name));
+            // suspend, not println: println prints nothing when stderr is not a terminal.
+            bar.suspend(|| eprintln!("skipping {}: fewer than 3 points after the protocol", pair.name));
             bar.inc(1);
             continue;
         }
         let r = engine.flow(&pair.pc1, &pair.pc2, &FlowOptions { sampling: Sampling::Random { seed: a.seed }, all_levels: false })?;
         let gt: Vec<[f32; 3]> = r.pc1_rows.iter().map(|&i| pair.flow[i]).collect();
-        let metrics = flow_metrics(&r.flow, &gt, &r.points, &camera)?;
-        if a.per_pair {
-            bar.println(format_table(&[(pair.name.clone(), metrics)]));
+        let net = PairResult::score(pair.name.clone(), &r.flow, &gt, &r.points, &camera)?;
+        let mut rows = vec![(pair.name.clone(), net.metrics)];
+        for (b, out) in baselines.iter().zip(&mut baseline_results) {
+            let scored = PairResult::score(pair.name.clone(), &b.predict(&gt), &gt, &r.points, &camera)?;
+            rows.push((format!("{} {}", pair.name, b.label()), scored.metrics));
+            out.push(scored);
         }
-        results.push(PairResult { name: pair.name, metrics });
+        if a.per_pair {
+            bar.suspend(|| print!("{}", format_table(&rows)));
+        }
+        results.push(net);
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let summary = EvalSummary::from_pairs(results);
-    print!("{}", format_summary(&a.dir.display().to_string(), &summary));
+    let report = EvalReport {
+        ground_truth,
+        protocol,
+        network: EvalSummary::from_pairs(results),
+        baselines: baselines.iter().zip(baseline_results).map(|(b, r)| (b.key(), EvalSummary::from_pairs(r))).collect::<BTreeMap<_, _>>(),
+    };
+    print!("{}", format_report(&a.dir.display().to_string(), &report));
     if let Some(j) = &a.json {
-        let text = to_json(&summary)?;
+        let text = to_json(&report)?;
         halflow::io::atomic_write(j, |w| w.write_all(text.as_bytes()))?;
         eprintln!("wrote {}", j.display());
     }

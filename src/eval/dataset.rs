@@ -7,7 +7,11 @@
 //!   `valid_mask1`; taken as already in the network frame.
 //! - `halflow simulate`: `velodyne/%06d.bin` with `flow/%06d.npy` (or `flow/%06d.bin`,
 //!   float32 N×3): pair (k, k+1), flow for every point of k, Velodyne frame.
+//! - KITTI odometry: `<dir>/%06d.bin` with `poses.txt` and `calib.txt` (no `flow/`):
+//!   pair (k, k+1), ground truth the ego-motion (see [`super::ego_motion`]).
 
+use super::ego_motion;
+use crate::odometry::Rigid;
 use crate::{Error, Result};
 use npyz::NpyFile;
 use std::io::Read;
@@ -33,29 +37,50 @@ pub struct PairData {
 impl PairData {
     /// The pair in the network frame: Velodyne (x, y, z) → (y, z, x), a rotation.
     pub fn to_network_frame(mut self) -> PairData {
-        if self.frame == Frame::Velodyne {
-            let rot = |v: &mut Vec<[f32; 3]>| v.iter_mut().for_each(|p| *p = [p[1], p[2], p[0]]);
-            rot(&mut self.pc1);
-            rot(&mut self.pc2);
-            rot(&mut self.flow);
-            self.frame = Frame::Net;
+        let from = self.frame;
+        for v in [&mut self.pc1, &mut self.pc2, &mut self.flow] {
+            from.convert_all(Frame::Net, v);
         }
+        self.frame = Frame::Net;
         self
     }
 }
 
+/// What a layout's ground truth describes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GroundTruth {
+    /// The flow of every point, moving objects included.
+    SceneFlow,
+    /// The sensor's ego-motion only: right for static points, wrong on moving objects.
+    EgoMotion,
+}
+
 /// Where one pair's files are.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum PairSource {
     Hpl { name: String, pc1: PathBuf, pc2: PathBuf },
     Npz { name: String, path: PathBuf },
     Simulated { name: String, scan1: PathBuf, scan2: PathBuf, flow: PathBuf },
+    /// KITTI odometry scans; `motion` takes a static point of scan 1 to scan 2's
+    /// coordinates (Velodyne frame).
+    Odometry { name: String, scan1: PathBuf, scan2: PathBuf, motion: Rigid },
 }
 
 impl PairSource {
     pub fn name(&self) -> &str {
         match self {
-            PairSource::Hpl { name, .. } | PairSource::Npz { name, .. } | PairSource::Simulated { name, .. } => name,
+            PairSource::Hpl { name, .. }
+            | PairSource::Npz { name, .. }
+            | PairSource::Simulated { name, .. }
+            | PairSource::Odometry { name, .. } => name,
+        }
+    }
+
+    pub fn ground_truth(&self) -> GroundTruth {
+        match self {
+            PairSource::Odometry { .. } => GroundTruth::EgoMotion,
+            _ => GroundTruth::SceneFlow,
         }
     }
 
@@ -79,6 +104,16 @@ impl PairSource {
                     return Err(Error::file(flow, format!("{} flow rows but {} has {} points", f.len(), scan1.display(), pc1.len())));
                 }
                 Ok(PairData { name: name.clone(), pc1, pc2, flow: f, valid: None, pc2_corresponds: false, frame: Frame::Velodyne })
+            }
+            PairSource::Odometry { name, scan1, scan2, motion } => {
+                let finite = |p: &Path| -> Result<Vec<[f32; 3]>> {
+                    let mut cloud = crate::io::read_cloud(p)?;
+                    crate::io::drop_non_finite(&mut cloud);
+                    Ok(cloud.points)
+                };
+                let (pc1, pc2) = (finite(scan1)?, finite(scan2)?);
+                let flow = ego_motion::rigid_flow(&pc1, motion);
+                Ok(PairData { name: name.clone(), pc1, pc2, flow, valid: None, pc2_corresponds: false, frame: Frame::Velodyne })
             }
         }
     }
@@ -165,7 +200,7 @@ fn load_npz(name: &str, path: &Path) -> Result<PairData> {
     Ok(PairData { name: name.to_string(), pc1, pc2, flow, valid, pc2_corresponds: false, frame: Frame::Net })
 }
 
-fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
+pub(super) fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io_err(dir))?
         .map(|e| e.map(|e| e.path()))
@@ -191,7 +226,7 @@ fn find_hpl(dir: &Path, root: &Path, out: &mut Vec<PairSource>) -> Result<()> {
     Ok(())
 }
 
-fn frame_index(p: &Path, ext: &str) -> Option<u64> {
+pub(super) fn frame_index(p: &Path, ext: &str) -> Option<u64> {
     if p.extension()? != ext {
         return None;
     }
@@ -199,7 +234,8 @@ fn frame_index(p: &Path, ext: &str) -> Option<u64> {
 }
 
 /// Find every pair under `dir`, in sorted order. Tried in turn: a simulated sequence
-/// (`dir/velodyne/` exists), `*.npz` files directly in `dir`, then directories holding
+/// (`dir/velodyne/` exists), a KITTI odometry sequence (`dir/*.bin`, `poses.txt`,
+/// `calib.txt`, no `flow/`), `*.npz` files directly in `dir`, then directories holding
 /// `pc1.npy` + `pc2.npy` (searched recursively). Fails when none is found.
 pub fn discover_pairs(dir: &Path) -> Result<Vec<PairSource>> {
     if !dir.is_dir() {
@@ -224,6 +260,9 @@ pub fn discover_pairs(dir: &Path) -> Result<Vec<PairSource>> {
         }
         return Ok(out);
     }
+    if let Some(pairs) = ego_motion::discover_odometry(dir)? {
+        return Ok(pairs);
+    }
     for p in sorted_entries(dir)? {
         if p.is_file() && p.extension().is_some_and(|e| e == "npz") {
             let name = p.file_stem().unwrap().to_string_lossy().into_owned();
@@ -234,7 +273,7 @@ pub fn discover_pairs(dir: &Path) -> Result<Vec<PairSource>> {
         find_hpl(dir, dir, &mut out)?;
     }
     if out.is_empty() {
-        return Err(Error::file(dir, "no scene-flow pairs found (looked for velodyne/ + flow/, *.npz, */pc1.npy + pc2.npy)"));
+        return Err(Error::file(dir, "no scene-flow pairs found (looked for velodyne/ + flow/, *.bin + poses.txt + calib.txt, *.npz, */pc1.npy + pc2.npy)"));
     }
     Ok(out)
 }

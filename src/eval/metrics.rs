@@ -68,6 +68,9 @@ impl Default for Camera {
 pub struct FlowMetrics {
     /// Mean |pred − gt| in metres.
     pub epe3d: f64,
+    /// Median |pred − gt| in metres (robust to the few points a ground truth gets wrong,
+    /// e.g. moving objects under an ego-motion ground truth).
+    pub epe3d_median: f64,
     /// Share with e < 0.05 m or e/|gt| < 0.05.
     pub acc3d_strict: f64,
     /// Share with e < 0.1 m or e/|gt| < 0.1.
@@ -95,6 +98,11 @@ fn norm3(a: [f64; 3]) -> f64 {
 /// Metrics of one pair: predicted and ground-truth flow for the points `pc1` (all in the
 /// network frame, same row order). Fails on length mismatch.
 pub fn flow_metrics(pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera: &Camera) -> Result<FlowMetrics> {
+    Ok(score(pred, gt, pc1, camera)?.0)
+}
+
+/// [`flow_metrics`] and the EPE3D of every point.
+fn score(pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera: &Camera) -> Result<(FlowMetrics, Vec<f32>)> {
     if pred.len() != gt.len() || pc1.len() != gt.len() {
         return Err(Error::invalid(format!(
             "flow metrics: {} predicted, {} ground-truth flows for {} points",
@@ -105,11 +113,13 @@ pub fn flow_metrics(pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera
     }
     let (mut epe, mut strict, mut relax, mut outl) = (0.0, 0usize, 0usize, 0usize);
     let (mut epe2, mut acc2, mut n2) = (0.0, 0usize, 0usize);
+    let mut errors = Vec::with_capacity(pc1.len());
     for i in 0..pc1.len() {
         let d = [0, 1, 2].map(|k| pred[i][k] as f64 - gt[i][k] as f64);
         let e = norm3(d);
         let r = e / (norm3(gt[i].map(|v| v as f64)) + REL_EPS_3D);
         epe += e;
+        errors.push(e as f32);
         strict += (e < 0.05 || r < 0.05) as usize;
         relax += (e < 0.1 || r < 0.1) as usize;
         outl += (e > 0.3 || r > 0.1) as usize;
@@ -127,8 +137,9 @@ pub fn flow_metrics(pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera
     }
     let n = pc1.len();
     let share = |c: usize, n: usize| if n == 0 { f64::NAN } else { c as f64 / n as f64 };
-    Ok(FlowMetrics {
+    let metrics = FlowMetrics {
         epe3d: if n == 0 { f64::NAN } else { epe / n as f64 },
+        epe3d_median: median(&mut errors.clone()),
         acc3d_strict: share(strict, n),
         acc3d_relax: share(relax, n),
         outliers3d: share(outl, n),
@@ -136,14 +147,46 @@ pub fn flow_metrics(pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera
         acc2d: share(acc2, n2),
         n,
         n2d: n2,
-    })
+    };
+    Ok((metrics, errors))
 }
 
-/// Metrics of one named pair.
+/// Median of `v` (mean of the two middle values for an even count; NaN when empty).
+/// Reorders `v`.
+pub fn median(v: &mut [f32]) -> f64 {
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let (below, &mut upper, _) = v.select_nth_unstable_by(n / 2, f32::total_cmp);
+    if n % 2 == 1 {
+        return upper as f64;
+    }
+    let lower = below.iter().copied().max_by(f32::total_cmp).unwrap();
+    (lower as f64 + upper as f64) / 2.0
+}
+
+/// Metrics of one named pair, and the EPE3D of each of its scored points (kept for the
+/// median pooled over pairs; not written to JSON).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PairResult {
     pub name: String,
     pub metrics: FlowMetrics,
+    #[serde(skip)]
+    pub epe3d: Vec<f32>,
+}
+
+impl PairResult {
+    /// Scores a pair: see [`flow_metrics`].
+    pub fn score(name: impl Into<String>, pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera: &Camera) -> Result<PairResult> {
+        let (metrics, epe3d) = score(pred, gt, pc1, camera)?;
+        Ok(PairResult { name: name.into(), metrics, epe3d })
+    }
+
+    /// A result without per-point errors (the pooled median of a summary holding it is NaN).
+    pub fn new(name: impl Into<String>, metrics: FlowMetrics) -> PairResult {
+        PairResult { name: name.into(), metrics, epe3d: Vec::new() }
+    }
 }
 
 /// Mean over pairs of the per-pair means (each pair weighs the same, whatever its point
@@ -151,6 +194,8 @@ pub struct PairResult {
 /// point are listed but left out of the mean (`pairs_empty`).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EvalSummary {
+    /// Per-pair metrics averaged over pairs, except `epe3d_median`: the median over all
+    /// scored points of all pairs (NaN unless every pair kept its per-point errors).
     pub mean: FlowMetrics,
     pub pairs: usize,
     pub pairs_empty: usize,
@@ -168,8 +213,11 @@ impl EvalSummary {
                 v.iter().map(|m| f(m)).sum::<f64>() / v.len() as f64
             }
         };
+        let complete = per_pair.iter().all(|p| p.epe3d.len() == p.metrics.n);
+        let pooled = if complete { median(&mut per_pair.iter().flat_map(|p| p.epe3d.iter().copied()).collect::<Vec<_>>()) } else { f64::NAN };
         let m = FlowMetrics {
             epe3d: mean(&used, |m| m.epe3d),
+            epe3d_median: pooled,
             acc3d_strict: mean(&used, |m| m.acc3d_strict),
             acc3d_relax: mean(&used, |m| m.acc3d_relax),
             outliers3d: mean(&used, |m| m.outliers3d),

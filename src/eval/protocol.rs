@@ -1,12 +1,15 @@
 //! The paper's evaluation protocol (NETWORK.md "Input preparation" 5): depth limit in
 //! both frames, and for KITTI ground removal, in the network frame (x left, y up,
-//! z forward).
+//! z forward). The KITTI protocol is the region `scan_flow::Region::LIDAR` feeds the
+//! network with on raw scans.
 
 use super::PairData;
 
 /// Which points of a pair count.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Protocol {
+    /// Keep a point only if pc1.z > min_depth and (pc1 + gt).z > min_depth.
+    pub min_depth: Option<f64>,
     /// Keep a point only if pc1.z < max_depth and (pc1 + gt).z < max_depth.
     pub max_depth: Option<f64>,
     /// Drop a point as ground if pc1.y < ground_y and (pc1 + gt).y < ground_y.
@@ -15,20 +18,23 @@ pub struct Protocol {
 
 impl Protocol {
     /// No filtering.
-    pub const NONE: Protocol = Protocol { max_depth: None, ground_y: None };
+    pub const NONE: Protocol = Protocol { min_depth: None, max_depth: None, ground_y: None };
     /// FlyingThings3D: depth < 35 m in both frames.
-    pub const FT3D: Protocol = Protocol { max_depth: Some(35.0), ground_y: None };
-    /// KITTI: depth < 35 m and ground removed below net-frame y = −1.35 m, the value of
+    pub const FT3D: Protocol = Protocol { min_depth: None, max_depth: Some(35.0), ground_y: None };
+    /// KITTI: depth 0..35 m and ground removed below net-frame y = −1.35 m, the value of
     /// NETWORK.md. (HPLFlowNet's code uses −1.4 on its processed KITTI frame, and the
     /// official-graph fixture kept y > −1.4; pass `ground_y: Some(-1.4)` to match those.)
-    pub const KITTI: Protocol = Protocol { max_depth: Some(35.0), ground_y: Some(-1.35) };
+    /// Processed KITTI frames hold only points in front (z > 0); the lower bound matters
+    /// for whole LiDAR scans, where it drops what lies behind the sensor.
+    pub const KITTI: Protocol = Protocol { min_depth: Some(0.0), max_depth: Some(35.0), ground_y: Some(-1.35) };
 
     /// Whether a point p of PC1 with ground-truth destination q = p + gt counts. As in
-    /// HPLFlowNet, "ground" needs both p and q below the threshold; depth needs both near.
+    /// HPLFlowNet, "ground" needs both p and q below the threshold; depth needs both in range.
     pub fn keeps(&self, p: [f32; 3], q: [f32; 3]) -> bool {
         let near = self.max_depth.is_none_or(|d| (p[2] as f64) < d && (q[2] as f64) < d);
+        let ahead = self.min_depth.is_none_or(|d| (p[2] as f64) > d && (q[2] as f64) > d);
         let ground = self.ground_y.is_some_and(|h| (p[1] as f64) < h && (q[1] as f64) < h);
-        near && !ground
+        near && ahead && !ground
     }
 
     /// Whether a point of an uncorresponded PC2 counts (its own depth and height only).

@@ -1,9 +1,13 @@
 //! Print-ready results: a fixed-width table in the paper's column order and JSON.
 
-use super::{EvalSummary, FlowMetrics};
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::{Baseline, EvalSummary, FlowMetrics, GroundTruth, Protocol};
 use crate::Result;
 
-const HEADER: [&str; 7] = ["EPE3D(m)", "Acc3DS", "Acc3DR", "Outliers3D", "EPE2D(px)", "Acc2D", "points"];
+const HEADER: [&str; 8] = ["EPE3D(m)", "medEPE3D", "Acc3DS", "Acc3DR", "Outliers3D", "EPE2D(px)", "Acc2D", "points"];
 
 fn cell(v: f64) -> String {
     if v.is_nan() { "-".to_string() } else { format!("{v:.4}") }
@@ -11,7 +15,7 @@ fn cell(v: f64) -> String {
 
 /// A fixed-width table, one row per (label, metrics), columns as in the paper's Table
 /// (EPE3D, Acc3D Strict, Acc3D Relax, Outliers3D, EPE2D, Acc2D; shares as fractions, 4
-/// decimals), plus the point count.
+/// decimals) with the median EPE3D after the mean, plus the point count.
 pub fn format_table(rows: &[(String, FlowMetrics)]) -> String {
     let label_w = rows.iter().map(|(l, _)| l.chars().count()).max().unwrap_or(0).max("dataset".len());
     let mut out = format!("{:<label_w$}", "dataset");
@@ -21,7 +25,7 @@ pub fn format_table(rows: &[(String, FlowMetrics)]) -> String {
     out.push('\n');
     for (label, m) in rows {
         out += &format!("{label:<label_w$}");
-        for v in [m.epe3d, m.acc3d_strict, m.acc3d_relax, m.outliers3d, m.epe2d, m.acc2d] {
+        for v in [m.epe3d, m.epe3d_median, m.acc3d_strict, m.acc3d_relax, m.outliers3d, m.epe2d, m.acc2d] {
             out += &format!(" {:>10}", cell(v));
         }
         out += &format!(" {:>10}\n", m.n);
@@ -29,18 +33,51 @@ pub fn format_table(rows: &[(String, FlowMetrics)]) -> String {
     out
 }
 
-/// The table for one summary: its mean under `label`, with a line naming the averaging.
-pub fn format_summary(label: &str, s: &EvalSummary) -> String {
-    let mut out = format_table(&[(label.to_string(), s.mean)]);
-    out += &format!(
-        "mean over {} pairs of per-pair means{}\n",
+/// The line saying how a summary row was averaged.
+fn averaging_note(s: &EvalSummary) -> String {
+    format!(
+        "mean over {} pairs of per-pair means{}; medEPE3D: median of all {} scored points\n",
         s.pairs - s.pairs_empty,
-        if s.pairs_empty > 0 { format!(" ({} pairs with no point left out)", s.pairs_empty) } else { String::new() }
-    );
-    out
+        if s.pairs_empty > 0 { format!(" ({} pairs with no point left out)", s.pairs_empty) } else { String::new() },
+        s.mean.n
+    )
 }
 
-/// JSON of a summary (NaN is written as null).
-pub fn to_json(s: &EvalSummary) -> Result<String> {
+/// The table for one summary: its mean under `label`, with a line naming the averaging.
+pub fn format_summary(label: &str, s: &EvalSummary) -> String {
+    format_table(&[(label.to_string(), s.mean)]) + &averaging_note(s)
+}
+
+/// An evaluation run: the network's summary and those of the baselines on the same
+/// points. JSON keeps the summary's fields at the top level.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalReport {
+    pub ground_truth: GroundTruth,
+    pub protocol: Protocol,
+    #[serde(flatten)]
+    pub network: EvalSummary,
+    /// By [`Baseline::key`]; empty unless asked for.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub baselines: BTreeMap<&'static str, EvalSummary>,
+}
+
+/// The report as text: a note on ego-motion ground truth, one table row for the network
+/// (under `label`) and one per baseline, and the averaging line.
+pub fn format_report(label: &str, r: &EvalReport) -> String {
+    let mut out = String::new();
+    if r.ground_truth == GroundTruth::EgoMotion {
+        out += "ground truth: ego-motion (poses.txt, calib.txt); it holds for static points only, so moving objects count as errors\n";
+    }
+    let mut rows = vec![(label.to_string(), r.network.mean)];
+    for b in Baseline::ALL {
+        if let Some(s) = r.baselines.get(b.key()) {
+            rows.push((b.label().to_string(), s.mean));
+        }
+    }
+    out + &format_table(&rows) + &averaging_note(&r.network)
+}
+
+/// JSON of a summary or report (NaN is written as null).
+pub fn to_json<T: Serialize>(s: &T) -> Result<String> {
     serde_json::to_string_pretty(s).map_err(|e| crate::Error::invalid(format!("json: {e}")))
 }

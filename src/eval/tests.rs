@@ -51,23 +51,43 @@ fn kitti_camera_from_calibration() {
 #[test]
 fn summary_is_mean_of_pair_means() {
     let pc1 = vec![[0.0f32, 0.0, 10.0]; 3];
-    let a = flow_metrics(&[[0.0, 0.0, 0.0]], &[[0.0, 0.0, 0.0]], &pc1[..1], &Camera::default()).unwrap();
-    let b = flow_metrics(&[[1.0, 0.0, 0.0]; 3], &[[0.0, 0.0, 0.0]; 3], &pc1, &Camera::default()).unwrap();
-    let empty = flow_metrics(&[], &[], &[], &Camera::default()).unwrap();
-    assert!(empty.epe3d.is_nan());
-    let s = EvalSummary::from_pairs(vec![
-        PairResult { name: "a".into(), metrics: a },
-        PairResult { name: "b".into(), metrics: b },
-        PairResult { name: "c".into(), metrics: empty },
-    ]);
+    let cam = Camera::default();
+    let a = PairResult::score("a", &[[0.0, 0.0, 0.0]], &[[0.0, 0.0, 0.0]], &pc1[..1], &cam).unwrap();
+    let b = PairResult::score("b", &[[1.0, 0.0, 0.0]; 3], &[[0.0, 0.0, 0.0]; 3], &pc1, &cam).unwrap();
+    let empty = PairResult::score("c", &[], &[], &[], &cam).unwrap();
+    assert!(empty.metrics.epe3d.is_nan() && empty.metrics.epe3d_median.is_nan());
+    assert_eq!((a.metrics.epe3d_median, b.metrics.epe3d_median), (0.0, 1.0));
+    let s = EvalSummary::from_pairs(vec![a.clone(), b.clone(), empty]);
     assert_eq!((s.pairs, s.pairs_empty, s.mean.n), (3, 1, 4));
     assert!(close(s.mean.epe3d, 0.5)); // pooled per point would be 0.75
     assert!(close(s.mean.acc3d_relax, 0.5));
+    // The median pools the points (0, 1, 1, 1); a mean of pair medians would be 0.5.
+    assert_eq!(s.mean.epe3d_median, 1.0);
+    let without_errors = EvalSummary::from_pairs(vec![PairResult::new("a", a.metrics), b]);
+    assert!(without_errors.mean.epe3d_median.is_nan());
     let table = format_summary("test", &s);
     assert!(table.contains("EPE3D(m)") && table.contains("0.5000") && table.contains("mean over 2 pairs"), "{table}");
     let v: serde_json::Value = serde_json::from_str(&to_json(&s).unwrap()).unwrap();
     assert_eq!(v["mean"]["epe3d"], 0.5);
     assert!(v["per_pair"][2]["metrics"]["epe3d"].is_null());
+    assert_eq!(v["mean"]["epe3d_median"], 1.0);
+    assert!(v["per_pair"][0].get("epe3d").is_none(), "per-point errors are not written");
+}
+
+#[test]
+fn median_of_odd_even_and_empty() {
+    assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+    assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+    assert_eq!(median(&mut [7.0]), 7.0);
+    assert!(median(&mut []).is_nan());
+}
+
+#[test]
+fn baselines_predict_zero_and_the_mean() {
+    let gt = [[1.0f32, 0.0, 2.0], [3.0, 0.0, 0.0]];
+    assert_eq!(Baseline::Zero.predict(&gt), vec![[0.0; 3]; 2]);
+    assert_eq!(Baseline::MeanTranslation.predict(&gt), vec![[2.0, 0.0, 1.0]; 2]);
+    assert!(Baseline::MeanTranslation.predict(&[]).is_empty());
 }
 
 #[test]
@@ -77,6 +97,11 @@ fn protocol_depth_and_ground() {
     assert_eq!(Protocol::FT3D.keep_indices(&pc1, &gt, None), vec![0, 2, 3]);
     // Ground needs both ends below −1.35 (row 3 ends at y = −1.0).
     assert_eq!(Protocol::KITTI.keep_indices(&pc1, &gt, None), vec![0, 3]);
+    // KITTI drops points behind the sensor (either end at z <= 0), as on raw scans.
+    let behind = [[0.0f32, 0.0, -5.0], [0.0, 0.0, 0.5], [0.0, 0.0, 2.0]];
+    let moved = [[0.0f32, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, -1.0]];
+    assert_eq!(Protocol::KITTI.keep_indices(&behind, &moved, None), vec![2]);
+    assert_eq!(Protocol::FT3D.keep_indices(&behind, &moved, None), vec![0, 1, 2]);
     assert_eq!(Protocol::NONE.keep_indices(&pc1, &gt, Some(&[true, false, true, true, true])), vec![0, 2, 3, 4]);
 }
 
@@ -157,4 +182,77 @@ fn discovers_simulated_sequence() {
     std::fs::write(velo.join("000000.bin"), [0u8; 1001]).unwrap();
     let msg = pairs[0].load().unwrap_err().to_string();
     assert!(msg.contains("000000.bin") && msg.contains("not a multiple of 16"), "{msg}");
+}
+
+/// A camera-0 pose: rotation about the camera's vertical axis (y) and a translation.
+fn cam_pose(yaw: f64, t: [f64; 3]) -> crate::odometry::Rigid {
+    crate::odometry::Rigid::translation(t).compose(&crate::odometry::Rigid::rot_y(yaw))
+}
+
+/// A Velodyne → camera-0 calibration like KITTI's (axes permuted, small offsets).
+fn calib_tr() -> crate::odometry::Rigid {
+    crate::odometry::Rigid::new([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]], [-0.01, -0.05, -0.29])
+        .compose(&crate::odometry::Rigid::rot_z(0.01))
+}
+
+#[test]
+fn ego_motion_flow_of_a_static_scene_is_the_known_motion() {
+    // Static world points (camera-0 coordinates of frame 0), seen from two poses: in
+    // frame k's Velodyne coordinates a world point X is Tr⁻¹ P_k⁻¹ X.
+    let (tr, p_i, p_j) = (calib_tr(), cam_pose(0.02, [0.1, -0.03, 5.0]), cam_pose(0.07, [0.15, -0.05, 5.9]));
+    let mut rng = crate::rng::SplitMix64::new(3);
+    let mut u = |a: f64, b: f64| a + (b - a) * rng.next_f64();
+    let world: Vec<[f64; 3]> = (0..200).map(|_| [u(-20.0, 20.0), u(-3.0, 1.0), u(0.0, 40.0)]).collect();
+    let in_frame = |p: &crate::odometry::Rigid, x: &[f64; 3]| tr.inverse().compose(&p.inverse()).apply(*x);
+    let x_i: Vec<[f32; 3]> = world.iter().map(|x| in_frame(&p_i, x).map(|v| v as f32)).collect();
+    let x_j: Vec<[f64; 3]> = world.iter().map(|x| in_frame(&p_j, x)).collect();
+    let flow = ego_motion::rigid_flow(&x_i, &ego_motion::static_point_motion(&tr, &p_i, &p_j));
+    for k in 0..world.len() {
+        for c in 0..3 {
+            let want = x_j[k][c] - x_i[k][c] as f64;
+            assert!((flow[k][c] as f64 - want).abs() < 1e-5, "point {k}: {:?} vs {:?}", flow[k], x_j[k]);
+        }
+    }
+    // The same through discovery and loading: scan 1 plus its flow is scan 2, row by row.
+    let dir = tempfile::tempdir().unwrap();
+    let bin = |pts: &[[f32; 3]]| pts.iter().flat_map(|p| [p[0], p[1], p[2], 0.0]).flat_map(f32::to_le_bytes).collect::<Vec<u8>>();
+    let x_j32: Vec<[f32; 3]> = x_j.iter().map(|p| p.map(|v| v as f32)).collect();
+    std::fs::write(dir.path().join("000004.bin"), bin(&x_i)).unwrap();
+    std::fs::write(dir.path().join("000005.bin"), bin(&x_j32)).unwrap();
+    let poses: Vec<crate::io::Pose> = [cam_pose(0.0, [0.0; 3]); 4].iter().chain(&[p_i, p_j]).map(|p| p.to_matrix()).collect();
+    crate::io::write_poses(&dir.path().join("poses.txt"), &poses).unwrap();
+    let row = tr.to_kitti_row().map(|v| format!("{v:e}")).join(" ");
+    std::fs::write(dir.path().join("calib.txt"), format!("P0: 1 0 0 0 0 1 0 0 0 0 1 0\nTr: {row}\n")).unwrap();
+    let pairs = discover_pairs(dir.path()).unwrap();
+    assert_eq!((pairs.len(), pairs[0].name(), pairs[0].ground_truth()), (1, "000004", GroundTruth::EgoMotion));
+    let pair = pairs[0].load().unwrap();
+    assert_eq!(pair.frame, Frame::Velodyne);
+    for k in 0..world.len() {
+        let moved = [0, 1, 2].map(|c| pair.pc1[k][c] + pair.flow[k][c]);
+        assert!((0..3).all(|c| (moved[c] - pair.pc2[k][c]).abs() < 1e-4), "row {k}: {moved:?} vs {:?}", pair.pc2[k]);
+    }
+    // Too few poses: the error names poses.txt.
+    crate::io::write_poses(&dir.path().join("poses.txt"), &poses[..5]).unwrap();
+    let msg = discover_pairs(dir.path()).unwrap_err().to_string();
+    assert!(msg.contains("poses.txt") && msg.contains("000005.bin"), "{msg}");
+}
+
+#[test]
+fn kitti_odometry_zero_flow_median_is_the_forward_motion() {
+    // A property of the data (about 0.86 m of forward motion a frame), not of weights.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/kitti-00");
+    let pairs = discover_pairs(&dir).unwrap();
+    let names: Vec<&str> = pairs.iter().map(|p| p.name()).collect();
+    assert_eq!(names, ["000000", "000001", "000002"]);
+    assert!(pairs.iter().all(|p| p.ground_truth() == GroundTruth::EgoMotion));
+    let pair = Protocol::KITTI.apply(&pairs[0].load().unwrap().to_network_frame());
+    assert!(pair.pc1.len() > 10_000, "{} points kept", pair.pc1.len());
+    let cam = Camera::default();
+    let score = |b: Baseline| PairResult::score("0", &b.predict(&pair.flow), &pair.flow, &pair.pc1, &cam).unwrap().metrics;
+    let (zero, shift) = (score(Baseline::Zero), score(Baseline::MeanTranslation));
+    assert!((0.7..1.0).contains(&zero.epe3d_median), "zero-flow median {}", zero.epe3d_median);
+    // Forward motion is net +z, so static points flow towards -z.
+    let mean_z = pair.flow.iter().map(|f| f[2] as f64).sum::<f64>() / pair.flow.len() as f64;
+    assert!(mean_z < -0.7, "mean flow z {mean_z}");
+    assert!(shift.epe3d_median < 0.2 * zero.epe3d_median, "one translation: median {}", shift.epe3d_median);
 }
