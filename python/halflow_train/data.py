@@ -152,6 +152,13 @@ def sample(pair, n, rng):
     return pair.pc1[i1].astype(np.float32), pair.pc2[i2].astype(np.float32), pair.flow[i1].astype(np.float32)
 
 
+def layer0_neighbours(pc, n0, k):
+    """Indices (n0, k) of the k nearest points of `pc` to each of its first n0
+    points, nearest first (what the network's layer 0 searches)."""
+    from scipy.spatial import cKDTree
+    return cKDTree(pc).query(pc[:n0], k)[1].astype(np.int32)
+
+
 class Mixture:
     """Draws pairs from several sources with given probabilities."""
 

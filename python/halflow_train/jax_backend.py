@@ -21,14 +21,23 @@ class JaxBackend:
     the engine runs it."""
     xp = jnp
 
-    def __init__(self, train):
+    def __init__(self, train, layer0_neighbours=None):
+        """`layer0_neighbours`: (PC1's, PC2's) layer-0 neighbour lists computed
+        outside (data.layer0_neighbours, a k-d tree: the biggest search, 2048 x
+        8192 points, costs ~0.1 s per cloud as a dense top-k on a CPU). They
+        are used in that order for the two searches of that shape."""
         self.train = train
         self.stats = {}
+        self.pending = list(layer0_neighbours or [])
 
     def param(self, w, name):
         return w[name]
 
     def knn(self, query, points, k):
+        # Layer 0 searches the whole cloud (n = 4 n0) from its first n0 points;
+        # PC1's encoder runs all its levels before PC2's layer 0.
+        if self.pending and self.pending[0].shape == (query.shape[0], k) and points.shape[0] == 4 * query.shape[0]:
+            return self.pending.pop(0)
         # Nearest first; ties in any order (training does not need the oracle's rule).
         d = sqdist(lax.stop_gradient(query), lax.stop_gradient(points))
         return lax.top_k(-d, k)[1]

@@ -37,10 +37,10 @@ def init_params(seed, manifest=None):
     return params, state
 
 
-def run(params, state, pc1, pc2, preset, train):
+def run(params, state, pc1, pc2, preset, train, layer0_neighbours=None):
     """Forward pass on one pair as the engine runs it: both clouds centred by
     PC1's mean. Returns (intermediates, BatchNorm batch statistics)."""
-    be = JaxBackend(train)
+    be = JaxBackend(train, layer0_neighbours)
     c = pc1.mean(0)
     r = network.forward_centred(pc1 - c, pc2 - c, {**params, **state}, preset, be)
     return r, be.stats
@@ -62,8 +62,8 @@ def multiscale_loss(r, gt0):
 
 
 def make_loss(preset, train_bn):
-    def loss_fn(params, state, pc1, pc2, flow):
-        r, stats = run(params, state, pc1, pc2, preset, train_bn)
+    def loss_fn(params, state, pc1, pc2, flow, nn0=None):
+        r, stats = run(params, state, pc1, pc2, preset, train_bn, nn0)
         total, terms = multiscale_loss(r, flow[: preset.n0])
         epe = jnp.mean(jnp.linalg.norm(r["flow_l0"] - flow[: preset.n0], axis=-1))
         return total, (stats, jnp.stack(terms), epe)

@@ -68,10 +68,11 @@ def make_step(preset, opt, train_bn):
     loss_fn = model.make_loss(preset, train_bn)
 
     @jax.jit
-    def step(params, state, opt_state, pc1, pc2, flow):
-        (loss, (stats, terms, epe)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, state, pc1, pc2, flow)
+    def step(params, state, opt_state, pc1, pc2, flow, nn0=None):
+        """One Adam step on one pair; nn0: optional (PC1, PC2) layer-0 neighbour lists."""
+        (loss, (stats, terms, epe)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, state, pc1, pc2, flow, nn0)
         updates, opt_state = opt.update(grads, opt_state, params)
-        return optax.apply_updates(params, updates), opt_state, loss, stats, terms, epe, optax.global_norm(grads)
+        return optax.apply_updates(params, updates), opt_state, loss, stats, terms, epe, optax.tree.norm(grads)
     return step
 
 
@@ -161,10 +162,11 @@ def main(argv=None):
             bn_frozen = True
             log.write(json.dumps({"step": step, "event": "batchnorm statistics re-estimated and frozen"}) + "\n")
         pc1, pc2, flow = draw(mix, preset, rng)
+        nn0 = tuple(data.layer0_neighbours(pc, preset.n0, preset.k0) for pc in (pc1, pc2))
         if bn_frozen:
-            params, opt_state, loss, _, terms, epe, gnorm = frozen_step(params, state, opt_state, pc1, pc2, flow)
+            params, opt_state, loss, _, terms, epe, gnorm = frozen_step(params, state, opt_state, pc1, pc2, flow, nn0)
         else:
-            params, opt_state, loss, stats, terms, epe, gnorm = train_step(params, state, opt_state, pc1, pc2, flow)
+            params, opt_state, loss, stats, terms, epe, gnorm = train_step(params, state, opt_state, pc1, pc2, flow, nn0)
             state = model.update_moving(state, stats, a.bn_momentum)
         step += 1
         loss = float(loss)

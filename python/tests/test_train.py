@@ -126,3 +126,15 @@ def test_hplflownet_layouts(tmp_path):
     flip = np.array([-1, 1, -1], np.float32)
     np.testing.assert_array_equal(f.pc1, pc1 * flip)
     np.testing.assert_allclose(f.flow, (pc2 - pc1) * flip)
+
+
+def test_precomputed_layer0_neighbours_give_the_same_network():
+    # The k-d tree lists replace the in-graph top-k search without changing the result.
+    w = random_weights.random_weights(1)
+    params, state = split(w)
+    pc1, pc2 = cloud(7), cloud(8)
+    nn0 = tuple(data.layer0_neighbours(pc, PRESET.n0, PRESET.k0) for pc in (pc1, pc2))
+    run = jax.jit(lambda p, s, a, b, nn: model.run(p, s, a, b, PRESET, False, nn)[0]["flow_l0"])
+    with_nn = run(params, state, pc1, pc2, nn0)
+    without = jax.jit(lambda p, s, a, b: model.run(p, s, a, b, PRESET, False)[0]["flow_l0"])(params, state, pc1, pc2)
+    np.testing.assert_allclose(np.asarray(with_nn), np.asarray(without), atol=1e-5)
