@@ -8,10 +8,15 @@ a new invocation with the same RUN_DIR resumes from it), `log.jsonl` (one
 line per logged step and per validation) and, at the end or with --export,
 the weights in the project format.
 
-BatchNorm: training steps normalise with the pair's own statistics and keep
+BatchNorm: the first steps normalise with the pair's own statistics and keep
 moving averages; at `--freeze-bn-at` the statistics are re-estimated over
 `--bn-pairs` training pairs and frozen, and the remaining steps train with
 inference-mode BatchNorm, so the exported network is the one that was trained.
+Freeze early: with one pair per step the batch statistics are that pair's,
+so every BatchNorm removes the pair's mean of each channel, and with it the
+global ego-motion of a LiDAR pair; the network then learns one constant flow
+(seen in the shipped run: 2,965 such steps predicted -0.71 m forward for
+every pair; weights/README.md).
 """
 import argparse
 import json
@@ -46,7 +51,7 @@ def parse_args(argv):
     ap.add_argument("--min-lr", type=float, default=1e-5)
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
     ap.add_argument("--bn-momentum", type=float, default=0.99)
-    ap.add_argument("--freeze-bn-at", type=int, default=None, help="step at which BatchNorm statistics are re-estimated and frozen (default: 90%% of --steps)")
+    ap.add_argument("--freeze-bn-at", type=int, default=None, help="step at which BatchNorm statistics are re-estimated and frozen (default: min(500, --steps); see above)")
     ap.add_argument("--bn-pairs", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--ckpt-every", type=int, default=200)
@@ -118,7 +123,7 @@ def main(argv=None):
     a = parse_args(argv)
     a.run_dir.mkdir(parents=True, exist_ok=True)
     preset = network.preset(int(a.preset) if a.preset.isdigit() else a.preset)
-    freeze_at = a.freeze_bn_at if a.freeze_bn_at is not None else int(0.9 * a.steps)
+    freeze_at = a.freeze_bn_at if a.freeze_bn_at is not None else min(500, a.steps)
     sources = [data.open_source(s) for s in a.data]
     weights = [float(x) for x in a.data_weights.split(",")] if a.data_weights else None
     if weights is not None and len(weights) != len(sources):
