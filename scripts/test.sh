@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole test suite from a fresh machine: installs lavapipe (CPU Vulkan)
-# if missing, then runs the Rust tests on it and the Python reference tests.
+# if missing, then runs the Rust tests on it and the Python reference and trainer tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -f /usr/share/vulkan/icd.d/lvp_icd.x86_64.json ] && [ "$(id -u)" = 0 ]; then
@@ -9,5 +9,5 @@ fi
 # Tests run on lavapipe unless HALFLOW_ADAPTER picks another adapter.
 export HALFLOW_ADAPTER="${HALFLOW_ADAPTER:-llvmpipe}"
 cargo test --release
-python3 -m pip install -q -e 'python[test]'
+python3 -m pip install -q -e 'python[test,train]'
 python3 -m pytest -q python/tests

@@ -359,6 +359,10 @@ fn eval_kitti_odometry_scores_ego_motion_with_baselines() {
     let (zero, shift) = (median("zero"), median("mean_gt_translation"));
     assert!((0.7..1.0).contains(&zero), "zero-flow median {zero}");
     assert!(shift < 0.2 * zero, "one-translation median {shift} vs zero {zero}");
+    // The built-in weights are trained: far better than zero flow on real scans
+    // (untrained synthetic weights score ~0.65 of zero flow here).
+    let ours = json["mean"]["epe3d_median"].as_f64().unwrap();
+    assert!(ours < 0.5 * zero, "default weights' median EPE3D {ours} vs zero flow {zero}");
     assert!(json["per_pair"][0]["metrics"]["epe3d_median"].as_f64().unwrap().is_finite(), "{json}");
     assert_eq!(json["baselines"]["zero"]["mean"]["n"], json["mean"]["n"], "baselines are scored on the network's points");
 }
