@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use halflow::io::{read_cloud, read_poses};
+use halflow::io::read_cloud;
 use halflow::odometry::{self, Rigid, Solver};
 use halflow::rng::SplitMix64;
 
@@ -14,7 +14,7 @@ fn main() -> halflow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let dir = Path::new(args.get(1).map(String::as_str).unwrap_or("sim"));
     let noise: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.05);
-    let gt: Vec<Rigid> = read_poses(&dir.join("poses.txt"))?.iter().map(Rigid::from_matrix).collect();
+    let gt: Vec<Rigid> = odometry::read_rigid_poses(&dir.join("poses.txt"))?;
     let frames = gt.len();
     let mut rng = SplitMix64::new(7);
     let mut gauss = move || {

@@ -289,18 +289,6 @@ pub fn pair_increments(
     solvers.iter().map(|&s| crate::odometry::increment_from_flow(&r.points, &r.flow, None, s)).collect()
 }
 
-/// [`pair_increments`] with one solver.
-pub fn pair_increment(
-    engine: &Engine,
-    pc1: &[[f32; 3]],
-    pc2: &[[f32; 3]],
-    region: Region,
-    solver: crate::odometry::Solver,
-    seed: u64,
-) -> Result<crate::odometry::Rigid> {
-    Ok(pair_increments(engine, pc1, pc2, region, &[solver], seed)?.remove(0))
-}
-
 /// A rigid transform expressed in the network frame, re-expressed in the
 /// Velodyne frame (`net = M velo` with `M` the axis permutation `(y, z, x)`).
 pub fn net_to_velodyne(t: &crate::odometry::Rigid) -> crate::odometry::Rigid {

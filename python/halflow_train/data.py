@@ -20,17 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-LIDAR_MAX_DEPTH = 35.0
-LIDAR_GROUND_Y = -1.35  # scan_flow::Region::LIDAR
-
-
-def velodyne_to_net(a):
-    """Velodyne (x forward, y left, z up) -> network (x left, y up, z forward)."""
-    return np.ascontiguousarray(a[:, [1, 2, 0]])
-
-
-def lidar_region(p):
-    return (p[:, 2] > 0) & (p[:, 2] < LIDAR_MAX_DEPTH) & (p[:, 1] >= LIDAR_GROUND_Y)
+from halflow_ref.lidar import LIDAR_MAX_DEPTH, lidar_region, read_velodyne, velodyne_to_net
 
 
 def depth_region(p):
@@ -42,13 +32,6 @@ class Pair:
 
     def __init__(self, name, pc1, pc2, flow):
         self.name, self.pc1, self.pc2, self.flow = name, pc1, pc2, flow
-
-
-def _read_bin(path):
-    a = np.fromfile(path, np.float32)
-    if a.size % 4:
-        raise ValueError(f"{path}: size is not a multiple of 16 bytes (float32 x, y, z, reflectance)")
-    return a.reshape(-1, 4)[:, :3]
 
 
 class SimStreet:
@@ -70,7 +53,7 @@ class SimStreet:
 
     def load(self, i):
         a, b, f = self.items[i]
-        pc1, pc2, flow = velodyne_to_net(_read_bin(a)), velodyne_to_net(_read_bin(b)), velodyne_to_net(np.load(f))
+        pc1, pc2, flow = velodyne_to_net(read_velodyne(a)), velodyne_to_net(read_velodyne(b)), velodyne_to_net(np.load(f))
         if len(flow) != len(pc1):
             raise ValueError(f"{f}: {len(flow)} rows but {a} has {len(pc1)} points")
         m1, m2 = lidar_region(pc1), lidar_region(pc2)

@@ -11,15 +11,14 @@ import time
 import numpy as np
 
 import halflow_ref as h
+from halflow_ref.lidar import lidar_region, read_velodyne, velodyne_to_net
 from halflow_ref.network import preset as get_preset
 from halflow_ref.random_weights import random_weights
 
 
 def load_net(path):
-    v = np.fromfile(path, dtype="<f4").reshape(-1, 4)[:, :3]
-    p = v[:, [1, 2, 0]]  # velodyne (x, y, z) -> network (y, z, x)
-    keep = (p[:, 2] > 0) & (p[:, 2] < 35) & (p[:, 1] >= -1.35)
-    return p[keep]
+    p = velodyne_to_net(read_velodyne(path))
+    return p[lidar_region(p)]
 
 
 def main():

@@ -131,7 +131,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     let from_out = |p: &[Rigid]| -> Vec<Rigid> { tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_sensor_frame(p, tr)) };
     // Read before the (long) run so a bad GT file fails at once.
-    let gt: Option<Vec<Rigid>> = a.gt.as_deref().map(io::read_poses).transpose()?.map(|g| g.iter().map(Rigid::from_matrix).collect());
+    let gt: Option<Vec<Rigid>> = a.gt.as_deref().map(odometry::read_rigid_poses).transpose()?;
     if let (Some(gt), Some(path)) = (&gt, &a.gt) {
         if gt.len() < files.len() {
             return Err(Error::file(path, format!("{} poses for {} scans", gt.len(), files.len())));
@@ -144,7 +144,7 @@ pub fn run(a: Args) -> Result<()> {
         // them one pose apart: all continue from the shortest (a missing one: 0).
         for (inc, path) in increments.iter_mut().zip(&outputs) {
             if path.exists() {
-                let done: Vec<Rigid> = io::read_poses(path)?.iter().map(Rigid::from_matrix).collect();
+                let done = odometry::read_rigid_poses(path)?;
                 *inc = odometry::increments_of(&from_out(&done));
             }
         }

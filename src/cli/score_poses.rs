@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use halflow::io;
-use halflow::odometry::{self, MetricResult, Rigid};
+use halflow::odometry::{self, MetricResult};
 use halflow::{Error, Result};
 
 use super::common::check_writable;
@@ -32,10 +32,6 @@ pub struct Args {
     json: Option<PathBuf>,
 }
 
-fn read(path: &std::path::Path) -> Result<Vec<Rigid>> {
-    Ok(io::read_poses(path)?.iter().map(Rigid::from_matrix).collect())
-}
-
 /// One row per segment length: length, t_err, r_err, segment count.
 fn per_length_table(m: &MetricResult) -> String {
     let mut out = format!("{:>9}  {:>9}  {:>14}  {:>8}\n", "length", "t_err %", "r_err deg/100m", "segments");
@@ -49,8 +45,8 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(j) = &a.json {
         check_writable(j)?;
     }
-    let est = read(&a.est)?;
-    let gt = read(&a.gt)?;
+    let est = odometry::read_rigid_poses(&a.est)?;
+    let gt = odometry::read_rigid_poses(&a.gt)?;
     if est.len() != gt.len() {
         return Err(Error::file(
             &a.est,

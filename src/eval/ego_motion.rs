@@ -43,7 +43,7 @@ pub(super) fn discover_odometry(dir: &Path) -> Result<Option<Vec<PairSource>>> {
         return Ok(None);
     }
     let tr = Rigid::from_matrix(&crate::io::read_calib_tr(&calib_path)?);
-    let poses: Vec<Rigid> = crate::io::read_poses(&poses_path)?.iter().map(Rigid::from_matrix).collect();
+    let poses = crate::odometry::read_rigid_poses(&poses_path)?;
     let mut out = Vec::new();
     for w in scans.windows(2) {
         let ((k, scan1), (k1, scan2)) = (&w[0], &w[1]);

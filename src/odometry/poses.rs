@@ -78,3 +78,8 @@ pub fn relative_to_first(poses: &[Rigid]) -> Vec<Rigid> {
 pub fn positions(poses: &[Rigid]) -> Vec<[f64; 3]> {
     poses.iter().map(|p| p.translation).collect()
 }
+
+/// A KITTI pose file ([`crate::io::read_poses`]) as rigid transforms.
+pub fn read_rigid_poses(path: &std::path::Path) -> Result<Vec<Rigid>> {
+    Ok(crate::io::read_poses(path)?.iter().map(Rigid::from_matrix).collect())
+}
