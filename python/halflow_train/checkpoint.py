@@ -52,13 +52,17 @@ def weights_from(params, state):
 
 def export(path, params, state, preset, args, step):
     """Project-format safetensors (checked against the manifest), atomically."""
-    w = weights_from(params, state)
-    check_weights(w, str(path))
-    meta = {
+    write_weights(path, weights_from(params, state), {
         "preset": preset.name,
         "source": f"halflow_train ({step} steps, seed {args.seed}){': ' + args.note if args.note else ''}",
         "training_data": ", ".join(args.data),
-    }
+    })
+
+
+def write_weights(path, w, meta, origin=None):
+    """Checks `w` against the manifest (errors name `origin`, default `path`),
+    writes it to a temporary file, renames."""
+    check_weights(w, str(origin or path))
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     save_weights(tmp, w, meta)
@@ -69,8 +73,5 @@ def export_checkpoint(ckpt, out, preset_name, note):
     """Weights straight from a checkpoint (e.g. of an unfinished run)."""
     z = np.load(ckpt)
     w = {k.split("/", 1)[1]: z[k].astype(np.float32) for k in z.files if k.startswith(("param/", "state/"))}
-    check_weights(w, str(ckpt))
-    tmp = Path(out).with_name(Path(out).name + ".tmp")
-    save_weights(tmp, w, {"preset": preset_name, "source": f"halflow_train checkpoint step {int(z['step'])}: {note}",
-                          "training_data": note})
-    os.replace(tmp, out)
+    write_weights(out, w, {"preset": preset_name, "source": f"halflow_train checkpoint step {int(z['step'])}: {note}",
+                           "training_data": note}, origin=ckpt)
