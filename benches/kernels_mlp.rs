@@ -93,7 +93,11 @@ fn bench_others(gpu: &Gpu) {
     // pair_linear: level-2 cost volume first layer (1024 queries x K=32, 256 ch) with norm.
     let s = pair_linear::PairLinearShape { batch: 1, nq: 1024, ns: 256, k: 32, c: 256, relu: true, with_norm: true };
     let (nq, ns, k, c) = (1024usize, 256usize, 32usize, 256usize);
-    let bufs: Vec<_> = [nq * c, ns * c, nq * 3, ns * 3, c].iter().enumerate().map(|(i, &n)| gpu.upload("in", &random(300 + i as u64, n))).collect();
+    let bufs: Vec<_> = [nq * c, ns * c, nq * 3, ns * 3, c]
+        .iter()
+        .enumerate()
+        .map(|(i, &n)| gpu.upload("in", &random(300 + i as u64, n)))
+        .collect();
     let mut r = SplitMix64::new(7);
     let idx: Vec<u32> = (0..nq * k).map(|_| r.below(ns as u64) as u32).collect();
     let bidx = gpu.upload("idx", &idx);
@@ -137,7 +141,9 @@ fn bench_others(gpu: &Gpu) {
 /// The last layer of a set conv + max over k: matmul then maxpool vs matmul_maxpool.
 fn bench_fused(gpu: &Gpu) {
     println!("\nlast MLP layer + maxpool            matmul+maxpool ms   matmul_maxpool ms");
-    for &(groups, k, cin, cout) in &[(4096usize, 32usize, 16usize, 32usize), (2048, 24, 32, 64), (512, 16, 64, 128), (128, 16, 128, 256)] {
+    for &(groups, k, cin, cout) in
+        &[(4096usize, 32usize, 16usize, 32usize), (2048, 24, 32, 64), (512, 16, 64, 128), (128, 16, 128, 256)]
+    {
         let rows = groups * k;
         let x = gpu.upload("x", &random(700, rows * cin));
         let w = gpu.upload("w", &matmul::pack_weights(&random(701, cin * cout), cin, cout));
@@ -150,7 +156,11 @@ fn bench_fused(gpu: &Gpu) {
         let fused = matmul::matmul_maxpool(gpu, s, k as u32, &x, &w, Some(&b), &pooled).unwrap();
         let t_two = median_secs(|| gpu.run(&[&mm, &mp]).unwrap());
         let t_fused = gpu_secs(gpu, &fused);
-        println!("{groups:>5} x {k:>2} x ({cin:>3} -> {cout:>3})            {:>8.2}            {:>8.2}", t_two * 1e3, t_fused * 1e3);
+        println!(
+            "{groups:>5} x {k:>2} x ({cin:>3} -> {cout:>3})            {:>8.2}            {:>8.2}",
+            t_two * 1e3,
+            t_fused * 1e3
+        );
     }
 }
 

@@ -13,7 +13,8 @@ fn main() -> halflow::Result<()> {
     let (pc1, pc2) = (load("000000.bin")?, load("000001.bin")?);
     let engine = Engine::new(&default_weights(), &EngineOptions::default())?;
     let out = engine.flow(&pc1, &pc2, &FlowOptions::default())?;
-    let mean: f32 = out.flow.iter().map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()).sum::<f32>() / out.flow.len() as f32;
+    let mean: f32 =
+        out.flow.iter().map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()).sum::<f32>() / out.flow.len() as f32;
     println!("{} of {} points got flow on {}; mean |flow| {mean:.3} m", out.points.len(), pc1.len(), engine.gpu().describe());
     Ok(())
 }

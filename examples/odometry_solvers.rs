@@ -26,7 +26,10 @@ fn main() -> halflow::Result<()> {
     for k in 0..frames - 1 {
         let pts = read_cloud(&dir.join(format!("velodyne/{k:06}.bin")))?.points;
         let bytes = std::fs::read(dir.join(format!("flow/{k:06}.npy"))).map_err(|e| halflow::Error::io(dir, e))?;
-        let flow: Vec<f32> = npyz::NpyFile::new(&bytes[..]).map_err(|e| halflow::Error::invalid(e.to_string()))?.into_vec().map_err(|e| halflow::Error::invalid(e.to_string()))?;
+        let flow: Vec<f32> = npyz::NpyFile::new(&bytes[..])
+            .map_err(|e| halflow::Error::invalid(e.to_string()))?
+            .into_vec()
+            .map_err(|e| halflow::Error::invalid(e.to_string()))?;
         let mut r = SplitMix64::new(k as u64);
         let rows: Vec<usize> = halflow::prepare::sample_indices(pts.len(), 8192, &mut r);
         let p: Vec<[f32; 3]> = rows.iter().map(|&i| pts[i]).collect();

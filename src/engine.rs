@@ -19,8 +19,8 @@
 
 use std::time::Duration;
 
-use crate::graph::gpu::{GpuGraph, HostTensor};
 use crate::gpu::{Gpu, GpuOptions};
+use crate::graph::gpu::{GpuGraph, HostTensor};
 use crate::model::{self, ConvSource, Preset};
 use crate::prepare::{centred, centroid, sample_indices};
 use crate::rng::SplitMix64;
@@ -128,7 +128,12 @@ impl Engine {
     }
 
     /// Network inputs (`xyz`, `centres0`), PC1's sampled rows and the centre.
-    pub fn prepare(&self, pc1: &[[f32; 3]], pc2: &[[f32; 3]], sampling: Sampling) -> Result<(Vec<f32>, Vec<f32>, Vec<usize>, [f32; 3])> {
+    pub fn prepare(
+        &self,
+        pc1: &[[f32; 3]],
+        pc2: &[[f32; 3]],
+        sampling: Sampling,
+    ) -> Result<(Vec<f32>, Vec<f32>, Vec<usize>, [f32; 3])> {
         let Preset { n, n0, .. } = self.preset;
         for (name, pc) in [("PC1", pc1), ("PC2", pc2)] {
             if pc.is_empty() {

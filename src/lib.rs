@@ -14,20 +14,20 @@ pub mod prepare;
 pub mod scan_flow;
 
 pub mod gpu;
-pub mod kernels;
 pub mod graph;
+pub mod kernels;
 pub mod model;
 
 pub mod io;
 pub mod weights;
 
-pub mod odometry;
 pub mod eval;
+pub mod odometry;
 pub mod sim;
 pub mod viz;
 
+pub use default_weights::default_weights;
 pub use engine::{Engine, EngineOptions, FlowOptions, FlowResult, Level, Sampling};
 pub use error::{Error, Result};
-pub use default_weights::default_weights;
 pub use model::Preset;
 pub use weights::Weights;

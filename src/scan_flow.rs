@@ -65,7 +65,14 @@ pub struct DenseFlow {
 /// with seed `seed + i`; later passes prefer rows earlier passes did not
 /// see), then fills every other kept row by 3-NN inverse-squared-distance
 /// interpolation from all network points.
-pub fn dense_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], region: Region, passes: usize, seed: u64) -> Result<DenseFlow> {
+pub fn dense_flow(
+    engine: &Engine,
+    pc1: &[[f32; 3]],
+    pc2: &[[f32; 3]],
+    region: Region,
+    passes: usize,
+    seed: u64,
+) -> Result<DenseFlow> {
     let kept1: Vec<usize> = (0..pc1.len()).filter(|&i| region.keeps(pc1[i])).collect();
     let kept2: Vec<[f32; 3]> = pc2.iter().copied().filter(|p| region.keeps(*p)).collect();
     let need = engine.preset().n0;
@@ -100,14 +107,21 @@ pub fn dense_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], region: R
         }
         results.push(r);
     }
-    let sources: Vec<([f32; 3], [f32; 3])> = results.iter().flat_map(|r| r.points.iter().copied().zip(r.flow.iter().copied())).collect();
+    let sources: Vec<([f32; 3], [f32; 3])> =
+        results.iter().flat_map(|r| r.points.iter().copied().zip(r.flow.iter().copied())).collect();
     let missing: Vec<usize> = kept1.iter().copied().filter(|&i| !seen[i]).collect();
     let grid = Nearest3::new(&sources);
     let filled: Vec<[f32; 3]> = missing.par_iter().map(|&i| grid.interpolate(pc1[i])).collect();
     for (&i, f) in missing.iter().zip(filled) {
         flow[i] = f;
     }
-    Ok(DenseFlow { flow, kept: kept1.len(), from_network: kept1.len() - missing.len(), interpolated: missing.len(), passes: results })
+    Ok(DenseFlow {
+        flow,
+        kept: kept1.len(),
+        from_network: kept1.len() - missing.len(),
+        interpolated: missing.len(),
+        passes: results,
+    })
 }
 
 /// Inverse-squared-distance average of the 3 nearest sources' flows (the
@@ -313,7 +327,12 @@ mod tests {
 
     #[test]
     fn interpolation_weights_nearest_most() {
-        let src = vec![([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]), ([10.0, 0.0, 0.0], [0.0, 1.0, 0.0]), ([0.0, 10.0, 0.0], [0.0, 0.0, 1.0]), ([50.0, 0.0, 0.0], [9.0, 9.0, 9.0])];
+        let src = vec![
+            ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]),
+            ([10.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+            ([0.0, 10.0, 0.0], [0.0, 0.0, 1.0]),
+            ([50.0, 0.0, 0.0], [9.0, 9.0, 9.0]),
+        ];
         let f = interpolate3(&src, [0.0, 0.0, 0.0]);
         assert!((f[0] - 1.0).abs() < 1e-6 && f[1].abs() < 1e-6, "{f:?}");
         let f = interpolate3(&src, [5.0, 0.0, 0.0]);
@@ -336,7 +355,8 @@ mod tests {
         sets.push(vec![[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]);
         sets.push(vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
         for (s, pts) in sets.iter().enumerate() {
-            let sources: Vec<([f32; 3], [f32; 3])> = pts.iter().map(|&p| (p, [u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)])).collect();
+            let sources: Vec<([f32; 3], [f32; 3])> =
+                pts.iter().map(|&p| (p, [u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)])).collect();
             let grid = Nearest3::new(&sources);
             // Queries inside, around and far outside the sources' box, and on sources.
             let mut queries: Vec<[f32; 3]> = (0..2000).map(|_| [u(-70.0, 70.0), u(-10.0, 10.0), u(-40.0, 80.0)]).collect();
@@ -349,5 +369,4 @@ mod tests {
             }
         }
     }
-
 }

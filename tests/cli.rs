@@ -52,7 +52,13 @@ fn finite_rows(v: &[f32]) -> usize {
 #[test]
 fn flow_missing_input_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
-    assert_clean_failure(dir.path(), &["flow", "missing.bin", &kitti(1), "-o", "out.npy"], "out.npy", "missing.bin", "no such file");
+    assert_clean_failure(
+        dir.path(),
+        &["flow", "missing.bin", &kitti(1), "-o", "out.npy"],
+        "out.npy",
+        "missing.bin",
+        "no such file",
+    );
 }
 
 #[test]
@@ -66,7 +72,13 @@ fn flow_empty_input_fails_cleanly() {
 fn flow_bin_of_odd_size_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("odd.bin"), vec![0u8; 1001]).unwrap();
-    assert_clean_failure(dir.path(), &["flow", &kitti(0), "odd.bin", "-o", "out.npy"], "out.npy", "odd.bin", "not a multiple of 16");
+    assert_clean_failure(
+        dir.path(),
+        &["flow", &kitti(0), "odd.bin", "-o", "out.npy"],
+        "out.npy",
+        "odd.bin",
+        "not a multiple of 16",
+    );
 }
 
 #[test]
@@ -86,8 +98,20 @@ fn flow_unknown_input_extension_fails_cleanly() {
 #[test]
 fn flow_output_in_missing_folder_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
-    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "nodir/out.npy"], "nodir", "nodir/out.npy", "does not exist");
-    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--viz", "nodir/v.png"], "out.npy", "nodir/v.png", "does not exist");
+    assert_clean_failure(
+        dir.path(),
+        &["flow", &kitti(0), &kitti(1), "-o", "nodir/out.npy"],
+        "nodir",
+        "nodir/out.npy",
+        "does not exist",
+    );
+    assert_clean_failure(
+        dir.path(),
+        &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--viz", "nodir/v.png"],
+        "out.npy",
+        "nodir/v.png",
+        "does not exist",
+    );
 }
 
 #[test]
@@ -102,7 +126,13 @@ fn flow_output_in_read_only_folder_fails_cleanly() {
         eprintln!("skipped: this user can write into a read-only folder");
         return;
     }
-    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "ro/out.npy"], "ro/out.npy", "ro/out.npy", "cannot write");
+    assert_clean_failure(
+        dir.path(),
+        &["flow", &kitti(0), &kitti(1), "-o", "ro/out.npy"],
+        "ro/out.npy",
+        "ro/out.npy",
+        "cannot write",
+    );
     assert!(names(&ro).is_empty());
 }
 
@@ -110,7 +140,13 @@ fn flow_output_in_read_only_folder_fails_cleanly() {
 fn flow_weights_not_safetensors_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("w.safetensors"), b"this is not a weights file").unwrap();
-    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "w.safetensors"], "out.npy", "w.safetensors", "safetensors");
+    assert_clean_failure(
+        dir.path(),
+        &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "w.safetensors"],
+        "out.npy",
+        "w.safetensors",
+        "safetensors",
+    );
     assert_clean_failure(
         dir.path(),
         &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "none.safetensors"],
@@ -124,7 +160,13 @@ fn flow_weights_not_safetensors_fails_cleanly() {
 fn flow_unknown_output_extension_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.txt"], "out.txt", "out.txt", ".npy, .bin, .ply");
-    assert_clean_failure(dir.path(), &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--viz", "v.jpg"], "v.jpg", "v.jpg", ".png");
+    assert_clean_failure(
+        dir.path(),
+        &["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--viz", "v.jpg"],
+        "v.jpg",
+        "v.jpg",
+        ".png",
+    );
 }
 
 #[test]
@@ -173,7 +215,10 @@ fn flow_on_kitti_pair_writes_every_format() {
 
     assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "a.bin"], d), "flow .bin");
     let raw = std::fs::read(d.join("a.bin")).unwrap();
-    assert_eq!(bytemuck::cast_slice::<u8, f32>(&raw).iter().map(|v| v.to_bits()).collect::<Vec<_>>(), flow.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    assert_eq!(
+        bytemuck::cast_slice::<u8, f32>(&raw).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        flow.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
 
     assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "a.ply"], d), "flow .ply");
     let ply = halflow::io::read_cloud(&d.join("a.ply")).unwrap();
@@ -183,7 +228,8 @@ fn flow_on_kitti_pair_writes_every_format() {
     let (shape, sampled) = read_npy(&d.join("s.npy"));
     assert_eq!(shape, [2048, 6]);
     // Each sampled row is a PC1 point with the flow the dense output gave its row.
-    let index: std::collections::HashMap<[u32; 3], usize> = read_bin_points(&pc1).iter().enumerate().map(|(i, p)| (p.map(f32::to_bits), i)).collect();
+    let index: std::collections::HashMap<[u32; 3], usize> =
+        read_bin_points(&pc1).iter().enumerate().map(|(i, p)| (p.map(f32::to_bits), i)).collect();
     for r in sampled.chunks_exact(6) {
         let row = index[&[r[0], r[1], r[2]].map(f32::to_bits)];
         assert_eq!(&flow[row * 3..row * 3 + 3], &r[3..6]);
@@ -246,8 +292,19 @@ fn flow_as_given_matches_the_official_graph() {
     let tf = fixture("official-graph-ft3d/weights-tfnames.safetensors");
     assert_ok(&halflow(&["convert", tf.to_str().unwrap(), "-o", "w.safetensors"], d), "convert");
     let (pc1, pc2) = (fixture("official-graph-ft3d/pc1.npy"), fixture("official-graph-ft3d/pc2.npy"));
-    let args =
-        ["flow", pc1.to_str().unwrap(), pc2.to_str().unwrap(), "--as-given", "--frame", "net", "--no-region", "--weights", "w.safetensors", "-o", "g.npy"];
+    let args = [
+        "flow",
+        pc1.to_str().unwrap(),
+        pc2.to_str().unwrap(),
+        "--as-given",
+        "--frame",
+        "net",
+        "--no-region",
+        "--weights",
+        "w.safetensors",
+        "-o",
+        "g.npy",
+    ];
     assert_ok(&halflow(&args, d), "flow --as-given");
     let (shape, flow) = read_npy(&d.join("g.npy"));
     assert_eq!(shape, [8192, 3]);
@@ -316,7 +373,14 @@ fn info_lists_an_adapter() {
     let o = halflow(&["info"], Path::new("."));
     assert_ok(&o, "info");
     let out = stdout(&o);
-    let n: usize = out.lines().next().and_then(|l| l.strip_prefix("adapters (")).and_then(|l| l.strip_suffix("):")).unwrap().parse().unwrap();
+    let n: usize = out
+        .lines()
+        .next()
+        .and_then(|l| l.strip_prefix("adapters ("))
+        .and_then(|l| l.strip_suffix("):"))
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!(n >= 1, "{out}");
     assert!(out.contains("chosen: "), "{out}");
 }
@@ -354,7 +418,8 @@ fn eval_kitti_odometry_scores_ego_motion_with_baselines() {
     assert_eq!((json["pairs"].as_u64(), json["ground_truth"].as_str()), (Some(1), Some("ego_motion")), "{json}");
     assert_eq!(json["protocol"]["min_depth"], 0.0, "the kitti protocol is the default: {json}");
     assert_eq!(json["protocol"]["ground_y"], -1.35, "{json}");
-    let median = |key: &str| json["baselines"][key]["mean"]["epe3d_median"].as_f64().unwrap_or_else(|| panic!("no {key}: {json}"));
+    let median =
+        |key: &str| json["baselines"][key]["mean"]["epe3d_median"].as_f64().unwrap_or_else(|| panic!("no {key}: {json}"));
     // Zero flow's error is the ego-motion (~0.86 m a frame), a property of the data.
     let (zero, shift) = (median("zero"), median("mean_gt_translation"));
     assert!((0.7..1.0).contains(&zero), "zero-flow median {zero}");
@@ -416,7 +481,9 @@ fn measure_interpolation(engine: &halflow::Engine, pc1: &[[f32; 3]], pc2: &[[f32
     use halflow::{FlowOptions, Sampling};
     let run = |seed| engine.flow(pc1, pc2, &FlowOptions { sampling: Sampling::Random { seed }, all_levels: false }).unwrap();
     let (a, b) = (run(0), run(1));
-    let by_row = |r: &halflow::FlowResult| -> std::collections::HashMap<usize, [f32; 3]> { r.pc1_rows.iter().copied().zip(r.flow.iter().copied()).collect() };
+    let by_row = |r: &halflow::FlowResult| -> std::collections::HashMap<usize, [f32; 3]> {
+        r.pc1_rows.iter().copied().zip(r.flow.iter().copied()).collect()
+    };
     let (fa, fb) = (by_row(&a), by_row(&b));
     let sources: Vec<([f32; 3], [f32; 3])> = a.points.iter().copied().zip(a.flow.iter().copied()).collect();
     let norm = |d: [f32; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -429,7 +496,11 @@ fn measure_interpolation(engine: &halflow::Engine, pc1: &[[f32; 3]], pc2: &[[f32
             None => interp.push(diff(*f, interpolate3(&sources, pc1[*row]))),
         }
     }
-    println!("{} PC1 points in the region; flow magnitude (pass B): {}", pc1.len(), stats(b.flow.iter().map(|f| norm(*f)).collect()));
+    println!(
+        "{} PC1 points in the region; flow magnitude (pass B): {}",
+        pc1.len(),
+        stats(b.flow.iter().map(|f| norm(*f)).collect())
+    );
     println!("interpolated (A, 3-NN) vs network (B), rows only B saw: {}", stats(interp));
     println!("network A vs network B, rows both saw (noise floor): {}", stats(noise));
 
@@ -439,6 +510,11 @@ fn measure_interpolation(engine: &halflow::Engine, pc1: &[[f32; 3]], pc2: &[[f32
     let t = std::time::Instant::now();
     let grid = Nearest3::new(&sources);
     let fast: Vec<[f32; 3]> = pc1.iter().map(|q| grid.interpolate(*q)).collect();
-    println!("3-NN over {} queries, {} sources, one thread: brute force {t_brute:.2?}, grid {:.2?}", pc1.len(), sources.len(), t.elapsed());
+    println!(
+        "3-NN over {} queries, {} sources, one thread: brute force {t_brute:.2?}, grid {:.2?}",
+        pc1.len(),
+        sources.len(),
+        t.elapsed()
+    );
     assert_eq!(brute, fast);
 }

@@ -20,15 +20,8 @@ use halflow::weights::{convert_checkpoint, manifest, Weights};
 /// (the main repo), or one level further up (a worktree under `wt/`).
 fn fixture(rel: &str) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let candidates = [
-        root.join("../shared/fixtures").join(rel),
-        root.join("../../shared/fixtures").join(rel),
-    ];
-    candidates
-        .iter()
-        .find(|p| p.exists())
-        .cloned()
-        .unwrap_or_else(|| panic!("fixture {rel} not found at {candidates:?}"))
+    let candidates = [root.join("../shared/fixtures").join(rel), root.join("../../shared/fixtures").join(rel)];
+    candidates.iter().find(|p| p.exists()).cloned().unwrap_or_else(|| panic!("fixture {rel} not found at {candidates:?}"))
 }
 
 fn real_index() -> PathBuf {
@@ -63,12 +56,7 @@ struct Var {
 /// entries that conversion must drop), filled with [`known_value`].
 fn real_vars() -> Vec<Var> {
     let index = read_index(&real_index()).unwrap();
-    let keep_optimizer = [
-        "beta1_power",
-        "Variable",
-        "fc1/weights/Adam",
-        "fc1/weights/Adam_1",
-    ];
+    let keep_optimizer = ["beta1_power", "Variable", "fc1/weights/Adam", "fc1/weights/Adam_1"];
     index
         .entries
         .iter()
@@ -76,9 +64,7 @@ fn real_vars() -> Vec<Var> {
         .map(|e| Var {
             name: e.name.clone(),
             shape: e.shape.clone(),
-            data: (0..e.num_elements() as usize)
-                .map(|i| known_value(&e.name, i))
-                .collect(),
+            data: (0..e.num_elements() as usize).map(|i| known_value(&e.name, i)).collect(),
         })
         .collect()
 }
@@ -151,12 +137,7 @@ fn write_bundle(prefix: &Path, vars: &[Var], compression: u8) {
     let mut entries = vec![(vec![], vec![0x08, 0x01, 0x1a, 0x02, 0x08, 0x01])]; // header: 1 shard, version 1
     for v in vars {
         let bytes: Vec<u8> = v.data.iter().flat_map(|x| x.to_le_bytes()).collect();
-        let proto = entry_proto(
-            &v.shape,
-            data.len() as u64,
-            bytes.len() as u64,
-            mask(crc32c::crc32c(&bytes)),
-        );
+        let proto = entry_proto(&v.shape, data.len() as u64, bytes.len() as u64, mask(crc32c::crc32c(&bytes)));
         data.extend(bytes);
         entries.push((v.name.as_bytes().to_vec(), proto));
     }
@@ -195,10 +176,7 @@ fn bundle(vars: &[Var]) -> (tempfile::TempDir, PathBuf) {
 }
 
 fn convert_err(prefix: &Path) -> String {
-    convert_checkpoint(prefix)
-        .map(|_| ())
-        .unwrap_err()
-        .to_string()
+    convert_checkpoint(prefix).map(|_| ()).unwrap_err().to_string()
 }
 
 #[test]
@@ -206,18 +184,12 @@ fn real_index_maps_to_the_manifest() {
     let index = read_index(&real_index()).unwrap();
     assert_eq!(index.num_shards, 1);
     assert_eq!(index.entries.len(), 1125);
-    let model: Vec<&BundleEntry> = index
-        .entries
-        .iter()
-        .filter(|e| !is_optimizer_state(&e.name))
-        .collect();
+    let model: Vec<&BundleEntry> = index.entries.iter().filter(|e| !is_optimizer_state(&e.name)).collect();
     assert_eq!(model.len(), 478);
     let m = manifest();
     let (mut trainable, mut stats) = (0u64, 0u64);
     for e in &model {
-        let t = m
-            .get_tf(&e.name)
-            .unwrap_or_else(|| panic!("{} not in the manifest", e.name));
+        let t = m.get_tf(&e.name).unwrap_or_else(|| panic!("{} not in the manifest", e.name));
         let tf_shape: Vec<i64> = t.tf_shape.iter().map(|&d| d as i64).collect();
         assert_eq!(e.shape, tf_shape, "{}", e.name);
         assert_eq!(e.dtype, 1, "{}", e.name);
@@ -247,22 +219,12 @@ fn real_index_with_foreign_data_fails_the_crc_check() {
     let prefix = dir.path().join("bestmodel.ckpt");
     std::fs::copy(real_index(), with_suffix(&prefix, ".index")).unwrap();
     let index = read_index(&real_index()).unwrap();
-    let len = index
-        .entries
-        .iter()
-        .map(|e| e.offset + e.size)
-        .max()
-        .unwrap();
+    let len = index.entries.iter().map(|e| e.offset + e.size).max().unwrap();
     let data = std::fs::File::create(with_suffix(&prefix, ".data-00000-of-00001")).unwrap();
     data.set_len(len).unwrap(); // all zeros, right size
     let e = convert_err(&prefix);
     // The first manifest tensor is the first to be read.
-    assert!(
-        e.contains(
-            "bestmodel.ckpt.data-00000-of-00001: tensor fa_layer4/conv_0/biases: crc32c mismatch"
-        ),
-        "{e}"
-    );
+    assert!(e.contains("bestmodel.ckpt.data-00000-of-00001: tensor fa_layer4/conv_0/biases: crc32c mismatch"), "{e}");
 }
 
 #[test]
@@ -278,9 +240,7 @@ fn synthetic_bundle_converts_every_value_to_its_tensor() {
     for t in &manifest().tensors {
         let got = w.get(&t.name);
         assert_eq!(got.shape, t.shape, "{}", t.name);
-        let want: Vec<f32> = (0..got.data.len())
-            .map(|i| known_value(&t.tf_name, i))
-            .collect();
+        let want: Vec<f32> = (0..got.data.len()).map(|i| known_value(&t.tf_name, i)).collect();
         assert!(got.data == want, "{} holds other values", t.name);
     }
     // The .index path and a data shard path name the same checkpoint.
@@ -295,44 +255,24 @@ fn cli_convert_writes_loadable_weights() {
     let (dir, prefix) = bundle(&real_vars());
     let out = dir.path().join("w.safetensors");
     let run = std::process::Command::new(env!("CARGO_BIN_EXE_halflow"))
-        .args([
-            "convert".as_ref(),
-            prefix.as_os_str(),
-            "-o".as_ref(),
-            out.as_os_str(),
-        ])
+        .args(["convert".as_ref(), prefix.as_os_str(), "-o".as_ref(), out.as_os_str()])
         .args(["--meta", "preset=kitti"])
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let w = Weights::load(&out).unwrap();
     assert_eq!(w.metadata["preset"], "kitti");
-    assert_eq!(
-        w.get("sa1.layer0.conv0.weight").data[5],
-        known_value("sa1/layer0/conv0/weights", 5)
-    );
+    assert_eq!(w.get("sa1.layer0.conv0.weight").data[5], known_value("sa1/layer0/conv0/weights", 5));
 
     let missing = dir.path().join("nothing.ckpt");
     let run = std::process::Command::new(env!("CARGO_BIN_EXE_halflow"))
-        .args([
-            "convert".as_ref(),
-            missing.as_os_str(),
-            "-o".as_ref(),
-            out.as_os_str(),
-        ])
+        .args(["convert".as_ref(), missing.as_os_str(), "-o".as_ref(), out.as_os_str()])
         .output()
         .unwrap();
     assert_eq!(run.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
-    assert!(
-        stderr.contains("nothing.ckpt: not a checkpoint"),
-        "{stderr}"
-    );
+    assert!(stderr.contains("nothing.ckpt: not a checkpoint"), "{stderr}");
 }
 
 #[test]
@@ -340,12 +280,7 @@ fn truncated_data_file_is_an_error_naming_file_and_tensor() {
     let (_dir, prefix) = bundle(&real_vars());
     let data = with_suffix(&prefix, ".data-00000-of-00001");
     let len = std::fs::metadata(&data).unwrap().len();
-    std::fs::OpenOptions::new()
-        .write(true)
-        .open(&data)
-        .unwrap()
-        .set_len(len / 2)
-        .unwrap();
+    std::fs::OpenOptions::new().write(true).open(&data).unwrap().set_len(len / 2).unwrap();
     let e = convert_err(&prefix);
     assert!(e.contains("model.ckpt.data-00000-of-00001: tensor "), "{e}");
     assert!(e.contains("(truncated?)"), "{e}");
@@ -353,16 +288,10 @@ fn truncated_data_file_is_an_error_naming_file_and_tensor() {
 
 #[test]
 fn missing_variable_is_an_error() {
-    let vars: Vec<Var> = real_vars()
-        .into_iter()
-        .filter(|v| v.name != "fc1/biases")
-        .collect();
+    let vars: Vec<Var> = real_vars().into_iter().filter(|v| v.name != "fc1/biases").collect();
     let (_dir, prefix) = bundle(&vars);
     let e = convert_err(&prefix);
-    assert!(
-        e.ends_with("model.ckpt.index: missing variable fc1/biases (for fc1.bias)"),
-        "{e}"
-    );
+    assert!(e.ends_with("model.ckpt.index: missing variable fc1/biases (for fc1.bias)"), "{e}");
 }
 
 #[test]
@@ -372,10 +301,7 @@ fn wrong_shape_is_an_error() {
     v.shape = vec![1, 128, 256];
     let (_dir, prefix) = bundle(&vars);
     let e = convert_err(&prefix);
-    assert!(
-        e.ends_with("variable fc1/weights has shape [1, 128, 256], expected [1, 256, 128]"),
-        "{e}"
-    );
+    assert!(e.ends_with("variable fc1/weights has shape [1, 128, 256], expected [1, 256, 128]"), "{e}");
 }
 
 #[test]
@@ -383,35 +309,21 @@ fn bad_crc_is_an_error() {
     let (_dir, prefix) = bundle(&real_vars());
     let data = with_suffix(&prefix, ".data-00000-of-00001");
     let index = read_index(&with_suffix(&prefix, ".index")).unwrap();
-    let target = index
-        .entries
-        .iter()
-        .find(|e| e.name == "sa1/layer0/conv0/weights")
-        .unwrap();
+    let target = index.entries.iter().find(|e| e.name == "sa1/layer0/conv0/weights").unwrap();
     let mut bytes = std::fs::read(&data).unwrap();
     bytes[target.offset as usize + 3] ^= 0x40;
     std::fs::write(&data, bytes).unwrap();
     let e = convert_err(&prefix);
-    assert!(
-        e.contains("tensor sa1/layer0/conv0/weights: crc32c mismatch"),
-        "{e}"
-    );
+    assert!(e.contains("tensor sa1/layer0/conv0/weights: crc32c mismatch"), "{e}");
 }
 
 #[test]
 fn unknown_variable_and_compressed_index_are_errors() {
     let mut vars = real_vars();
-    vars.push(Var {
-        name: "extra/weights".into(),
-        shape: vec![2],
-        data: vec![0.0; 2],
-    });
+    vars.push(Var { name: "extra/weights".into(), shape: vec![2], data: vec![0.0; 2] });
     let (_dir, prefix) = bundle(&vars);
     let e = convert_err(&prefix);
-    assert!(
-        e.ends_with("unknown variable extra/weights (not optimiser state, not in the manifest)"),
-        "{e}"
-    );
+    assert!(e.ends_with("unknown variable extra/weights (not optimiser state, not in the manifest)"), "{e}");
 
     let dir = tempfile::tempdir().unwrap();
     let prefix = dir.path().join("snappy.ckpt");
@@ -429,15 +341,8 @@ fn corrupt_index_block_is_an_error() {
     bytes[20] ^= 1; // inside the first data block
     std::fs::write(&index, bytes).unwrap();
     let e = convert_err(&prefix);
-    assert!(
-        e.ends_with("model.ckpt.index: block at offset 0 has a bad checksum (file corrupt?)"),
-        "{e}"
-    );
-    std::fs::write(
-        &index,
-        b"not a table at all, but long enough to hold a footer.....",
-    )
-    .unwrap();
+    assert!(e.ends_with("model.ckpt.index: block at offset 0 has a bad checksum (file corrupt?)"), "{e}");
+    std::fs::write(&index, b"not a table at all, but long enough to hold a footer.....").unwrap();
     assert!(convert_err(&prefix).ends_with("not a TF checkpoint index (bad table magic)"));
 }
 
@@ -446,32 +351,17 @@ fn tf_named_safetensors_converts_with_squeezed_shapes() {
     let tf_named = fixture("official-graph-ft3d/weights-tfnames.safetensors");
     let w = convert_checkpoint(&tf_named).unwrap();
     assert_eq!(w.len(), 478);
-    assert_eq!(
-        w.metadata["source"],
-        "weights-tfnames.safetensors (converted)"
-    );
+    assert_eq!(w.metadata["source"], "weights-tfnames.safetensors (converted)");
     let bytes = std::fs::read(&tf_named).unwrap();
     let src = safetensors::SafeTensors::deserialize(&bytes).unwrap();
     for (tf, ours, shape) in [
-        (
-            "sa1/layer0/conv0/weights",
-            "sa1.layer0.conv0.weight",
-            vec![6, 16],
-        ),
+        ("sa1/layer0/conv0/weights", "sa1.layer0.conv0.weight", vec![6, 16]),
         ("fc1/weights", "fc1.weight", vec![256, 128]),
-        (
-            "fc1/bn/moving_variance",
-            "fc1.bn.moving_variance",
-            vec![128],
-        ),
+        ("fc1/bn/moving_variance", "fc1.bn.moving_variance", vec![128]),
         ("flow3/biases", "flow3.bias", vec![3]),
     ] {
         let view = src.tensor(tf).unwrap();
-        let want: Vec<f32> = view
-            .data()
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-            .collect();
+        let want: Vec<f32> = view.data().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
         let got = w.get(ours);
         assert_eq!(got.shape, shape, "{ours}");
         assert_eq!(got.data, want, "{ours}");

@@ -22,7 +22,8 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 }
 
 fn gpu() -> Gpu {
-    Gpu::new(&GpuOptions { timeout: std::time::Duration::from_secs(600), ..Default::default() }).expect("a GPU adapter (lavapipe)")
+    Gpu::new(&GpuOptions { timeout: std::time::Duration::from_secs(600), ..Default::default() })
+        .expect("a GPU adapter (lavapipe)")
 }
 
 fn synthetic_weights() -> &'static Weights {
@@ -39,14 +40,15 @@ fn load_golden(path: &str) -> HashMap<String, Vec<f32>> {
         .map(|(name, v)| {
             let data = match v.dtype() {
                 safetensors::Dtype::F32 => bytemuck::pod_collect_to_vec::<u8, f32>(v.data()),
-                safetensors::Dtype::I32 => bytemuck::pod_collect_to_vec::<u8, i32>(v.data()).into_iter().map(|x| x as f32).collect(),
+                safetensors::Dtype::I32 => {
+                    bytemuck::pod_collect_to_vec::<u8, i32>(v.data()).into_iter().map(|x| x as f32).collect()
+                }
                 d => panic!("{name}: dtype {d:?}"),
             };
             (name.to_string(), data)
         })
         .collect()
 }
-
 
 struct Err {
     max: f32,
@@ -67,7 +69,13 @@ fn compare(got: &[f32], want: &[f32]) -> Err {
 }
 
 /// Runs the engine "as given" on a golden case and checks FPS lists and flows.
-fn check_case(engine: &Engine, golden: &HashMap<String, Vec<f32>>, fps_names: &[(&str, &str)], flows: &[(&str, &str)], all_within: f32) {
+fn check_case(
+    engine: &Engine,
+    golden: &HashMap<String, Vec<f32>>,
+    fps_names: &[(&str, &str)],
+    flows: &[(&str, &str)],
+    all_within: f32,
+) {
     let (pc1, pc2) = (rows3(&golden["pc1"]), rows3(&golden["pc2"]));
     let (xyz, centres0, _, center) = engine.prepare(&pc1, &pc2, Sampling::AsGiven).unwrap();
     if let Some(c) = golden.get("center") {
@@ -81,7 +89,12 @@ fn check_case(engine: &Engine, golden: &HashMap<String, Vec<f32>>, fps_names: &[
     }
     for (ours, theirs) in flows {
         let e = compare(out[*ours].f32().unwrap(), &golden[*theirs]);
-        eprintln!("{ours}: max {:.3e} m, mean {:.3e} m, {:.2}% of points within 1e-4 m", e.max, e.mean, 100.0 * e.share_within_1e4);
+        eprintln!(
+            "{ours}: max {:.3e} m, mean {:.3e} m, {:.2}% of points within 1e-4 m",
+            e.max,
+            e.mean,
+            100.0 * e.share_within_1e4
+        );
         assert!(e.share_within_1e4 >= 0.999, "{ours}: only {:.3}% within 1e-4 m", 100.0 * e.share_within_1e4);
         assert!(e.max <= all_within, "{ours}: max error {} > {all_within}", e.max);
     }
@@ -116,8 +129,25 @@ fn ft3d_intermediates_match_python_reference() {
     let (pc1, pc2) = (rows3(&golden["pc1"]), rows3(&golden["pc2"]));
     let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, Sampling::AsGiven).unwrap();
     let names = [
-        "feat.pc1.l0", "feat.pc2.l0", "feat.pc1.l1", "feat.pc2.l1", "feat.pc1.l2", "feat.pc2.l2", "feat.pc2.l3", "emb_l2", "feat_l3",
-        "feat_l4", "up_l3", "cv_l3", "fine_l3", "up_l2", "cv_l2", "fine_l2", "up_l1", "cv_l1", "fine_l1",
+        "feat.pc1.l0",
+        "feat.pc2.l0",
+        "feat.pc1.l1",
+        "feat.pc2.l1",
+        "feat.pc1.l2",
+        "feat.pc2.l2",
+        "feat.pc2.l3",
+        "emb_l2",
+        "feat_l3",
+        "feat_l4",
+        "up_l3",
+        "cv_l3",
+        "fine_l3",
+        "up_l2",
+        "cv_l2",
+        "fine_l2",
+        "up_l1",
+        "cv_l1",
+        "fine_l1",
     ];
     let out = engine.run_raw(&xyz, &centres0, &names).unwrap();
     for name in names {
@@ -184,8 +214,16 @@ fn wrong_weights_are_named() {
 fn write_st(path: &std::path::Path, tensors: &[&(String, Vec<usize>, Vec<f32>)]) {
     let views: Vec<(String, safetensors::tensor::TensorView)> = tensors
         .iter()
-        .map(|(n, s, d)| (n.clone(), safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), bytemuck::cast_slice(d)).unwrap()))
+        .map(|(n, s, d)| {
+            (
+                n.clone(),
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), bytemuck::cast_slice(d)).unwrap(),
+            )
+        })
         .collect();
-    let meta = std::collections::HashMap::from([("format_version".to_string(), "1".to_string()), ("network".to_string(), "halflow".to_string())]);
+    let meta = std::collections::HashMap::from([
+        ("format_version".to_string(), "1".to_string()),
+        ("network".to_string(), "halflow".to_string()),
+    ]);
     safetensors::serialize_to_file(views, Some(meta), path).unwrap();
 }

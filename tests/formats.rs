@@ -36,11 +36,7 @@ fn le_bytes(values: &[f32]) -> Vec<u8> {
 fn kitti_bin_reads_points_and_reflectance() {
     let d = tmp();
     let p = d.path().join("a.bin");
-    let flat: Vec<f32> = PTS
-        .iter()
-        .zip(INT)
-        .flat_map(|(p, i)| [p[0], p[1], p[2], i])
-        .collect();
+    let flat: Vec<f32> = PTS.iter().zip(INT).flat_map(|(p, i)| [p[0], p[1], p[2], i]).collect();
     io::write_bin_f32(&p, &flat).unwrap();
     assert_eq!(std::fs::read(&p).unwrap(), le_bytes(&flat));
     assert_cloud(&io::read_cloud(&p).unwrap(), true);
@@ -54,10 +50,7 @@ fn kitti_bin_reads_points_and_reflectance() {
 fn real_kitti_scan_reads() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let rel = "shared/fixtures/kitti-odometry-00/000000.bin";
-    let path = [root.join("..").join(rel), root.join("../..").join(rel)]
-        .into_iter()
-        .find(|p| p.exists())
-        .unwrap();
+    let path = [root.join("..").join(rel), root.join("../..").join(rel)].into_iter().find(|p| p.exists()).unwrap();
     let c = io::read_cloud(&path).unwrap();
     assert_eq!(c.len(), 1_994_688 / 16);
     let r = c.intensity.unwrap();
@@ -70,39 +63,21 @@ fn bin_errors() {
     let d = tmp();
     let p = d.path().join("a.bin");
     std::fs::write(&p, vec![0u8; 1001]).unwrap();
-    assert_eq!(
-        err(&p),
-        format!("{}: size 1001 is not a multiple of 16 bytes", p.display())
-    );
+    assert_eq!(err(&p), format!("{}: size 1001 is not a multiple of 16 bytes", p.display()));
     std::fs::write(&p, b"").unwrap();
-    assert_eq!(
-        err(&p),
-        format!("{}: no points (empty point cloud)", p.display())
-    );
+    assert_eq!(err(&p), format!("{}: no points (empty point cloud)", p.display()));
     let missing = d.path().join("missing.bin");
     let e = io::read_cloud(&missing).unwrap_err();
     assert!(matches!(e, halflow::Error::Io { .. }));
-    assert!(
-        e.to_string()
-            .starts_with(&format!("{}: ", missing.display())),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with(&format!("{}: ", missing.display())), "{e}");
     let unknown = d.path().join("a.xyz");
     assert_eq!(
         err(&unknown),
-        format!(
-            "{}: unknown point cloud extension \"xyz\" (supported: .bin, .npy, .ply, .pcd)",
-            unknown.display()
-        )
+        format!("{}: unknown point cloud extension \"xyz\" (supported: .bin, .npy, .ply, .pcd)", unknown.display())
     );
 }
 
-fn write_npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(
-    path: &Path,
-    shape: &[u64],
-    order: npyz::Order,
-    data: &[T],
-) {
+fn write_npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(path: &Path, shape: &[u64], order: npyz::Order, data: &[T]) {
     let file = std::fs::File::create(path).unwrap();
     let mut w = npyz::WriteOptions::<T>::new()
         .default_dtype()
@@ -122,11 +97,7 @@ fn npy_f32_f64_c_and_fortran() {
     io::write_npy_f32(&p, &PTS).unwrap();
     assert_cloud(&io::read_cloud(&p).unwrap(), false);
 
-    let rows4: Vec<f64> = PTS
-        .iter()
-        .zip(INT)
-        .flat_map(|(p, i)| [p[0] as f64, p[1] as f64, p[2] as f64, i as f64])
-        .collect();
+    let rows4: Vec<f64> = PTS.iter().zip(INT).flat_map(|(p, i)| [p[0] as f64, p[1] as f64, p[2] as f64, i as f64]).collect();
     write_npy(&p, &[3, 4], npyz::Order::C, &rows4);
     assert_cloud(&io::read_cloud(&p).unwrap(), true);
 
@@ -136,23 +107,11 @@ fn npy_f32_f64_c_and_fortran() {
     assert_cloud(&io::read_cloud(&p).unwrap(), false);
 
     write_npy(&p, &[3, 2], npyz::Order::C, &[0f32; 6]);
-    assert_eq!(
-        err(&p),
-        format!(
-            "{}: array shape [3, 2], expected (N, 3) or (N, >=3)",
-            p.display()
-        )
-    );
+    assert_eq!(err(&p), format!("{}: array shape [3, 2], expected (N, 3) or (N, >=3)", p.display()));
     write_npy(&p, &[2, 3], npyz::Order::C, &[0i32; 6]);
-    assert_eq!(
-        err(&p),
-        format!("{}: dtype '<i4', expected float32 or float64", p.display())
-    );
+    assert_eq!(err(&p), format!("{}: dtype '<i4', expected float32 or float64", p.display()));
     write_npy(&p, &[0, 3], npyz::Order::C, &[0f32; 0]);
-    assert_eq!(
-        err(&p),
-        format!("{}: no points (empty point cloud)", p.display())
-    );
+    assert_eq!(err(&p), format!("{}: no points (empty point cloud)", p.display()));
     std::fs::write(&p, b"not numpy").unwrap();
     assert!(err(&p).contains("not a .npy file"));
 }
@@ -194,11 +153,7 @@ fn ply_ascii_and_binary() {
 
     bin.truncate(bin.len() - 5);
     std::fs::write(&p, &bin).unwrap();
-    assert!(
-        err(&p).contains("binary vertex data is truncated"),
-        "{}",
-        err(&p)
-    );
+    assert!(err(&p).contains("binary vertex data is truncated"), "{}", err(&p));
 }
 
 #[test]
@@ -207,52 +162,24 @@ fn ply_writer_round_trips_and_errors() {
     let p = d.path().join("out.ply");
     let colors = [[255, 0, 0], [0, 255, 0], [0, 0, 255]];
     let more = [[0.5f32, 0.5, 0.5]];
-    let layers = [
-        PlyLayer {
-            points: &PTS,
-            colors: &colors,
-        },
-        PlyLayer {
-            points: &more,
-            colors: &[[9, 9, 9]],
-        },
-    ];
+    let layers = [PlyLayer { points: &PTS, colors: &colors }, PlyLayer { points: &more, colors: &[[9, 9, 9]] }];
     io::write_ply(&p, &layers).unwrap();
     let c = io::read_cloud(&p).unwrap();
     assert_eq!(c.points[..3], PTS);
     assert_eq!(c.points[3], more[0]);
     let bytes = std::fs::read(&p).unwrap();
     assert_eq!(&bytes[bytes.len() - 3..], &[9, 9, 9]);
-    assert!(io::write_ply(
-        &p,
-        &[PlyLayer {
-            points: &PTS,
-            colors: &colors[..1]
-        }]
-    )
-    .is_err());
+    assert!(io::write_ply(&p, &[PlyLayer { points: &PTS, colors: &colors[..1] }]).is_err());
 
+    std::fs::write(&p, "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n").unwrap();
+    assert!(err(&p).ends_with("PLY format binary_big_endian is not supported (use ascii or binary_little_endian)"));
     std::fs::write(
         &p,
-        "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n",
+        "ply\nformat ascii 1.0\nelement vertex 60000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n",
     )
     .unwrap();
-    assert!(err(&p).ends_with(
-        "PLY format binary_big_endian is not supported (use ascii or binary_little_endian)"
-    ));
-    std::fs::write(&p, "ply\nformat ascii 1.0\nelement vertex 60000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n").unwrap();
-    assert_eq!(
-        err(&p),
-        format!(
-            "{}: 60000000 points is more than the supported maximum of 50000000",
-            p.display()
-        )
-    );
-    std::fs::write(
-        &p,
-        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n",
-    )
-    .unwrap();
+    assert_eq!(err(&p), format!("{}: 60000000 points is more than the supported maximum of 50000000", p.display()));
+    std::fs::write(&p, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n").unwrap();
     assert!(err(&p).ends_with("vertex element has no x, y, z properties"));
     std::fs::write(&p, "").unwrap();
     assert_eq!(err(&p), format!("{}: empty file", p.display()));
@@ -285,18 +212,8 @@ fn pcd_ascii_and_binary() {
     std::fs::write(&p, &bin[..bin.len() - 1]).unwrap();
     assert!(err(&p).contains("binary data is truncated"));
     std::fs::write(&p, format!("{PCD_HEAD}DATA binary_compressed\n")).unwrap();
-    assert_eq!(
-        err(&p),
-        format!(
-            "{}: DATA binary_compressed is not supported (save as binary or ascii)",
-            p.display()
-        )
-    );
-    std::fs::write(
-        &p,
-        PCD_HEAD.replace("POINTS 3", "POINTS 0") + "DATA ascii\n",
-    )
-    .unwrap();
+    assert_eq!(err(&p), format!("{}: DATA binary_compressed is not supported (save as binary or ascii)", p.display()));
+    std::fs::write(&p, PCD_HEAD.replace("POINTS 3", "POINTS 0") + "DATA ascii\n").unwrap();
     assert_eq!(err(&p), format!("{}: no points (POINTS 0)", p.display()));
     std::fs::write(&p, PCD_HEAD.replace("x y z", "a b c") + "DATA ascii\n").unwrap();
     assert!(err(&p).ends_with("FIELDS has no x y z"));
@@ -305,12 +222,7 @@ fn pcd_ascii_and_binary() {
 #[test]
 fn non_finite_points_are_counted_and_dropped() {
     let mut c = Cloud {
-        points: vec![
-            [1.0, 2.0, 3.0],
-            [f32::NAN, 0.0, 0.0],
-            [4.0, 5.0, 6.0],
-            [0.0, f32::INFINITY, 0.0],
-        ],
+        points: vec![[1.0, 2.0, 3.0], [f32::NAN, 0.0, 0.0], [4.0, 5.0, 6.0], [0.0, f32::INFINITY, 0.0]],
         intensity: Some(vec![0.1, 0.2, 0.3, 0.4]),
     };
     assert_eq!(io::drop_non_finite(&mut c), 2);
@@ -335,15 +247,9 @@ fn writers_are_atomic_and_name_the_path() {
         w.write_all(b"partial")?;
         Err(std::io::Error::other("disk full"))
     });
-    assert_eq!(
-        r.unwrap_err().to_string(),
-        format!("{}: disk full", out.display())
-    );
+    assert_eq!(r.unwrap_err().to_string(), format!("{}: disk full", out.display()));
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
-    let names: Vec<PathBuf> = std::fs::read_dir(d.path())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
+    let names: Vec<PathBuf> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().path()).collect();
     assert_eq!(names, vec![out.clone()]);
 }
 
@@ -351,32 +257,18 @@ fn writers_are_atomic_and_name_the_path() {
 fn poses_round_trip_and_errors() {
     let d = tmp();
     let p = d.path().join("poses.txt");
-    let a = [
-        [1.0, 0.0, 0.0, 0.1],
-        [0.0, 1.0, 0.0, -2.0 / 3.0],
-        [0.0, 0.0, 1.0, 1e-17],
-        [0.0, 0.0, 0.0, 1.0],
-    ];
+    let a = [[1.0, 0.0, 0.0, 0.1], [0.0, 1.0, 0.0, -2.0 / 3.0], [0.0, 0.0, 1.0, 1e-17], [0.0, 0.0, 0.0, 1.0]];
     let mut b = a;
     b[0][1] = std::f64::consts::PI;
     io::write_poses(&p, &[a, b]).unwrap();
     assert_eq!(io::read_poses(&p).unwrap(), vec![a, b]);
     let text = std::fs::read_to_string(&p).unwrap();
-    assert!(
-        text.starts_with("1.0000000000000000e+00 0.0000000000000000e+00"),
-        "{text}"
-    );
+    assert!(text.starts_with("1.0000000000000000e+00 0.0000000000000000e+00"), "{text}");
 
     std::fs::write(&p, "1 0 0 0 0 1 0 0 0 0 1 0\n\n1 0 0 0 0 1 0 0 0 0 1\n").unwrap();
-    assert_eq!(
-        io::read_poses(&p).unwrap_err().to_string(),
-        format!("{}: line 3: expected 12 numbers, found 11", p.display())
-    );
+    assert_eq!(io::read_poses(&p).unwrap_err().to_string(), format!("{}: line 3: expected 12 numbers, found 11", p.display()));
     std::fs::write(&p, "1 0 0 0 0 1 0 0 0 0 1 x\n").unwrap();
-    assert!(io::read_poses(&p)
-        .unwrap_err()
-        .to_string()
-        .ends_with("line 1: bad number \"x\""));
+    assert!(io::read_poses(&p).unwrap_err().to_string().ends_with("line 1: bad number \"x\""));
 }
 
 #[test]
@@ -386,42 +278,19 @@ fn calib_tr_from_both_key_spellings() {
     let nums = "0 -1 0 0.1 0 0 -1 0.2 1 0 0 0.3";
     std::fs::write(&p, format!("P0: 1 2 3 4 5 6 7 8 9 10 11 12\nTr: {nums}\n")).unwrap();
     let tr = io::read_calib_tr(&p).unwrap();
-    assert_eq!(
-        tr,
-        [
-            [0.0, -1.0, 0.0, 0.1],
-            [0.0, 0.0, -1.0, 0.2],
-            [1.0, 0.0, 0.0, 0.3],
-            [0.0, 0.0, 0.0, 1.0]
-        ]
-    );
+    assert_eq!(tr, [[0.0, -1.0, 0.0, 0.1], [0.0, 0.0, -1.0, 0.2], [1.0, 0.0, 0.0, 0.3], [0.0, 0.0, 0.0, 1.0]]);
     assert_eq!(io::read_calib_matrix(&p, "P0").unwrap()[11], 12.0);
-    std::fs::write(
-        &p,
-        format!("R0_rect: 1 0 0 0 1 0 0 0 1\nTr_velo_to_cam: {nums}\n"),
-    )
-    .unwrap();
+    std::fs::write(&p, format!("R0_rect: 1 0 0 0 1 0 0 0 1\nTr_velo_to_cam: {nums}\n")).unwrap();
     assert_eq!(io::read_calib_tr(&p).unwrap(), tr);
     assert_eq!(io::read_calib_matrix(&p, "R0_rect").unwrap().len(), 9);
     std::fs::write(&p, "P0: 1 2\n").unwrap();
-    assert_eq!(
-        io::read_calib_tr(&p).unwrap_err().to_string(),
-        format!("{}: no Tr: or Tr_velo_to_cam: line", p.display())
-    );
-    assert!(io::read_calib_matrix(&p, "P2")
-        .unwrap_err()
-        .to_string()
-        .ends_with("no P2: line"));
+    assert_eq!(io::read_calib_tr(&p).unwrap_err().to_string(), format!("{}: no Tr: or Tr_velo_to_cam: line", p.display()));
+    assert!(io::read_calib_matrix(&p, "P2").unwrap_err().to_string().ends_with("no P2: line"));
 }
 
 /// Writes a safetensors file of `tensors` (name, shape, dtype, bytes) with standard metadata.
 fn write_st(path: &Path, tensors: &[(String, Vec<usize>, safetensors::Dtype, Vec<u8>)]) {
-    let views = tensors.iter().map(|(n, s, d, b)| {
-        (
-            n.clone(),
-            safetensors::tensor::TensorView::new(*d, s.clone(), b).unwrap(),
-        )
-    });
+    let views = tensors.iter().map(|(n, s, d, b)| (n.clone(), safetensors::tensor::TensorView::new(*d, s.clone(), b).unwrap()));
     let meta = standard_metadata("test").into_iter().collect();
     std::fs::write(path, safetensors::serialize(views, Some(meta)).unwrap()).unwrap();
 }
@@ -432,14 +301,7 @@ fn random_parts() -> Vec<(String, Vec<usize>, safetensors::Dtype, Vec<u8>)> {
     manifest()
         .tensors
         .iter()
-        .map(|t| {
-            (
-                t.name.clone(),
-                t.shape.clone(),
-                safetensors::Dtype::F32,
-                le_bytes(&w.get(&t.name).data),
-            )
-        })
+        .map(|t| (t.name.clone(), t.shape.clone(), safetensors::Dtype::F32, le_bytes(&w.get(&t.name).data)))
         .collect()
 }
 
@@ -451,61 +313,34 @@ fn weights_file_errors_name_the_first_mismatch() {
     let prefix = format!("weights: {}: ", p.display());
 
     std::fs::write(&p, b"definitely not safetensors").unwrap();
-    assert!(
-        load_err(&p).starts_with(&format!("{prefix}not a safetensors file (")),
-        "{}",
-        load_err(&p)
-    );
+    assert!(load_err(&p).starts_with(&format!("{prefix}not a safetensors file (")), "{}", load_err(&p));
 
     let mut parts = random_parts();
     parts.retain(|t| t.0 != "sa1.layer0.conv0.weight");
     write_st(&p, &parts);
-    assert_eq!(
-        load_err(&p),
-        format!("{prefix}missing tensor sa1.layer0.conv0.weight")
-    );
+    assert_eq!(load_err(&p), format!("{prefix}missing tensor sa1.layer0.conv0.weight"));
 
     let mut parts = random_parts();
-    let t = parts
-        .iter_mut()
-        .find(|t| t.0 == "sa1.layer0.conv0.weight")
-        .unwrap();
+    let t = parts.iter_mut().find(|t| t.0 == "sa1.layer0.conv0.weight").unwrap();
     t.1 = vec![6, 17];
     t.3 = vec![0; 6 * 17 * 4];
     write_st(&p, &parts);
-    assert_eq!(
-        load_err(&p),
-        format!("{prefix}sa1.layer0.conv0.weight has shape [6, 17], expected [6, 16]")
-    );
+    assert_eq!(load_err(&p), format!("{prefix}sa1.layer0.conv0.weight has shape [6, 17], expected [6, 16]"));
 
     let mut parts = random_parts();
     let t = parts.iter_mut().find(|t| t.0 == "fc1.bias").unwrap();
     t.2 = safetensors::Dtype::F16;
     t.3.truncate(t.3.len() / 2);
     write_st(&p, &parts);
-    assert_eq!(
-        load_err(&p),
-        format!("{prefix}fc1.bias has dtype F16, expected F32")
-    );
+    assert_eq!(load_err(&p), format!("{prefix}fc1.bias has dtype F16, expected F32"));
 
     let mut parts = random_parts();
-    parts.push((
-        "zz.extra".into(),
-        vec![1],
-        safetensors::Dtype::F32,
-        vec![0; 4],
-    ));
+    parts.push(("zz.extra".into(), vec![1], safetensors::Dtype::F32, vec![0; 4]));
     write_st(&p, &parts);
-    assert_eq!(
-        load_err(&p),
-        format!("{prefix}unknown tensor zz.extra (not in the manifest)")
-    );
+    assert_eq!(load_err(&p), format!("{prefix}unknown tensor zz.extra (not in the manifest)"));
 
     let missing = d.path().join("none.safetensors");
-    assert!(matches!(
-        Weights::load(&missing),
-        Err(halflow::Error::Io { .. })
-    ));
+    assert!(matches!(Weights::load(&missing), Err(halflow::Error::Io { .. })));
 
     write_st(&p, &random_parts());
     let w = Weights::load(&p).unwrap();

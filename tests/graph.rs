@@ -31,11 +31,21 @@ fn planner_shares_slots_only_between_disjoint_lifetimes() {
             for &b in &temps[i + 1..] {
                 if p.slot_of[b] == Some(s) {
                     let (x, y) = (life[a], life[b]);
-                    assert!(x.1 < y.0 || y.1 < x.0, "{} and {} share a slot while both live", g.tensors[a].name, g.tensors[b].name);
+                    assert!(
+                        x.1 < y.0 || y.1 < x.0,
+                        "{} and {} share a slot while both live",
+                        g.tensors[a].name,
+                        g.tensors[b].name
+                    );
                 }
             }
         }
-        assert!(p.temp_bytes() <= p.peak_live_bytes * 3 / 2, "planner far above the live floor: {} vs {}", p.temp_bytes(), p.peak_live_bytes);
+        assert!(
+            p.temp_bytes() <= p.peak_live_bytes * 3 / 2,
+            "planner far above the live floor: {} vs {}",
+            p.temp_bytes(),
+            p.peak_live_bytes
+        );
     }
 }
 

@@ -21,8 +21,8 @@ fn road_increments(n: usize) -> Vec<Rigid> {
     (0..n)
         .map(|k| {
             let d = 1.0 + 0.15 * (std::f64::consts::TAU * k as f64 / 120.0).sin();
-            let kappa = 0.012 * (std::f64::consts::TAU * s / 160.0 + 0.3).sin()
-                + 0.008 * (std::f64::consts::TAU * s / 70.0 + 1.1).sin();
+            let kappa =
+                0.012 * (std::f64::consts::TAU * s / 160.0 + 0.3).sin() + 0.008 * (std::f64::consts::TAU * s / 70.0 + 1.1).sin();
             s += d;
             Rigid::translation([d, 0.0, 0.0]).compose(&Rigid::rot_z(kappa * d))
         })

@@ -157,7 +157,8 @@ fn full_scan_has_kitti_like_size_and_64_rings() {
         assert!((0.0..=0.99).contains(&p[3]));
     }
     // Azimuth increases within a ring.
-    let ring0: Vec<f64> = scan.points.iter().zip(&scan.ring).filter(|(_, &r)| r == 40).map(|(p, _)| (p[1] as f64).atan2(p[0] as f64)).collect();
+    let ring0: Vec<f64> =
+        scan.points.iter().zip(&scan.ring).filter(|(_, &r)| r == 40).map(|(p, _)| (p[1] as f64).atan2(p[0] as f64)).collect();
     assert!(ring0.windows(2).all(|w| w[1] > w[0]));
     let moving = scan.labels.iter().filter(|&&l| l != 0).count();
     assert!(moving > 0 && moving < n / 5, "{moving} moving points");
@@ -234,7 +235,8 @@ fn flying_pairs_are_rigid_per_object() {
 #[test]
 fn flying_mode_writes_hplflownet_pairs() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = SimConfig { mode: SimMode::Flying, frames: 2, seed: 2, flying_width: 64, flying_height: 36, ..SimConfig::default() };
+    let cfg =
+        SimConfig { mode: SimMode::Flying, frames: 2, seed: 2, flying_width: 64, flying_height: 36, ..SimConfig::default() };
     sim::simulate(&cfg, dir.path(), |_, _| {}).unwrap();
     let d = dir.path().join("000001");
     let (s1, pc1) = read_npy::<f32>(&d.join("pc1.npy"));

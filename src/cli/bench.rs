@@ -40,7 +40,11 @@ fn input_pair() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, &'static str) {
         return (a, b, "KITTI 00 frames 0-1");
     }
     let mut rng = halflow::rng::SplitMix64::new(5);
-    let mut cloud = || -> Vec<[f32; 3]> { (0..30000).map(|_| [rng.next_f64() as f32 * 40.0 - 20.0, rng.next_f64() as f32 * 3.0 - 1.3, rng.next_f64() as f32 * 35.0]).collect() };
+    let mut cloud = || -> Vec<[f32; 3]> {
+        (0..30000)
+            .map(|_| [rng.next_f64() as f32 * 40.0 - 20.0, rng.next_f64() as f32 * 3.0 - 1.3, rng.next_f64() as f32 * 35.0])
+            .collect()
+    };
     let a = cloud();
     let b = a.iter().map(|p| [p[0], p[1], p[2] - 0.9]).collect();
     (a, b, "synthetic")
@@ -92,15 +96,16 @@ pub fn run(a: Args) -> Result<()> {
         exec.const_bytes() as f64 / 1e6
     );
     // Multiply-adds of the matmuls actually run (first layers split per point).
-    let flops: f64 = exec
-        .graph()
-        .ops
-        .iter()
-        .map(|op| match op {
-            halflow::graph::Op::Matmul { rows, cin, cout, .. } | halflow::graph::Op::MatmulMaxPool { rows, cin, cout, .. } => 2.0 * (*rows * *cin * *cout) as f64,
-            _ => 0.0,
-        })
-        .sum();
+    let flops: f64 =
+        exec.graph()
+            .ops
+            .iter()
+            .map(|op| match op {
+                halflow::graph::Op::Matmul { rows, cin, cout, .. }
+                | halflow::graph::Op::MatmulMaxPool { rows, cin, cout, .. } => 2.0 * (*rows * *cin * *cout) as f64,
+                _ => 0.0,
+            })
+            .sum();
     println!("matmul work  {:.2} GFLOP per pair", flops / 1e9);
     if !a.no_stages {
         let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, opts.sampling)?;

@@ -33,9 +33,7 @@ pub struct Args {
 pub fn run(args: Args) -> halflow::Result<()> {
     let mut weights: Weights = convert_checkpoint(&args.input)?;
     for kv in &args.meta {
-        let (k, v) = kv
-            .split_once('=')
-            .ok_or_else(|| halflow::Error::invalid(format!("--meta {kv:?}: expected KEY=VALUE")))?;
+        let (k, v) = kv.split_once('=').ok_or_else(|| halflow::Error::invalid(format!("--meta {kv:?}: expected KEY=VALUE")))?;
         weights.metadata.insert(k.to_string(), v.to_string());
     }
     weights.save(&args.output, &weights.metadata)?;

@@ -4,7 +4,8 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use halflow::eval::{
-    discover_pairs, format_report, format_table, to_json, Baseline, Camera, EvalReport, EvalSummary, GroundTruth, PairResult, Protocol,
+    discover_pairs, format_report, format_table, to_json, Baseline, Camera, EvalReport, EvalSummary, GroundTruth, PairResult,
+    Protocol,
 };
 use halflow::{Error, FlowOptions, Result, Sampling};
 
@@ -106,7 +107,8 @@ pub fn run(a: Args) -> Result<()> {
             bar.inc(1);
             continue;
         }
-        let r = engine.flow(&pair.pc1, &pair.pc2, &FlowOptions { sampling: Sampling::Random { seed: a.seed }, all_levels: false })?;
+        let r =
+            engine.flow(&pair.pc1, &pair.pc2, &FlowOptions { sampling: Sampling::Random { seed: a.seed }, all_levels: false })?;
         let gt: Vec<[f32; 3]> = r.pc1_rows.iter().map(|&i| pair.flow[i]).collect();
         let net = PairResult::score(pair.name.clone(), &r.flow, &gt, &r.points, &camera)?;
         let mut rows = vec![(pair.name.clone(), net.metrics)];
@@ -126,7 +128,11 @@ pub fn run(a: Args) -> Result<()> {
         ground_truth,
         protocol,
         network: EvalSummary::from_pairs(results),
-        baselines: baselines.iter().zip(baseline_results).map(|(b, r)| (b.key(), EvalSummary::from_pairs(r))).collect::<BTreeMap<_, _>>(),
+        baselines: baselines
+            .iter()
+            .zip(baseline_results)
+            .map(|(b, r)| (b.key(), EvalSummary::from_pairs(r)))
+            .collect::<BTreeMap<_, _>>(),
     };
     print!("{}", format_report(&a.dir.display().to_string(), &report));
     if let Some(j) = &a.json {

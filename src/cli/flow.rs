@@ -101,7 +101,11 @@ fn read_points(path: &Path) -> Result<Points> {
     if rows.is_empty() {
         return Err(Error::file(path, format!("all {file_rows} points have non-finite (NaN or infinite) coordinates")));
     }
-    eprintln!("warning: {}: dropped {} of {file_rows} points with non-finite coordinates", path.display(), file_rows - rows.len());
+    eprintln!(
+        "warning: {}: dropped {} of {file_rows} points with non-finite coordinates",
+        path.display(),
+        file_rows - rows.len()
+    );
     let points = rows.iter().map(|&i| cloud.points[i]).collect();
     Ok(Points { points, file_rows, rows: Some(rows) })
 }

@@ -2,15 +2,15 @@
 
 use clap::{Parser, Subcommand};
 
-mod common;
-mod info;
-mod flow;
 mod bench;
-mod odometry;
-mod eval;
+mod common;
 mod convert;
-mod simulate;
+mod eval;
+mod flow;
+mod info;
+mod odometry;
 mod score_poses;
+mod simulate;
 
 #[derive(Parser)]
 #[command(name = "halflow", version, about = "HALFlow 3D scene flow between two point clouds, on any GPU or on lavapipe")]

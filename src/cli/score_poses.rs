@@ -48,10 +48,7 @@ pub fn run(a: Args) -> Result<()> {
     let est = odometry::read_rigid_poses(&a.est)?;
     let gt = odometry::read_rigid_poses(&a.gt)?;
     if est.len() != gt.len() {
-        return Err(Error::file(
-            &a.est,
-            format!("{} poses but the ground truth {} has {}", est.len(), a.gt.display(), gt.len()),
-        ));
+        return Err(Error::file(&a.est, format!("{} poses but the ground truth {} has {}", est.len(), a.gt.display(), gt.len())));
     }
     let m = odometry::kitti_or_short_metric(&gt, &est)?;
     println!("{}: {} poses against {}", a.est.display(), est.len(), a.gt.display());

@@ -59,12 +59,29 @@ pub enum GroundTruth {
 /// Where one pair's files are.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PairSource {
-    Hpl { name: String, pc1: PathBuf, pc2: PathBuf },
-    Npz { name: String, path: PathBuf },
-    Simulated { name: String, scan1: PathBuf, scan2: PathBuf, flow: PathBuf },
+    Hpl {
+        name: String,
+        pc1: PathBuf,
+        pc2: PathBuf,
+    },
+    Npz {
+        name: String,
+        path: PathBuf,
+    },
+    Simulated {
+        name: String,
+        scan1: PathBuf,
+        scan2: PathBuf,
+        flow: PathBuf,
+    },
     /// KITTI odometry scans; `motion` takes a static point of scan 1 to scan 2's
     /// coordinates (Velodyne frame).
-    Odometry { name: String, scan1: PathBuf, scan2: PathBuf, motion: Rigid },
+    Odometry {
+        name: String,
+        scan1: PathBuf,
+        scan2: PathBuf,
+        motion: Rigid,
+    },
 }
 
 impl PairSource {
@@ -101,9 +118,20 @@ impl PairSource {
                 let pc2 = read_bin_points(scan2)?;
                 let f = if flow.extension().is_some_and(|e| e == "npy") { read_npy_points(flow)? } else { read_raw_xyz(flow)? };
                 if f.len() != pc1.len() {
-                    return Err(Error::file(flow, format!("{} flow rows but {} has {} points", f.len(), scan1.display(), pc1.len())));
+                    return Err(Error::file(
+                        flow,
+                        format!("{} flow rows but {} has {} points", f.len(), scan1.display(), pc1.len()),
+                    ));
                 }
-                Ok(PairData { name: name.clone(), pc1, pc2, flow: f, valid: None, pc2_corresponds: false, frame: Frame::Velodyne })
+                Ok(PairData {
+                    name: name.clone(),
+                    pc1,
+                    pc2,
+                    flow: f,
+                    valid: None,
+                    pc2_corresponds: false,
+                    frame: Frame::Velodyne,
+                })
             }
             PairSource::Odometry { name, scan1, scan2, motion } => {
                 let finite = |p: &Path| -> Result<Vec<[f32; 3]>> {
@@ -187,8 +215,12 @@ fn load_npz(name: &str, path: &Path) -> Result<PairData> {
         Some(npy) => {
             let v: Vec<bool> = match npy.try_data::<bool>() {
                 Ok(r) => r.into_iter().collect::<std::io::Result<_>>(),
-                Err(npy) => npy.try_data::<f64>().map_err(|_| Error::file(path, "valid_mask1 is not bool or float"))?
-                    .into_iter().map(|x| x.map(|x| x != 0.0)).collect(),
+                Err(npy) => npy
+                    .try_data::<f64>()
+                    .map_err(|_| Error::file(path, "valid_mask1 is not bool or float"))?
+                    .into_iter()
+                    .map(|x| x.map(|x| x != 0.0))
+                    .collect(),
             }
             .map_err(io_err(path))?;
             if v.len() != pc1.len() {
@@ -250,7 +282,13 @@ pub fn discover_pairs(dir: &Path) -> Result<Vec<PairSource>> {
             let ((k, scan1), (k1, scan2)) = (&w[0], &w[1]);
             let npy = dir.join("flow").join(format!("{k:06}.npy"));
             let bin = dir.join("flow").join(format!("{k:06}.bin"));
-            let flow = if npy.is_file() { npy } else if bin.is_file() { bin } else { continue };
+            let flow = if npy.is_file() {
+                npy
+            } else if bin.is_file() {
+                bin
+            } else {
+                continue;
+            };
             if *k1 == k + 1 {
                 out.push(PairSource::Simulated { name: format!("{k:06}"), scan1: scan1.clone(), scan2: scan2.clone(), flow });
             }
@@ -273,7 +311,10 @@ pub fn discover_pairs(dir: &Path) -> Result<Vec<PairSource>> {
         find_hpl(dir, dir, &mut out)?;
     }
     if out.is_empty() {
-        return Err(Error::file(dir, "no scene-flow pairs found (looked for velodyne/ + flow/, *.bin + poses.txt + calib.txt, *.npz, */pc1.npy + pc2.npy)"));
+        return Err(Error::file(
+            dir,
+            "no scene-flow pairs found (looked for velodyne/ + flow/, *.bin + poses.txt + calib.txt, *.npz, */pc1.npy + pc2.npy)",
+        ));
     }
     Ok(out)
 }

@@ -39,11 +39,7 @@ impl Camera {
         if v.len() != 12 {
             return Err(Error::invalid(format!("calibration: P_rect_02 has {} numbers, expected 12", v.len())));
         }
-        Ok(Camera::from_p_rect(&[
-            [v[0], v[1], v[2], v[3]],
-            [v[4], v[5], v[6], v[7]],
-            [v[8], v[9], v[10], v[11]],
-        ]))
+        Ok(Camera::from_p_rect(&[[v[0], v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]], [v[8], v[9], v[10], v[11]]]))
     }
 
     /// Pixel coordinates, or None for points not in front of the camera (z ≤ 0).
@@ -178,7 +174,13 @@ pub struct PairResult {
 
 impl PairResult {
     /// Scores a pair: see [`flow_metrics`].
-    pub fn score(name: impl Into<String>, pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera: &Camera) -> Result<PairResult> {
+    pub fn score(
+        name: impl Into<String>,
+        pred: &[[f32; 3]],
+        gt: &[[f32; 3]],
+        pc1: &[[f32; 3]],
+        camera: &Camera,
+    ) -> Result<PairResult> {
         let (metrics, epe3d) = score(pred, gt, pc1, camera)?;
         Ok(PairResult { name: name.into(), metrics, epe3d })
     }
@@ -214,7 +216,11 @@ impl EvalSummary {
             }
         };
         let complete = per_pair.iter().all(|p| p.epe3d.len() == p.metrics.n);
-        let pooled = if complete { median(&mut per_pair.iter().flat_map(|p| p.epe3d.iter().copied()).collect::<Vec<_>>()) } else { f64::NAN };
+        let pooled = if complete {
+            median(&mut per_pair.iter().flat_map(|p| p.epe3d.iter().copied()).collect::<Vec<_>>())
+        } else {
+            f64::NAN
+        };
         let m = FlowMetrics {
             epe3d: mean(&used, |m| m.epe3d),
             epe3d_median: pooled,

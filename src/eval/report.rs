@@ -10,7 +10,11 @@ use crate::Result;
 const HEADER: [&str; 8] = ["EPE3D(m)", "medEPE3D", "Acc3DS", "Acc3DR", "Outliers3D", "EPE2D(px)", "Acc2D", "points"];
 
 fn cell(v: f64) -> String {
-    if v.is_nan() { "-".to_string() } else { format!("{v:.4}") }
+    if v.is_nan() {
+        "-".to_string()
+    } else {
+        format!("{v:.4}")
+    }
 }
 
 /// A fixed-width table, one row per (label, metrics), columns as in the paper's Table

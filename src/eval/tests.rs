@@ -35,7 +35,7 @@ fn projection_and_2d_metrics() {
     let pred = vec![[1.02f32, 0.0, 0.0], [1.1, 0.0, 0.0], [10.4, 0.0, 0.0], [1.0, 0.0, 0.0]];
     let m = flow_metrics(&pred, &gt, &pc1, &cam).unwrap();
     assert_eq!((m.n, m.n2d), (4, 3)); // the point behind the camera has no 2D error
-    // e2 = 2.1 px (acc), 10.5 px with r2 = 0.1 (not), 42 px with r2 = 0.04 (acc).
+                                      // e2 = 2.1 px (acc), 10.5 px with r2 = 0.1 (not), 42 px with r2 = 0.04 (acc).
     assert!((m.epe2d - (2.1 + 10.5 + 42.0) / 3.0).abs() < 1e-3, "{}", m.epe2d);
     assert!(close(m.acc2d, 2.0 / 3.0));
 }

@@ -108,9 +108,10 @@ impl Gpu {
             Some(sub) => {
                 let lower = sub.to_lowercase();
                 let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
-                let pos = names.iter().position(|n| n.to_lowercase().contains(&lower)).ok_or_else(|| {
-                    Error::Gpu(format!("no adapter name contains {sub:?}; available: {}", names.join(", ")))
-                })?;
+                let pos = names
+                    .iter()
+                    .position(|n| n.to_lowercase().contains(&lower))
+                    .ok_or_else(|| Error::Gpu(format!("no adapter name contains {sub:?}; available: {}", names.join(", "))))?;
                 adapters.swap_remove(pos)
             }
             None => adapters.remove(0),

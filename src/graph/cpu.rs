@@ -63,7 +63,10 @@ pub fn run(graph: &Graph, inputs: &HashMap<String, Vec<f32>>) -> Result<HashMap<
             }
             Op::MatmulMaxPool { x, w, bias, out, rows, k, cin, cout, relu } => {
                 let b = bias.map(|b| get(b).f32());
-                vec![(*out, Value::F32(matmul::matmul_maxpool_cpu(get(*x).f32(), get(*w).f32(), b, *rows, *k, *cin, *cout, *relu)))]
+                vec![(
+                    *out,
+                    Value::F32(matmul::matmul_maxpool_cpu(get(*x).f32(), get(*w).f32(), b, *rows, *k, *cin, *cout, *relu)),
+                )]
             }
             Op::PairLinear { a, p, idx, norm, out, shape } => {
                 let nrm = norm.map(|(q, s, w)| (get(q).f32(), get(s).f32(), get(w).f32()));
@@ -77,7 +80,9 @@ pub fn run(graph: &Graph, inputs: &HashMap<String, Vec<f32>>) -> Result<HashMap<
                 *out,
                 Value::F32(interp3::interp3_cpu(get(*idx).u32(), get(*dist2).f32(), get(*feats).f32(), *batch, *nq, *ns, *c)),
             )],
-            Op::Add { a, b, out, n } => vec![(*out, Value::F32(elementwise::add_cpu(&get(*a).f32()[..*n], &get(*b).f32()[..*n])))],
+            Op::Add { a, b, out, n } => {
+                vec![(*out, Value::F32(elementwise::add_cpu(&get(*a).f32()[..*n], &get(*b).f32()[..*n])))]
+            }
             Op::Concat { parts, out, rows } => {
                 let cd: usize = parts.iter().map(|p| p.1).sum();
                 let mut dst = vec![0f32; rows * cd];
@@ -100,7 +105,8 @@ pub fn run(graph: &Graph, inputs: &HashMap<String, Vec<f32>>) -> Result<HashMap<
             vals[t] = Some(v);
         }
     }
-    let mut named: HashMap<String, Value> = graph.outputs.iter().filter_map(|(n, t)| vals[*t].clone().map(|v| (n.clone(), v))).collect();
+    let mut named: HashMap<String, Value> =
+        graph.outputs.iter().filter_map(|(n, t)| vals[*t].clone().map(|v| (n.clone(), v))).collect();
     for (t, v) in graph.tensors.iter().zip(vals) {
         if let Some(v) = v {
             named.entry(t.name.clone()).or_insert(v);

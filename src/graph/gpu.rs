@@ -58,11 +58,8 @@ impl GpuGraph {
         let mut buffers = Vec::new();
         let mut buffer_of = vec![None; graph.tensors.len()];
         let mut const_bytes = 0;
-        let needed: std::collections::HashSet<usize> = plan
-            .live_ops
-            .iter()
-            .flat_map(|&i| graph.ops[i].inputs().into_iter().map(|(t, _)| t))
-            .collect();
+        let needed: std::collections::HashSet<usize> =
+            plan.live_ops.iter().flat_map(|&i| graph.ops[i].inputs().into_iter().map(|(t, _)| t)).collect();
         // Matmul weights are stored in the kernel's packed layout.
         let matmul_weights: HashMap<usize, (usize, usize)> = graph
             .ops
@@ -162,18 +159,22 @@ impl GpuGraph {
                 k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(|c| b(c)), b(*out))?)
             }
             Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
-                let shape = kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
+                let shape =
+                    kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
                 k(kernels::matmul::matmul(gpu, shape, b(*x), b(*w), bias.map(|t| b(t)), b(*out))?)
             }
             Op::MatmulMaxPool { x, w, bias, out, rows, k: kk, cin, cout, relu } => {
-                let shape = kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
+                let shape =
+                    kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
                 k(kernels::matmul::matmul_maxpool(gpu, shape, *kk as u32, b(*x), b(*w), bias.map(|t| b(t)), b(*out))?)
             }
             Op::PairLinear { a, p, idx, norm, out, shape } => {
                 let norm = norm.map(|(q, s, w)| (b(q), b(s), b(w)));
                 k(kernels::pair_linear::pair_linear(gpu, *shape, b(*a), b(*p), b(*idx), norm, b(*out))?)
             }
-            Op::MaxPool { x, out, g, k: kk, c } => k(kernels::maxpool::maxpool(gpu, *g as u32, *kk as u32, *c as u32, b(*x), b(*out))?),
+            Op::MaxPool { x, out, g, k: kk, c } => {
+                k(kernels::maxpool::maxpool(gpu, *g as u32, *kk as u32, *c as u32, b(*x), b(*out))?)
+            }
             Op::Attention { logits, values, out, g, k: kk, c } => {
                 k(kernels::attention::attention(gpu, *g as u32, *kk as u32, *c as u32, b(*logits), b(*values), b(*out))?)
             }
@@ -184,7 +185,13 @@ impl GpuGraph {
                 let mut steps = Vec::new();
                 for (t, cs) in parts {
                     steps.push(Action::Kernel(kernels::elementwise::copy_channels(
-                        gpu, b(*t), b(*out), *rows as u32, *cs as u32, cd as u32, offset as u32,
+                        gpu,
+                        b(*t),
+                        b(*out),
+                        *rows as u32,
+                        *cs as u32,
+                        cd as u32,
+                        offset as u32,
                     )?));
                     offset += cs;
                 }
@@ -223,7 +230,12 @@ impl GpuGraph {
         })
     }
 
-    fn profile_with(&self, gpu: &Gpu, inputs: &[(&str, &[f32])], label_of: impl Fn(usize) -> String) -> Result<Vec<(String, Duration)>> {
+    fn profile_with(
+        &self,
+        gpu: &Gpu,
+        inputs: &[(&str, &[f32])],
+        label_of: impl Fn(usize) -> String,
+    ) -> Result<Vec<(String, Duration)>> {
         self.write_inputs(gpu, inputs)?;
         let mut stages: Vec<(String, Duration)> = Vec::new();
         for i in 0..self.actions.len() {
@@ -261,7 +273,11 @@ impl GpuGraph {
             }
         }
         let count = (runs.len() * 2) as u32;
-        let queries = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("stages"), ty: wgpu::QueryType::Timestamp, count });
+        let queries = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("stages"),
+            ty: wgpu::QueryType::Timestamp,
+            count,
+        });
         let resolved = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("stage timestamps"),
             size: count as u64 * 8,
@@ -281,7 +297,8 @@ impl GpuGraph {
                 beginning_of_pass_write_index: Some(2 * r as u32),
                 end_of_pass_write_index: Some(2 * r as u32 + 1),
             };
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: Some(writes) });
+            let mut pass =
+                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: Some(writes) });
             for &i in members {
                 if let Action::Kernel(step) = &self.actions[i].1 {
                     step.record(&mut pass);

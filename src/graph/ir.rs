@@ -29,7 +29,6 @@ pub enum ConstData {
     U32(Vec<u32>),
 }
 
-
 #[derive(Clone, Debug)]
 pub struct TensorInfo {
     pub name: String,
@@ -41,21 +40,104 @@ pub struct TensorInfo {
 /// One operation; field names follow the kernels' docs in `src/kernels/`.
 #[derive(Clone, Debug)]
 pub enum Op {
-    Fps { xyz: TensorId, out: TensorId, batch: usize, n: usize, m: usize },
-    Knn { query: TensorId, source: TensorId, idx: TensorId, dist2: TensorId, batch: usize, nq: usize, ns: usize, k: usize },
-    Gather { src: TensorId, idx: TensorId, center: Option<TensorId>, out: TensorId, shape: GatherShape },
-    Matmul { x: TensorId, w: TensorId, bias: Option<TensorId>, out: TensorId, rows: usize, cin: usize, cout: usize, relu: bool },
+    Fps {
+        xyz: TensorId,
+        out: TensorId,
+        batch: usize,
+        n: usize,
+        m: usize,
+    },
+    Knn {
+        query: TensorId,
+        source: TensorId,
+        idx: TensorId,
+        dist2: TensorId,
+        batch: usize,
+        nq: usize,
+        ns: usize,
+        k: usize,
+    },
+    Gather {
+        src: TensorId,
+        idx: TensorId,
+        center: Option<TensorId>,
+        out: TensorId,
+        shape: GatherShape,
+    },
+    Matmul {
+        x: TensorId,
+        w: TensorId,
+        bias: Option<TensorId>,
+        out: TensorId,
+        rows: usize,
+        cin: usize,
+        cout: usize,
+        relu: bool,
+    },
     /// `matmul` then max over each group of `k` consecutive rows: `out [rows / k][cout]`.
-    MatmulMaxPool { x: TensorId, w: TensorId, bias: Option<TensorId>, out: TensorId, rows: usize, k: usize, cin: usize, cout: usize, relu: bool },
-    PairLinear { a: TensorId, p: TensorId, idx: TensorId, norm: Option<(TensorId, TensorId, TensorId)>, out: TensorId, shape: PairLinearShape },
-    MaxPool { x: TensorId, out: TensorId, g: usize, k: usize, c: usize },
-    Attention { logits: TensorId, values: TensorId, out: TensorId, g: usize, k: usize, c: usize },
-    Interp3 { idx: TensorId, dist2: TensorId, feats: TensorId, out: TensorId, batch: usize, nq: usize, ns: usize, c: usize },
-    Add { a: TensorId, b: TensorId, out: TensorId, n: usize },
+    MatmulMaxPool {
+        x: TensorId,
+        w: TensorId,
+        bias: Option<TensorId>,
+        out: TensorId,
+        rows: usize,
+        k: usize,
+        cin: usize,
+        cout: usize,
+        relu: bool,
+    },
+    PairLinear {
+        a: TensorId,
+        p: TensorId,
+        idx: TensorId,
+        norm: Option<(TensorId, TensorId, TensorId)>,
+        out: TensorId,
+        shape: PairLinearShape,
+    },
+    MaxPool {
+        x: TensorId,
+        out: TensorId,
+        g: usize,
+        k: usize,
+        c: usize,
+    },
+    Attention {
+        logits: TensorId,
+        values: TensorId,
+        out: TensorId,
+        g: usize,
+        k: usize,
+        c: usize,
+    },
+    Interp3 {
+        idx: TensorId,
+        dist2: TensorId,
+        feats: TensorId,
+        out: TensorId,
+        batch: usize,
+        nq: usize,
+        ns: usize,
+        c: usize,
+    },
+    Add {
+        a: TensorId,
+        b: TensorId,
+        out: TensorId,
+        n: usize,
+    },
     /// Channel concatenation: `parts` are `(tensor, channels)`, each `[rows][channels]`.
-    Concat { parts: Vec<(TensorId, usize)>, out: TensorId, rows: usize },
+    Concat {
+        parts: Vec<(TensorId, usize)>,
+        out: TensorId,
+        rows: usize,
+    },
     /// `out = src[start .. start + len]` (elements).
-    Slice { src: TensorId, out: TensorId, start: usize, len: usize },
+    Slice {
+        src: TensorId,
+        out: TensorId,
+        start: usize,
+        len: usize,
+    },
 }
 
 impl Op {
@@ -175,7 +257,11 @@ impl Graph {
             for (t, need) in op.inputs() {
                 let info = &self.tensors[t];
                 if !defined[t] {
-                    return Err(Error::invalid(format!("graph: op {i} ({}) reads {} before it is written", op.name(), info.name)));
+                    return Err(Error::invalid(format!(
+                        "graph: op {i} ({}) reads {} before it is written",
+                        op.name(),
+                        info.name
+                    )));
                 }
                 if info.len < need {
                     return Err(Error::invalid(format!(
@@ -190,7 +276,13 @@ impl Graph {
             for (t, len) in op.outputs() {
                 let info = &self.tensors[t];
                 if defined[t] || info.len != len {
-                    return Err(Error::invalid(format!("graph: op {i} ({}) writes {} badly (len {} vs {})", op.name(), info.name, info.len, len)));
+                    return Err(Error::invalid(format!(
+                        "graph: op {i} ({}) writes {} badly (len {} vs {})",
+                        op.name(),
+                        info.name,
+                        info.len,
+                        len
+                    )));
                 }
                 defined[t] = true;
             }

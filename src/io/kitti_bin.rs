@@ -15,15 +15,11 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
     if size % RECORD_BYTES != 0 {
-        return Err(Error::file(
-            path,
-            format!("size {size} is not a multiple of {RECORD_BYTES} bytes"),
-        ));
+        return Err(Error::file(path, format!("size {size} is not a multiple of {RECORD_BYTES} bytes")));
     }
     let n = check_point_count(path, size / RECORD_BYTES)?;
     let mut records = vec![[0f32; 4]; n];
-    file.read_exact(bytemuck::cast_slice_mut(&mut records))
-        .map_err(|e| Error::io(path, e))?;
+    file.read_exact(bytemuck::cast_slice_mut(&mut records)).map_err(|e| Error::io(path, e))?;
     if cfg!(target_endian = "big") {
         for v in records.iter_mut().flatten() {
             *v = f32::from_bits(u32::from_le(v.to_bits()));
@@ -31,10 +27,7 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
     }
     let points = records.iter().map(|r| [r[0], r[1], r[2]]).collect();
     let intensity = records.iter().map(|r| r[3]).collect();
-    Ok(Cloud {
-        points,
-        intensity: Some(intensity),
-    })
+    Ok(Cloud { points, intensity: Some(intensity) })
 }
 
 /// Writes raw float32 little-endian values (e.g. flow `(N, 3)` flattened, or

@@ -63,11 +63,7 @@ impl Cloud {
 /// points, a malformed header or more than [`MAX_POINTS`] points is
 /// [`Error::File`]. Non-finite coordinates are kept: see [`drop_non_finite`].
 pub fn read_cloud(path: &Path) -> Result<Cloud> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     let cloud = match ext.as_str() {
         "bin" => kitti_bin::read(path)?,
         "npy" => npy::read(path)?,
@@ -79,11 +75,7 @@ pub fn read_cloud(path: &Path) -> Result<Cloud> {
                 format!(
                     "unknown point cloud extension {:?} (supported: {})",
                     ext,
-                    CLOUD_EXTENSIONS
-                        .iter()
-                        .map(|e| format!(".{e}"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    CLOUD_EXTENSIONS.iter().map(|e| format!(".{e}")).collect::<Vec<_>>().join(", ")
                 ),
             ))
         }
@@ -98,11 +90,7 @@ pub fn read_cloud(path: &Path) -> Result<Cloud> {
 /// returns how many were dropped. Order of the remaining points is kept.
 pub fn drop_non_finite(cloud: &mut Cloud) -> usize {
     let before = cloud.points.len();
-    let keep: Vec<bool> = cloud
-        .points
-        .iter()
-        .map(|p| p.iter().all(|c| c.is_finite()))
-        .collect();
+    let keep: Vec<bool> = cloud.points.iter().map(|p| p.iter().all(|c| c.is_finite())).collect();
     if keep.iter().all(|&k| k) {
         return 0;
     }
@@ -124,10 +112,7 @@ pub fn drop_non_finite(cloud: &mut Cloud) -> usize {
 /// Fails with a clear message when a header announces more than [`MAX_POINTS`].
 pub(crate) fn check_point_count(path: &Path, n: u64) -> Result<usize> {
     if n > MAX_POINTS as u64 {
-        return Err(Error::file(
-            path,
-            format!("{n} points is more than the supported maximum of {MAX_POINTS}"),
-        ));
+        return Err(Error::file(path, format!("{n} points is more than the supported maximum of {MAX_POINTS}")));
     }
     Ok(n as usize)
 }
@@ -149,10 +134,7 @@ where
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let tmp = tempfile::Builder::new()
-        .prefix(".halflow-tmp-")
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(path, e))?;
+    let tmp = tempfile::Builder::new().prefix(".halflow-tmp-").tempfile_in(dir).map_err(|e| Error::io(path, e))?;
     {
         let mut out = std::io::BufWriter::new(tmp.as_file());
         write(&mut out).map_err(|e| Error::io(path, e))?;
@@ -162,9 +144,7 @@ where
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        let _ = tmp
-            .as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644));
+        let _ = tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644));
     }
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())

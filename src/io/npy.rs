@@ -14,13 +14,10 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
     let bytes = read_all(path)?;
     let bad = |msg: String| Error::file(path, msg);
     let mut data: &[u8] = &bytes;
-    let header = npyz::NpyHeader::from_reader(&mut data)
-        .map_err(|e| bad(format!("not a .npy file ({e})")))?;
+    let header = npyz::NpyHeader::from_reader(&mut data).map_err(|e| bad(format!("not a .npy file ({e})")))?;
     let shape = header.shape().to_vec();
     if shape.len() != 2 || shape[1] < 3 {
-        return Err(bad(format!(
-            "array shape {shape:?}, expected (N, 3) or (N, >=3)"
-        )));
+        return Err(bad(format!("array shape {shape:?}, expected (N, 3) or (N, >=3)")));
     }
     let n = check_point_count(path, shape[0])?;
     let cols = shape[1] as usize;
@@ -31,16 +28,9 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         "'>f8'" => |b| f64::from_be_bytes(b.try_into().unwrap()),
         other => return Err(bad(format!("dtype {other}, expected float32 or float64"))),
     };
-    let size = if header.dtype().descr().contains('4') {
-        4
-    } else {
-        8
-    };
+    let size = if header.dtype().descr().contains('4') { 4 } else { 8 };
     if data.len() < n * cols * size {
-        return Err(bad(format!(
-            "array data is truncated: {} bytes for shape {shape:?}",
-            data.len()
-        )));
+        return Err(bad(format!("array data is truncated: {} bytes for shape {shape:?}", data.len())));
     }
     // Element (i, j) of a C-order array is at i*cols + j, of a Fortran one at j*n + i.
     let fortran = header.order() == npyz::Order::Fortran;
@@ -48,9 +38,7 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         let k = if fortran { j * n + i } else { i * cols + j };
         decode(&data[k * size..(k + 1) * size])
     };
-    let points = (0..n)
-        .map(|i| [at(i, 0) as f32, at(i, 1) as f32, at(i, 2) as f32])
-        .collect();
+    let points = (0..n).map(|i| [at(i, 0) as f32, at(i, 1) as f32, at(i, 2) as f32]).collect();
     let intensity = (cols >= 4).then(|| (0..n).map(|i| at(i, 3) as f32).collect());
     Ok(Cloud { points, intensity })
 }

@@ -41,34 +41,22 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         _ => return Err(bad("FIELDS has no x y z".into())),
     };
     let fi = find("intensity");
-    let mut cloud = Cloud {
-        points: Vec::with_capacity(n),
-        intensity: fi.map(|_| Vec::with_capacity(n)),
-    };
+    let mut cloud = Cloud { points: Vec::with_capacity(n), intensity: fi.map(|_| Vec::with_capacity(n)) };
     let body = &bytes[header.body_start..];
     match header.data.as_str() {
         "ascii" => {
-            let text =
-                std::str::from_utf8(body).map_err(|_| bad("ascii data is not text".into()))?;
+            let text = std::str::from_utf8(body).map_err(|_| bad("ascii data is not text".into()))?;
             let mut row = Vec::with_capacity(vals);
             let mut lines = text.lines().filter(|l| !l.trim().is_empty());
             for i in 0..n {
-                let line = lines.next().ok_or_else(|| {
-                    bad(format!("ascii data has {i} points, header says POINTS {n}"))
-                })?;
+                let line = lines.next().ok_or_else(|| bad(format!("ascii data has {i} points, header says POINTS {n}")))?;
                 row.clear();
                 for t in line.split_ascii_whitespace() {
                     // PCL writes "nan" for missing values; f64::parse accepts it.
-                    row.push(
-                        t.parse::<f64>()
-                            .map_err(|_| bad(format!("bad number {t:?} in point {i}")))?,
-                    );
+                    row.push(t.parse::<f64>().map_err(|_| bad(format!("bad number {t:?} in point {i}")))?);
                 }
                 if row.len() < vals {
-                    return Err(bad(format!(
-                        "point {i} has {} values, expected {vals}",
-                        row.len()
-                    )));
+                    return Err(bad(format!("point {i} has {} values, expected {vals}", row.len())));
                 }
                 let v = |f: usize| row[value_offsets[f]] as f32;
                 cloud.points.push([v(fx), v(fy), v(fz)]);
@@ -79,10 +67,7 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         }
         "binary" => {
             if body.len() < n * stride {
-                return Err(bad(format!(
-                    "binary data is truncated: {} bytes for {n} points of {stride} bytes",
-                    body.len()
-                )));
+                return Err(bad(format!("binary data is truncated: {} bytes for {n} points of {stride} bytes", body.len())));
             }
             for record in body.chunks_exact(stride).take(n) {
                 let v = |f: usize| header.fields[f].ty.read_le(&record[byte_offsets[f]..]) as f32;
@@ -92,11 +77,7 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
                 }
             }
         }
-        "binary_compressed" => {
-            return Err(bad(
-                "DATA binary_compressed is not supported (save as binary or ascii)".into(),
-            ))
-        }
+        "binary_compressed" => return Err(bad("DATA binary_compressed is not supported (save as binary or ascii)".into())),
         other => return Err(bad(format!("unknown DATA kind {other:?}"))),
     }
     Ok(cloud)
@@ -114,36 +95,20 @@ fn parse_header(bytes: &[u8]) -> std::result::Result<Header, String> {
     let (mut width, mut height, mut points) = (None, 1u64, None);
     let mut pos = 0;
     while pos < bytes.len() {
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |e| pos + e);
+        let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |e| pos + e);
         let line = std::str::from_utf8(&bytes[pos..end]).map_err(|_| "PCD header is not text")?;
         pos = (end + 1).min(bytes.len());
         let mut words = line.split_ascii_whitespace();
         let Some(key) = words.next() else { continue };
         let rest: Vec<&str> = words.collect();
-        let num = |s: &str| {
-            s.parse::<u64>()
-                .map_err(|_| format!("bad number {s:?} in {key}"))
-        };
+        let num = |s: &str| s.parse::<u64>().map_err(|_| format!("bad number {s:?} in {key}"));
         match key {
             k if k.starts_with('#') => {}
             "VERSION" | "VIEWPOINT" => {}
             "FIELDS" | "COLUMNS" => names = rest.iter().map(|s| s.to_string()).collect(),
-            "SIZE" => {
-                sizes = rest
-                    .iter()
-                    .map(|s| num(s))
-                    .collect::<std::result::Result<_, _>>()?
-            }
+            "SIZE" => sizes = rest.iter().map(|s| num(s)).collect::<std::result::Result<_, _>>()?,
             "TYPE" => types = rest.iter().map(|s| s.to_string()).collect(),
-            "COUNT" => {
-                counts = rest
-                    .iter()
-                    .map(|s| num(s))
-                    .collect::<std::result::Result<_, _>>()?
-            }
+            "COUNT" => counts = rest.iter().map(|s| num(s)).collect::<std::result::Result<_, _>>()?,
             "WIDTH" => width = Some(num(rest.first().ok_or("WIDTH without a value")?)?),
             "HEIGHT" => height = num(rest.first().ok_or("HEIGHT without a value")?)?,
             "POINTS" => points = Some(num(rest.first().ok_or("POINTS without a value")?)?),
@@ -162,33 +127,18 @@ fn parse_header(bytes: &[u8]) -> std::result::Result<Header, String> {
                 }
                 let mut fields = Vec::new();
                 for i in 0..names.len() {
-                    let ty = Scalar::from_pcd(&types[i], sizes[i] as usize).ok_or(format!(
-                        "unsupported TYPE {} SIZE {} for field {}",
-                        types[i], sizes[i], names[i]
-                    ))?;
-                    fields.push(Field {
-                        name: names[i].clone(),
-                        ty,
-                        count: counts[i] as usize,
-                    });
+                    let ty = Scalar::from_pcd(&types[i], sizes[i] as usize)
+                        .ok_or(format!("unsupported TYPE {} SIZE {} for field {}", types[i], sizes[i], names[i]))?;
+                    fields.push(Field { name: names[i].clone(), ty, count: counts[i] as usize });
                 }
                 let points = match (points, width) {
                     (Some(p), _) => p,
                     (None, Some(w)) => w * height,
                     (None, None) => return Err("PCD header has neither POINTS nor WIDTH".into()),
                 };
-                return Ok(Header {
-                    fields,
-                    points,
-                    data,
-                    body_start: pos,
-                });
+                return Ok(Header { fields, points, data, body_start: pos });
             }
-            other => {
-                return Err(format!(
-                    "unknown PCD header line {other:?} (is this a .pcd file?)"
-                ))
-            }
+            other => return Err(format!("unknown PCD header line {other:?} (is this a .pcd file?)")),
         }
     }
     Err("PCD header has no DATA line".into())

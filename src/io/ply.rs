@@ -37,17 +37,9 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         return Err(bad("empty file".into()));
     }
     let (encoding, elements, body) = parse_header(&bytes).map_err(bad)?;
-    let vertex_pos = elements
-        .iter()
-        .position(|e| e.name == "vertex")
-        .ok_or_else(|| bad("no vertex element".into()))?;
+    let vertex_pos = elements.iter().position(|e| e.name == "vertex").ok_or_else(|| bad("no vertex element".into()))?;
     let vertex = &elements[vertex_pos];
-    let index_of = |want: &str| {
-        vertex
-            .props
-            .iter()
-            .position(|p| matches!(p, Prop::Scalar(n, _) if n == want))
-    };
+    let index_of = |want: &str| vertex.props.iter().position(|p| matches!(p, Prop::Scalar(n, _) if n == want));
     let (ix, iy, iz) = match (index_of("x"), index_of("y"), index_of("z")) {
         (Some(x), Some(y), Some(z)) => (x, y, z),
         _ => return Err(bad("vertex element has no x, y, z properties".into())),
@@ -58,29 +50,20 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
         return Err(bad("no points (vertex count 0)".into()));
     }
     let mut values = Vec::with_capacity(vertex.props.len());
-    let mut cloud = Cloud {
-        points: Vec::with_capacity(n),
-        intensity: ii.map(|_| Vec::with_capacity(n)),
-    };
+    let mut cloud = Cloud { points: Vec::with_capacity(n), intensity: ii.map(|_| Vec::with_capacity(n)) };
     let mut push = |v: &[f64]| {
-        cloud
-            .points
-            .push([v[ix] as f32, v[iy] as f32, v[iz] as f32]);
+        cloud.points.push([v[ix] as f32, v[iy] as f32, v[iz] as f32]);
         if let (Some(i), Some(out)) = (ii, cloud.intensity.as_mut()) {
             out.push(v[i] as f32);
         }
     };
     match encoding {
         Encoding::Ascii => {
-            let text =
-                std::str::from_utf8(body).map_err(|_| bad("ascii body is not text".into()))?;
+            let text = std::str::from_utf8(body).map_err(|_| bad("ascii body is not text".into()))?;
             let mut tokens = text.split_ascii_whitespace();
             let mut next = || -> Result<f64> {
-                let t = tokens
-                    .next()
-                    .ok_or_else(|| bad("unexpected end of ascii data".into()))?;
-                t.parse::<f64>()
-                    .map_err(|_| bad(format!("bad number {t:?} in ascii data")))
+                let t = tokens.next().ok_or_else(|| bad("unexpected end of ascii data".into()))?;
+                t.parse::<f64>().map_err(|_| bad(format!("bad number {t:?} in ascii data")))
             };
             for element in &elements[..vertex_pos] {
                 for _ in 0..element.count {
@@ -101,9 +84,7 @@ pub(crate) fn read(path: &Path) -> Result<Cloud> {
                 for prop in &vertex.props {
                     match prop {
                         Prop::Scalar(..) => values.push(next()?),
-                        Prop::List(..) => {
-                            return Err(bad("list property in vertex element".into()))
-                        }
+                        Prop::List(..) => return Err(bad("list property in vertex element".into())),
                     }
                 }
                 push(&values);
@@ -159,10 +140,7 @@ fn parse_header(bytes: &[u8]) -> std::result::Result<(Encoding, Vec<Element>, &[
     if !bytes.starts_with(b"ply") {
         return Err("not a PLY file (no 'ply' magic)".into());
     }
-    let end = bytes
-        .windows(END.len())
-        .position(|w| w == END)
-        .ok_or("PLY header has no end_header")?;
+    let end = bytes.windows(END.len()).position(|w| w == END).ok_or("PLY header has no end_header")?;
     let mut body_start = end + END.len();
     if bytes.get(body_start) == Some(&b'\r') {
         body_start += 1;
@@ -180,34 +158,22 @@ fn parse_header(bytes: &[u8]) -> std::result::Result<(Encoding, Vec<Element>, &[
             ["format", "ascii", _] => encoding = Some(Encoding::Ascii),
             ["format", "binary_little_endian", _] => encoding = Some(Encoding::BinaryLe),
             ["format", other, ..] => {
-                return Err(format!(
-                    "PLY format {other} is not supported (use ascii or binary_little_endian)"
-                ))
+                return Err(format!("PLY format {other} is not supported (use ascii or binary_little_endian)"))
             }
             ["element", name, count] => elements.push(Element {
                 name: name.to_string(),
-                count: count
-                    .parse()
-                    .map_err(|_| format!("bad element count {count:?}"))?,
+                count: count.parse().map_err(|_| format!("bad element count {count:?}"))?,
                 props: Vec::new(),
             }),
             ["property", "list", ct, it, _name] => {
                 let ty = |t: &str| Scalar::from_ply(t).ok_or(format!("unknown PLY type {t:?}"));
                 let prop = Prop::List(ty(ct)?, ty(it)?);
-                elements
-                    .last_mut()
-                    .ok_or("property before any element")?
-                    .props
-                    .push(prop);
+                elements.last_mut().ok_or("property before any element")?.props.push(prop);
             }
             ["property", ty, name] => {
                 let t = Scalar::from_ply(ty).ok_or(format!("unknown PLY type {ty:?}"))?;
                 let prop = Prop::Scalar(name.to_string(), t);
-                elements
-                    .last_mut()
-                    .ok_or("property before any element")?
-                    .props
-                    .push(prop);
+                elements.last_mut().ok_or("property before any element")?.props.push(prop);
             }
             _ => return Err(format!("bad PLY header line {line:?}")),
         }

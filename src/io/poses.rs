@@ -11,13 +11,7 @@ pub type Pose = [[f64; 4]; 4];
 
 /// Parses `words` as numbers; errors name what they came from.
 fn parse_numbers(path: &Path, where_: &str, words: &[&str]) -> Result<Vec<f64>> {
-    words
-        .iter()
-        .map(|w| {
-            w.parse::<f64>()
-                .map_err(|_| Error::file(path, format!("{where_}: bad number {w:?}")))
-        })
-        .collect()
+    words.iter().map(|w| w.parse::<f64>().map_err(|_| Error::file(path, format!("{where_}: bad number {w:?}")))).collect()
 }
 
 /// 12 numbers (3x4 row-major) to a 4x4 matrix.
@@ -42,10 +36,7 @@ pub fn read_poses(path: &Path) -> Result<Vec<Pose>> {
         }
         let where_ = format!("line {}", i + 1);
         if words.len() != 12 {
-            return Err(Error::file(
-                path,
-                format!("{where_}: expected 12 numbers, found {}", words.len()),
-            ));
+            return Err(Error::file(path, format!("{where_}: expected 12 numbers, found {}", words.len())));
         }
         poses.push(to_pose(&parse_numbers(path, &where_, &words)?));
     }
@@ -109,14 +100,12 @@ pub fn read_calib_tr(path: &Path) -> Result<Pose> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let values = match calib_values(path, &text, "Tr")? {
         Some(v) => v,
-        None => calib_values(path, &text, "Tr_velo_to_cam")?
-            .ok_or_else(|| Error::file(path, "no Tr: or Tr_velo_to_cam: line"))?,
+        None => {
+            calib_values(path, &text, "Tr_velo_to_cam")?.ok_or_else(|| Error::file(path, "no Tr: or Tr_velo_to_cam: line"))?
+        }
     };
     if values.len() != 12 {
-        return Err(Error::file(
-            path,
-            format!("Tr has {} numbers, expected 12", values.len()),
-        ));
+        return Err(Error::file(path, format!("Tr has {} numbers, expected 12", values.len())));
     }
     Ok(to_pose(&values))
 }

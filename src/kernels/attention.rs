@@ -9,7 +9,6 @@ use super::check_len;
 use crate::gpu::{groups_1d, Gpu, Step};
 use crate::{Error, Result};
 
-
 pub const SHADER: &str = include_str!("../../shaders/attention.wgsl");
 
 #[repr(C)]
@@ -34,7 +33,6 @@ pub fn attention(gpu: &Gpu, g: u32, k: u32, c: u32, logits: &Buffer, values: &Bu
     let pipeline = gpu.pipeline("attention", SHADER, "main", &[])?;
     Ok(Step::new(gpu, "attention", pipeline, &[logits, values, out], Some(bytemuck::bytes_of(&params)), groups_1d(g * c, 64)))
 }
-
 
 /// CPU reference.
 pub fn attention_cpu(logits: &[f32], values: &[f32], g: usize, k: usize, c: usize) -> Vec<f32> {

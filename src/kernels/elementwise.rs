@@ -7,7 +7,6 @@ use super::check_len;
 use crate::gpu::{groups_1d, Gpu, Step};
 use crate::{Error, Result};
 
-
 pub const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
 
 #[repr(C)]
@@ -33,7 +32,10 @@ pub fn add(gpu: &Gpu, a: &Buffer, b: &Buffer, out: &Buffer, n: u32) -> Result<St
 /// the other channels of `dst` are left as they are.
 pub fn copy_channels(gpu: &Gpu, src: &Buffer, dst: &Buffer, rows: u32, cs: u32, cd: u32, offset: u32) -> Result<Step> {
     if cs == 0 || offset as u64 + cs as u64 > cd as u64 {
-        return Err(Error::invalid(format!("copy_channels: channels {offset}..{} do not fit in {cd}", offset as u64 + cs as u64)));
+        return Err(Error::invalid(format!(
+            "copy_channels: channels {offset}..{} do not fit in {cd}",
+            offset as u64 + cs as u64
+        )));
     }
     let n = rows as u64 * cs as u64;
     check_len("copy_channels src", src, n)?;
@@ -43,7 +45,6 @@ pub fn copy_channels(gpu: &Gpu, src: &Buffer, dst: &Buffer, rows: u32, cs: u32, 
     let pipeline = gpu.pipeline("elementwise", SHADER, "copy_channels", &[])?;
     Ok(Step::new(gpu, "copy_channels", pipeline, &[src, dst], Some(bytemuck::bytes_of(&params)), groups_1d(n, 256)))
 }
-
 
 /// CPU reference of `add`: `out = a + b`.
 pub fn add_cpu(a: &[f32], b: &[f32]) -> Vec<f32> {

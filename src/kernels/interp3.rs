@@ -49,7 +49,14 @@ pub fn interp3(gpu: &Gpu, s: Interp3Shape, idx: &Buffer, dist2: &Buffer, feats: 
     }
     let params = Params { total: total as u32, nq: s.nq, ns: s.ns, c: s.c };
     let pipeline = gpu.pipeline("interp3", SHADER, "main", &[])?;
-    Ok(Step::new(gpu, "interp3", pipeline, &[idx, dist2, feats, out], Some(bytemuck::bytes_of(&params)), groups_1d(total as u32, 256)))
+    Ok(Step::new(
+        gpu,
+        "interp3",
+        pipeline,
+        &[idx, dist2, feats, out],
+        Some(bytemuck::bytes_of(&params)),
+        groups_1d(total as u32, 256),
+    ))
 }
 
 /// CPU reference.

@@ -81,7 +81,15 @@ pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Op
 /// The rows of a `matmul` in groups of `k` consecutive rows, max-pooled per
 /// group, without materialising the product: `y[g][o] = max_j act(x[g*k+j] W + bias)[o]`
 /// for `x [groups*k][cin]` → `y [groups][cout]` (`s.rows` = groups * k).
-pub fn matmul_maxpool(gpu: &Gpu, s: MatmulShape, k: u32, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
+pub fn matmul_maxpool(
+    gpu: &Gpu,
+    s: MatmulShape,
+    k: u32,
+    x: &Buffer,
+    w_packed: &Buffer,
+    bias: Option<&Buffer>,
+    y: &Buffer,
+) -> Result<Step> {
     if k == 0 || !s.rows.is_multiple_of(k) {
         return Err(Error::invalid(format!("matmul_maxpool: {} rows are not whole groups of k = {k}", s.rows)));
     }
@@ -89,7 +97,16 @@ pub fn matmul_maxpool(gpu: &Gpu, s: MatmulShape, k: u32, x: &Buffer, w_packed: &
 }
 
 #[allow(clippy::too_many_arguments)]
-fn launch(gpu: &Gpu, entry: &str, s: MatmulShape, k: u32, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
+fn launch(
+    gpu: &Gpu,
+    entry: &str,
+    s: MatmulShape,
+    k: u32,
+    x: &Buffer,
+    w_packed: &Buffer,
+    bias: Option<&Buffer>,
+    y: &Buffer,
+) -> Result<Step> {
     if s.rows == 0 || s.cin == 0 || s.cout == 0 {
         return Err(Error::invalid(format!("matmul: empty shape {s:?}")));
     }
@@ -124,7 +141,14 @@ fn launch(gpu: &Gpu, entry: &str, s: MatmulShape, k: u32, x: &Buffer, w_packed: 
     let invocations = u32::try_from(row_items as u64 * col_blocks as u64)
         .map_err(|_| Error::invalid(format!("matmul: shape {s:?} too large")))?;
     let label = if entry == "main" { "matmul" } else { "matmul_maxpool" };
-    Ok(Step::new(gpu, label, pipeline, &[x, w_packed, b, y], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, WORKGROUP)))
+    Ok(Step::new(
+        gpu,
+        label,
+        pipeline,
+        &[x, w_packed, b, y],
+        Some(bytemuck::bytes_of(&params)),
+        groups_1d(invocations, WORKGROUP),
+    ))
 }
 
 /// CPU reference (f32 accumulation in input-channel order).
@@ -153,6 +177,15 @@ pub fn matmul_cpu(x: &[f32], w: &[f32], bias: Option<&[f32]>, rows: usize, cin: 
 
 #[allow(clippy::too_many_arguments)]
 /// CPU reference of [`matmul_maxpool`]: the matmul, then the max over each group of `k` rows.
-pub fn matmul_maxpool_cpu(x: &[f32], w: &[f32], bias: Option<&[f32]>, rows: usize, k: usize, cin: usize, cout: usize, relu: bool) -> Vec<f32> {
+pub fn matmul_maxpool_cpu(
+    x: &[f32],
+    w: &[f32],
+    bias: Option<&[f32]>,
+    rows: usize,
+    k: usize,
+    cin: usize,
+    cout: usize,
+    relu: bool,
+) -> Vec<f32> {
     super::maxpool::maxpool_cpu(&matmul_cpu(x, w, bias, rows, cin, cout, relu), rows / k, k, cout)
 }

@@ -6,7 +6,6 @@ use super::check_len;
 use crate::gpu::{groups_1d, Gpu, Step};
 use crate::{Error, Result};
 
-
 pub const SHADER: &str = include_str!("../../shaders/maxpool.wgsl");
 
 #[repr(C)]
@@ -29,7 +28,6 @@ pub fn maxpool(gpu: &Gpu, g: u32, k: u32, c: u32, x: &Buffer, out: &Buffer) -> R
     let pipeline = gpu.pipeline("maxpool", SHADER, "main", &[])?;
     Ok(Step::new(gpu, "maxpool", pipeline, &[x, out], Some(bytemuck::bytes_of(&params)), groups_1d(g * c, 64)))
 }
-
 
 /// CPU reference.
 pub fn maxpool_cpu(x: &[f32], g: usize, k: usize, c: usize) -> Vec<f32> {

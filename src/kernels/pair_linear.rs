@@ -18,7 +18,6 @@ use super::check_len;
 use crate::gpu::{groups_1d, Gpu, Step};
 use crate::{Error, Result};
 
-
 pub const SHADER: &str = include_str!("../../shaders/pair_linear.wgsl");
 
 #[repr(C)]
@@ -46,7 +45,11 @@ pub fn pair_linear(
     out: &Buffer,
 ) -> Result<Step> {
     if s.with_norm != norm.is_some() {
-        return Err(Error::invalid(format!("pair_linear: with_norm is {} but norm buffers {} given", s.with_norm, if norm.is_some() { "are" } else { "are not" })));
+        return Err(Error::invalid(format!(
+            "pair_linear: with_norm is {} but norm buffers {} given",
+            s.with_norm,
+            if norm.is_some() { "are" } else { "are not" }
+        )));
     }
     if s.c == 0 || s.nq == 0 || s.k == 0 || s.batch == 0 {
         return Err(Error::invalid(format!("pair_linear: empty shape {s:?}")));
@@ -66,10 +69,17 @@ pub fn pair_linear(
     let pipeline = gpu.pipeline("pair_linear", SHADER, "main", &[("RELU", s.relu as u32 as f64)])?;
     // Without the norm term the shader never reads bindings 3..5; `a` stands in.
     let (xq, xs, wn) = norm.unwrap_or((a, a, a));
-    let invocations = u32::try_from(b * nq * k * groups as u64).map_err(|_| Error::invalid(format!("pair_linear: shape {s:?} too large")))?;
-    Ok(Step::new(gpu, "pair_linear", pipeline, &[a, p, idx, xq, xs, wn, out], Some(bytemuck::bytes_of(&params)), groups_1d(invocations, 64)))
+    let invocations =
+        u32::try_from(b * nq * k * groups as u64).map_err(|_| Error::invalid(format!("pair_linear: shape {s:?} too large")))?;
+    Ok(Step::new(
+        gpu,
+        "pair_linear",
+        pipeline,
+        &[a, p, idx, xq, xs, wn, out],
+        Some(bytemuck::bytes_of(&params)),
+        groups_1d(invocations, 64),
+    ))
 }
-
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PairLinearShape {

@@ -87,7 +87,17 @@ impl<'w> Net<'w> {
         (idx, dist2)
     }
 
-    fn matmul(&mut self, x: T, rows: usize, w: Vec<f32>, b: Option<Vec<f32>>, cin: usize, cout: usize, relu: bool, name: &str) -> T {
+    fn matmul(
+        &mut self,
+        x: T,
+        rows: usize,
+        w: Vec<f32>,
+        b: Option<Vec<f32>>,
+        cin: usize,
+        cout: usize,
+        relu: bool,
+        name: &str,
+    ) -> T {
         debug_assert_eq!(w.len(), cin * cout);
         let wt = self.g.const_f32(format!("{name}.w"), w);
         let bt = b.map(|b| self.g.const_f32(format!("{name}.b"), b));
@@ -109,7 +119,16 @@ impl<'w> Net<'w> {
     /// Layers `layers` (conv + BN + ReLU each), the last one fused with a max
     /// over each group of `k` rows (the set conv / upconv pooling), so the
     /// widest per-neighbour tensor is never written.
-    fn chain_pool(&mut self, x: T, c: usize, rows: usize, k: usize, scope: &str, layers: &[String], name: &str) -> Result<(T, usize)> {
+    fn chain_pool(
+        &mut self,
+        x: T,
+        c: usize,
+        rows: usize,
+        k: usize,
+        scope: &str,
+        layers: &[String],
+        name: &str,
+    ) -> Result<(T, usize)> {
         let (last, rest) = layers.split_last().expect("at least one layer");
         let (x, c) = self.chain(x, c, rows, scope, rest)?;
         let conv = self.conv(&format!("{scope}.{last}"), c)?;
@@ -132,7 +151,19 @@ impl<'w> Net<'w> {
 
     /// `relu(a[q] + p[idx[q][j]] (+ |x_s - x_q| w_n))` for every pair.
     #[allow(clippy::too_many_arguments)]
-    fn pairs(&mut self, a: T, p: T, idx: T, norm: Option<(T, T, Vec<f32>)>, batch: usize, nq: usize, ns: usize, k: usize, c: usize, name: &str) -> T {
+    fn pairs(
+        &mut self,
+        a: T,
+        p: T,
+        idx: T,
+        norm: Option<(T, T, Vec<f32>)>,
+        batch: usize,
+        nq: usize,
+        ns: usize,
+        k: usize,
+        c: usize,
+        name: &str,
+    ) -> T {
         let norm = norm.map(|(xq, xs, wn)| (xq, xs, self.g.const_f32(format!("{name}.wn"), wn)));
         let shape = PairLinearShape {
             batch: batch as u32,
@@ -158,7 +189,18 @@ impl<'w> Net<'w> {
     /// Set conv layer: for each centre its K nearest source points,
     /// `MLP((x_k - x_c) ⊕ f_k)`, max-pooled over K. `feat = None`: zero features.
     #[allow(clippy::too_many_arguments)]
-    pub fn set_conv(&mut self, scope: &str, xyz: T, feat: Option<(T, usize)>, centres: T, batch: usize, ns: usize, nq: usize, k: usize, name: &str) -> Result<T> {
+    pub fn set_conv(
+        &mut self,
+        scope: &str,
+        xyz: T,
+        feat: Option<(T, usize)>,
+        centres: T,
+        batch: usize,
+        ns: usize,
+        nq: usize,
+        k: usize,
+        name: &str,
+    ) -> Result<T> {
         let fc = feat.map_or(3, |f| f.1);
         let c0 = self.conv(&format!("{scope}.conv0"), 3 + fc)?;
         let (idx, _) = self.knn(centres, xyz, batch, nq, ns, k, scope);
@@ -180,7 +222,17 @@ impl<'w> Net<'w> {
     /// FPS `m` of `n` points, then a set conv with those centres over all `n`.
     /// Returns the sampled coordinates and the layer's features.
     #[allow(clippy::too_many_arguments)]
-    pub fn fps_set_conv(&mut self, scope: &str, xyz: T, feat: T, batch: usize, n: usize, m: usize, k: usize, level: &str) -> Result<(T, T)> {
+    pub fn fps_set_conv(
+        &mut self,
+        scope: &str,
+        xyz: T,
+        feat: T,
+        batch: usize,
+        n: usize,
+        m: usize,
+        k: usize,
+        level: &str,
+    ) -> Result<(T, T)> {
         let fc = self.w.conv(&format!("{scope}.conv0"))?.cin - 3;
         let idx = self.g.temp(format!("fps.{level}"), batch * m, DType::U32);
         self.g.push(Op::Fps { xyz, out: idx, batch, n, m });
@@ -202,7 +254,21 @@ impl<'w> Net<'w> {
 
     /// Attentive cost volume (NETWORK.md `cost_volume`), batch 1.
     #[allow(clippy::too_many_arguments)]
-    pub fn cost_volume(&mut self, scope: &str, x1: T, f1: T, c1: usize, x2: T, f2: T, c2: usize, n1: usize, n2: usize, m: usize, k: usize, name: &str) -> Result<T> {
+    pub fn cost_volume(
+        &mut self,
+        scope: &str,
+        x1: T,
+        f1: T,
+        c1: usize,
+        x2: T,
+        f2: T,
+        c2: usize,
+        n1: usize,
+        n2: usize,
+        m: usize,
+        k: usize,
+        name: &str,
+    ) -> Result<T> {
         // First attention, over the K nearest PC2 points of every PC1 point.
         let (idx_k, _) = self.knn(x1, x2, 1, n1, n2, k, &format!("{scope}.pc2"));
         let cv0 = self.conv(&format!("{scope}.CV_0"), 10 + c1 + c2)?;
@@ -254,7 +320,20 @@ impl<'w> Net<'w> {
     /// Set upconv: for each dense point its K nearest sparse points,
     /// `MLP(g_sparse ⊕ (x_sparse - x_dense))`, max-pool, `⊕ f_dense`, MLP2.
     #[allow(clippy::too_many_arguments)]
-    pub fn set_upconv(&mut self, scope: &str, xd: T, fd: T, cd: usize, xs: T, fs: T, cs: usize, nd: usize, ns: usize, k: usize, name: &str) -> Result<T> {
+    pub fn set_upconv(
+        &mut self,
+        scope: &str,
+        xd: T,
+        fd: T,
+        cd: usize,
+        xs: T,
+        fs: T,
+        cs: usize,
+        nd: usize,
+        ns: usize,
+        k: usize,
+        name: &str,
+    ) -> Result<T> {
         let (idx, _) = self.knn(xd, xs, 1, nd, ns, k, scope);
         let c0 = self.conv(&format!("{scope}.conv0"), cs + 3)?;
         let (src, cin) = self.concat(&[(fs, cs), (xs, 3)], ns, &format!("{scope}.src"));
@@ -262,7 +341,8 @@ impl<'w> Net<'w> {
         let neg_wx: Vec<f32> = rows(&c0, cs..cs + 3).iter().map(|v| -v).collect();
         let a = self.matmul(xd, nd, neg_wx, None, 3, c0.cout, false, &format!("{scope}.a"));
         let h = self.pairs(a, p, idx, None, 1, nd, ns, k, c0.cout, &format!("{scope}.conv0"));
-        let (pooled, c) = self.chain_pool(h, c0.cout, nd * k, k, scope, &["conv1".into(), "conv2".into()], &format!("{scope}.pooled"))?;
+        let (pooled, c) =
+            self.chain_pool(h, c0.cout, nd * k, k, scope, &["conv1".into(), "conv2".into()], &format!("{scope}.pooled"))?;
         let (cat, cc) = self.concat(&[(pooled, c), (fd, cd)], nd, &format!("{scope}.post.in"));
         let (out, _) = self.chain(cat, cc, nd, scope, &["post-conv0".into()])?;
         self.output(name, out);

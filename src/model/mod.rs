@@ -155,10 +155,7 @@ fn build_graph(preset: Preset, weights: &dyn ConvSource, debug: bool) -> Result<
 impl ConvSource for crate::weights::Weights {
     fn conv(&self, scope: &str) -> Result<Conv> {
         let name = format!("{scope}.weight");
-        let shape = &self
-            .try_get(&name)
-            .ok_or_else(|| crate::Error::Weights(format!("missing tensor {name}")))?
-            .shape;
+        let shape = &self.try_get(&name).ok_or_else(|| crate::Error::Weights(format!("missing tensor {name}")))?.shape;
         let (cin, cout) = (shape[0], shape[1]);
         let (w, b) = self.folded_conv(scope);
         Ok(Conv { w, b, cin, cout })

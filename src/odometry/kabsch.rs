@@ -40,11 +40,7 @@ fn to_v(p: &[f32; 3]) -> Vector3<f64> {
 /// weighted points are degenerate (fewer than 3 non-collinear points with weight).
 pub fn kabsch(src: &[[f32; 3]], dst: &[[f32; 3]], weights: Option<&[f64]>) -> Result<Rigid> {
     if src.len() != dst.len() {
-        return Err(Error::invalid(format!(
-            "kabsch: {} source points but {} destination points",
-            src.len(),
-            dst.len()
-        )));
+        return Err(Error::invalid(format!("kabsch: {} source points but {} destination points", src.len(), dst.len())));
     }
     if let Some(w) = weights {
         if w.len() != src.len() {
@@ -109,12 +105,7 @@ pub fn solve(src: &[[f32; 3]], dst: &[[f32; 3]], solver: Solver) -> Result<Rigid
 
 /// Fit src → dst with the chosen solver; `prior` weights (e.g. learned confidences)
 /// multiply the robust weights.
-pub fn solve_weighted(
-    src: &[[f32; 3]],
-    dst: &[[f32; 3]],
-    prior: Option<&[f64]>,
-    solver: Solver,
-) -> Result<Rigid> {
+pub fn solve_weighted(src: &[[f32; 3]], dst: &[[f32; 3]], prior: Option<&[f64]>, solver: Solver) -> Result<Rigid> {
     let mut fit = kabsch(src, dst, prior)?;
     if let Solver::Cauchy { c, iters } = solver {
         if !(c > 0.0 && c.is_finite()) {

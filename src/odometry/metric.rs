@@ -101,10 +101,8 @@ pub fn kitti_metric(gt: &[Rigid], est: &[Rigid], lengths: &[f64], step: usize) -
         return Err(Error::invalid("odometry metric: step and lengths must be positive"));
     }
     let dist = trajectory_distances(gt);
-    let mut per_length: Vec<LengthError> = lengths
-        .iter()
-        .map(|&l| LengthError { length_m: l, t_err_pct: 0.0, r_err_deg_per_100m: 0.0, n_segments: 0 })
-        .collect();
+    let mut per_length: Vec<LengthError> =
+        lengths.iter().map(|&l| LengthError { length_m: l, t_err_pct: 0.0, r_err_deg_per_100m: 0.0, n_segments: 0 }).collect();
     let (mut t_sum, mut r_sum, mut n) = (0.0, 0.0, 0usize);
     for first in (0..gt.len()).step_by(step) {
         for (li, &len) in lengths.iter().enumerate() {

@@ -67,10 +67,7 @@ impl Rigid {
 
     /// From a KITTI pose row: 12 numbers, the row-major top 3×4 block.
     pub fn from_kitti_row(row: &[f64; 12]) -> Self {
-        Self::new(
-            [[row[0], row[1], row[2]], [row[4], row[5], row[6]], [row[8], row[9], row[10]]],
-            [row[3], row[7], row[11]],
-        )
+        Self::new([[row[0], row[1], row[2]], [row[4], row[5], row[6]], [row[8], row[9], row[10]]], [row[3], row[7], row[11]])
     }
 
     /// The KITTI pose row (12 numbers, row-major 3×4).

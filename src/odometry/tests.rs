@@ -22,9 +22,7 @@ fn random_points(rng: &mut SplitMix64, n: usize, scale: f64) -> Vec<[f32; 3]> {
 }
 
 fn transform(t: &Rigid, pts: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    pts.iter()
-        .map(|p| t.apply([p[0] as f64, p[1] as f64, p[2] as f64]).map(|v| v as f32))
-        .collect()
+    pts.iter().map(|p| t.apply([p[0] as f64, p[1] as f64, p[2] as f64]).map(|v| v as f32)).collect()
 }
 
 fn max_diff(a: &Rigid, b: &Rigid) -> f64 {

@@ -288,10 +288,8 @@ mod tests {
     #[test]
     fn rotated_box_matches_geometry() {
         // A unit cube rotated 45 degrees about z: its corner points at the ray.
-        let pose = DAffine3::from_mat3_translation(
-            DMat3::from_rotation_z(std::f64::consts::FRAC_PI_4),
-            DVec3::new(5.0, 0.0, 0.0),
-        );
+        let pose =
+            DAffine3::from_mat3_translation(DMat3::from_rotation_z(std::f64::consts::FRAC_PI_4), DVec3::new(5.0, 0.0, 0.0));
         let p = Primitive::new(Shape::Cuboid { half: DVec3::splat(0.5) }, pose, Material::Car, 0.5);
         let (t, _) = p.intersect(DVec3::ZERO, DVec3::X, 100.0).unwrap();
         assert!(close(t, 5.0 - 0.5 * 2f64.sqrt()));

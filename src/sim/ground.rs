@@ -162,7 +162,25 @@ impl Ground {
                 tile_slope[ty * tiles_x + tx] = m * 1.01 + 1e-5;
             }
         }
-        Self { x0: lo.x, y0: lo.y, cell, inv_cell: 1.0 / cell, u_max: (nx - 1) as f64 - 1e-9, v_max: (ny - 1) as f64 - 1e-9, nx, ny, heights, nearest, samples, tile_slope, tiles_x, tiles_y, inv_tile: 1.0 / (cell * TILE as f64), h_max, h_min }
+        Self {
+            x0: lo.x,
+            y0: lo.y,
+            cell,
+            inv_cell: 1.0 / cell,
+            u_max: (nx - 1) as f64 - 1e-9,
+            v_max: (ny - 1) as f64 - 1e-9,
+            nx,
+            ny,
+            heights,
+            nearest,
+            samples,
+            tile_slope,
+            tiles_x,
+            tiles_y,
+            inv_tile: 1.0 / (cell * TILE as f64),
+            h_max,
+            h_min,
+        }
     }
 
     #[inline(always)]

@@ -93,8 +93,7 @@ impl SimConfig {
         if self.moving_cars > 200 || self.pedestrians > 1000 {
             return bad("simulate: at most 200 moving cars and 1000 pedestrians".into());
         }
-        if self.mode == SimMode::Flying
-            && !((8..=4096).contains(&self.flying_width) && (8..=4096).contains(&self.flying_height))
+        if self.mode == SimMode::Flying && !((8..=4096).contains(&self.flying_width) && (8..=4096).contains(&self.flying_height))
         {
             return bad(format!("simulate: flying image {}x{} is outside 8..=4096", self.flying_width, self.flying_height));
         }

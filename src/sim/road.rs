@@ -99,10 +99,7 @@ impl Road {
         let u = ((s - S_MIN) / DS).clamp(0.0, (self.xs.len() - 2) as f64);
         let i = u as usize; // u >= 0: truncation is floor
         let f = u - i as f64;
-        let pos = DVec2::new(
-            self.xs[i] + f * (self.xs[i + 1] - self.xs[i]),
-            self.ys[i] + f * (self.ys[i + 1] - self.ys[i]),
-        );
+        let pos = DVec2::new(self.xs[i] + f * (self.xs[i + 1] - self.xs[i]), self.ys[i] + f * (self.ys[i + 1] - self.ys[i]));
         let h = self.headings[i] + f * (self.headings[i + 1] - self.headings[i]);
         (pos, DVec2::new(h.cos(), h.sin()))
     }
@@ -152,8 +149,7 @@ pub fn slowdown(turns: &[Turn], s: f64) -> f64 {
 fn curvature(turns: &[Turn], phases: [f64; 2], s: f64) -> f64 {
     // Straight for the first 20 m, then ramped in over 20 m.
     let ramp = smoothstep((s - 20.0) / 20.0);
-    let mut k = ramp
-        * (0.012 * (TAU * s / 160.0 + phases[0]).sin() + 0.008 * (TAU * s / 70.0 + phases[1]).sin());
+    let mut k = ramp * (0.012 * (TAU * s / 160.0 + phases[0]).sin() + 0.008 * (TAU * s / 70.0 + phases[1]).sin());
     for t in turns {
         let u = (s - t.s_start) / TURN_LENGTH;
         if (0.0..1.0).contains(&u) {

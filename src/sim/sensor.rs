@@ -117,10 +117,13 @@ impl FrameMovers {
             })
             .collect::<Vec<_>>();
         let origin = street.lidar_poses[frame].translation;
-        let spheres = items.iter().map(|(_, _, centre, radius, _)| {
-            let oc = origin - *centre;
-            (oc, oc.length_squared() - radius * radius)
-        }).collect();
+        let spheres = items
+            .iter()
+            .map(|(_, _, centre, radius, _)| {
+                let oc = origin - *centre;
+                (oc, oc.length_squared() - radius * radius)
+            })
+            .collect();
         Self { items, origin, spheres }
     }
 }
@@ -146,7 +149,9 @@ pub fn cast_street(street: &Street, movers: &FrameMovers, o: DVec3, d: DVec3) ->
     for ((to_obj, rot, centre, radius, idx), &(oc0, c0)) in movers.items.iter().zip(&movers.spheres) {
         let limit = best.map_or(t_max, |h| h.t);
         // Bounding-sphere reject first: most rays miss every mover.
-        let (oc, c) = if from_origin { (oc0, c0) } else {
+        let (oc, c) = if from_origin {
+            (oc0, c0)
+        } else {
             let oc = o - *centre;
             (oc, oc.length_squared() - radius * radius)
         };
@@ -188,7 +193,14 @@ fn ground_material(street: &Street, p: DVec3) -> (Material, f32) {
 /// Turns a hit into a reported point, or None for a dropout / out of range.
 /// The ray's own stream is keyed by (seed, frame, beam, column), so drawing
 /// only what a ray needs keeps every other ray's draws unchanged.
-fn measure(sensor: &Hdl64, frame: usize, beam: usize, column: usize, d_world: DVec3, hit: Option<Hit>) -> Option<(f64, f32, Hit)> {
+fn measure(
+    sensor: &Hdl64,
+    frame: usize,
+    beam: usize,
+    column: usize,
+    d_world: DVec3,
+    hit: Option<Hit>,
+) -> Option<(f64, f32, Hit)> {
     let hit = hit?;
     let mut rng = keyed(sensor.seed, STREAM_RAY, frame as u64, beam as u64, column as u64);
     let u_drop = rng.uniform();

@@ -133,7 +133,13 @@ fn walls(road: &Road, ground: &Ground, rng: &mut Rng, side: f64, s_end: f64, out
         let height = rng.range(1.2, 2.2);
         let pose = road_pose(road, ground, s + length / 2.0, side * 8.2, 0.0, 0.0, true);
         if clear(ground, &pose, length / 2.0, 0.125, 7.9) {
-            out.push(cuboid(DVec3::new(length / 2.0, 0.125, height / 2.0 + 0.2), pose, height / 2.0 - 0.2, Material::Fence, 0.25));
+            out.push(cuboid(
+                DVec3::new(length / 2.0, 0.125, height / 2.0 + 0.2),
+                pose,
+                height / 2.0 - 0.2,
+                Material::Fence,
+                0.25,
+            ));
         }
         s += length;
     }
@@ -191,7 +197,13 @@ fn buildings(road: &Road, ground: &Ground, rng: &mut Rng, side: f64, s_end: f64,
                 let y = -side * (depth / 2.0 + pdepth / 2.0);
                 let ppose = pose * DAffine3::from_translation(DVec3::new(x, y, 0.0));
                 if clear(ground, &ppose, width / 2.0, pdepth / 2.0, 7.3) {
-                    out.push(cuboid(DVec3::new(width / 2.0, pdepth / 2.0, pheight / 2.0), ppose, pheight / 2.0, Material::Building, rho));
+                    out.push(cuboid(
+                        DVec3::new(width / 2.0, pdepth / 2.0, pheight / 2.0),
+                        ppose,
+                        pheight / 2.0,
+                        Material::Building,
+                        rho,
+                    ));
                 }
             }
         }

@@ -5,8 +5,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::output::{
-    kitti_row, sci, velo_to_cam, write_calib, write_npy_1d, write_npy_f32, write_poses, write_text, write_times,
-    write_velodyne,
+    kitti_row, sci, velo_to_cam, write_calib, write_npy_1d, write_npy_f32, write_poses, write_text, write_times, write_velodyne,
 };
 use super::{flying, FlyingConfig, Hdl64, SimConfig, SimMode, SimSummary, Street, StreetConfig};
 use crate::{Error, Result};
@@ -152,8 +151,7 @@ fn simulate_flying(cfg: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
         summary.cast_seconds += t0.elapsed().as_secs_f64();
         let dir = out.join(format!("{i:06}"));
         make_dir(&dir)?;
-        let pc2: Vec<[f32; 3]> =
-            pair.pc1.iter().zip(&pair.flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect();
+        let pc2: Vec<[f32; 3]> = pair.pc1.iter().zip(&pair.flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect();
         write_npy_f32(&dir.join("pc1.npy"), bytemuck::cast_slice(&pair.pc1), Some(3))?;
         write_npy_f32(&dir.join("pc2.npy"), bytemuck::cast_slice(&pc2), Some(3))?;
         write_npy_f32(&dir.join("flow.npy"), bytemuck::cast_slice(&pair.flow), Some(3))?;

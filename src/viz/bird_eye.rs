@@ -66,12 +66,7 @@ pub fn auto_extent(clouds: &[&[[f32; 3]]], view: TopView, percentile: f64) -> Op
 /// Top view of PC1 (blue), PC2 (green) and PC1 + flow (red), drawn in that order of
 /// depth (PC2 first, flowed last, so the prediction stays visible), with a legend and a
 /// scale bar. `pc1_plus_flow` must have PC1's length.
-pub fn bird_eye_flow(
-    pc1: &[[f32; 3]],
-    pc2: &[[f32; 3]],
-    pc1_plus_flow: &[[f32; 3]],
-    opts: &BirdEyeOptions,
-) -> Result<Image> {
+pub fn bird_eye_flow(pc1: &[[f32; 3]], pc2: &[[f32; 3]], pc1_plus_flow: &[[f32; 3]], opts: &BirdEyeOptions) -> Result<Image> {
     if pc1_plus_flow.len() != pc1.len() {
         return Err(Error::invalid(format!(
             "bird's-eye view: {} flowed points for {} points of PC1",

@@ -5,11 +5,7 @@ fn dominant(px: [u8; 3], channel: usize) -> bool {
 }
 
 fn small_opts() -> BirdEyeOptions {
-    BirdEyeOptions {
-        size: 200,
-        extent: Some(Extent { center: [0.0, 0.0], half_side: 10.0 }),
-        ..BirdEyeOptions::default()
-    }
+    BirdEyeOptions { size: 200, extent: Some(Extent { center: [0.0, 0.0], half_side: 10.0 }), ..BirdEyeOptions::default() }
 }
 
 #[test]

@@ -33,8 +33,12 @@ pub fn trajectory_plot(gt: Option<&[[f64; 3]]>, est: &[[f64; 3]], opts: &Traject
     if opts.size < 64 {
         return Err(Error::invalid(format!("trajectory plot: size {} is below 64 pixels", opts.size)));
     }
-    let all: Vec<[f64; 2]> =
-        est.iter().chain(gt.unwrap_or(&[]).iter()).map(|p| opts.view.project(*p)).filter(|v| v[0].is_finite() && v[1].is_finite()).collect();
+    let all: Vec<[f64; 2]> = est
+        .iter()
+        .chain(gt.unwrap_or(&[]).iter())
+        .map(|p| opts.view.project(*p))
+        .filter(|v| v[0].is_finite() && v[1].is_finite())
+        .collect();
     let lo = all.iter().fold([f64::INFINITY; 2], |a, v| [a[0].min(v[0]), a[1].min(v[1])]);
     let hi = all.iter().fold([f64::NEG_INFINITY; 2], |a, v| [a[0].max(v[0]), a[1].max(v[1])]);
     if all.is_empty() {

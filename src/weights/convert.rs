@@ -37,28 +37,16 @@ pub fn resolve_checkpoint(input: &Path) -> Result<CheckpointInput> {
     };
     let index = PathBuf::from(format!("{prefix}.index"));
     if !index.is_file() {
-        return Err(Error::file(
-            input,
-            format!(
-                "not a checkpoint ({} not found) nor a .safetensors file",
-                index.display()
-            ),
-        ));
+        return Err(Error::file(input, format!("not a checkpoint ({} not found) nor a .safetensors file", index.display())));
     }
-    Ok(CheckpointInput::Bundle {
-        prefix: PathBuf::from(prefix),
-        index,
-    })
+    Ok(CheckpointInput::Bundle { prefix: PathBuf::from(prefix), index })
 }
 
 /// Converts a checkpoint or TF-named safetensors file (see
 /// [`resolve_checkpoint`]) into checked weights whose metadata `source` is
 /// `"<input file name> (converted)"`.
 pub fn convert_checkpoint(input: &Path) -> Result<Weights> {
-    let source = input.file_name().map_or_else(
-        || input.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    );
+    let source = input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().into_owned());
     let metadata = standard_metadata(&format!("{source} (converted)"));
     let (tensors, origin) = match resolve_checkpoint(input)? {
         CheckpointInput::Bundle { prefix, index } => (read_bundle(&prefix, &index)?, index),
@@ -72,14 +60,11 @@ pub fn convert_checkpoint(input: &Path) -> Result<Weights> {
 /// files) a manifest `name`. Returns the first error message.
 fn check_names<'a>(names: impl Iterator<Item = &'a str>) -> std::result::Result<(), String> {
     let m = manifest();
-    let mut unknown: Vec<&str> = names
-        .filter(|n| !is_optimizer_state(n) && m.get_tf(n).is_none() && m.get(n).is_none())
-        .collect();
+    let mut unknown: Vec<&str> =
+        names.filter(|n| !is_optimizer_state(n) && m.get_tf(n).is_none() && m.get(n).is_none()).collect();
     unknown.sort_unstable();
     match unknown.first() {
-        Some(n) => Err(format!(
-            "unknown variable {n} (not optimiser state, not in the manifest)"
-        )),
+        Some(n) => Err(format!("unknown variable {n} (not optimiser state, not in the manifest)")),
         None => Ok(()),
     }
 }
@@ -92,8 +77,7 @@ fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tens
     let bad = |msg: String| Error::file(index_path, msg);
     let index = tf_bundle::read_index(index_path)?;
     check_names(index.entries.iter().map(|e| e.name.as_str())).map_err(bad)?;
-    let by_name: HashMap<&str, &tf_bundle::BundleEntry> =
-        index.entries.iter().map(|e| (e.name.as_str(), e)).collect();
+    let by_name: HashMap<&str, &tf_bundle::BundleEntry> = index.entries.iter().map(|e| (e.name.as_str(), e)).collect();
     let mut shards: HashMap<u32, (PathBuf, std::fs::File)> = HashMap::new();
     let mut tensors = BTreeMap::new();
     for t in &manifest().tensors {
@@ -107,10 +91,7 @@ fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tens
             return Err(bad(shape_error(&entry.name, &entry.shape, &t.tf_shape)));
         }
         if entry.shard_id >= index.num_shards {
-            return Err(bad(format!(
-                "variable {} is in shard {} of {}",
-                entry.name, entry.shard_id, index.num_shards
-            )));
+            return Err(bad(format!("variable {} is in shard {} of {}", entry.name, entry.shard_id, index.num_shards)));
         }
         let (path, file) = match shards.entry(entry.shard_id) {
             Entry::Occupied(open) => open.into_mut(),
@@ -121,13 +102,7 @@ fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tens
             }
         };
         let data = tf_bundle::read_tensor(path, file, entry)?;
-        tensors.insert(
-            t.name.clone(),
-            Tensor {
-                shape: t.shape.clone(),
-                data,
-            },
-        );
+        tensors.insert(t.name.clone(), Tensor { shape: t.shape.clone(), data });
     }
     Ok(tensors)
 }
@@ -135,10 +110,8 @@ fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tens
 fn read_tf_safetensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let bad = |msg: String| Error::file(path, msg);
-    let st = safetensors::SafeTensors::deserialize(&bytes)
-        .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
-    let views: HashMap<String, safetensors::tensor::TensorView> =
-        st.tensors().into_iter().collect();
+    let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+    let views: HashMap<String, safetensors::tensor::TensorView> = st.tensors().into_iter().collect();
     check_names(views.keys().map(|s| s.as_str())).map_err(bad)?;
     let mut tensors = BTreeMap::new();
     for t in &manifest().tensors {
@@ -151,23 +124,10 @@ fn read_tf_safetensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
             return Err(bad(shape_error(name, &shape, &t.tf_shape)));
         }
         if view.dtype() != safetensors::Dtype::F32 {
-            return Err(bad(format!(
-                "variable {name} has dtype {:?}, expected F32",
-                view.dtype()
-            )));
+            return Err(bad(format!("variable {name} has dtype {:?}, expected F32", view.dtype())));
         }
-        let data = view
-            .data()
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-            .collect();
-        tensors.insert(
-            t.name.clone(),
-            Tensor {
-                shape: t.shape.clone(),
-                data,
-            },
-        );
+        let data = view.data().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+        tensors.insert(t.name.clone(), Tensor { shape: t.shape.clone(), data });
     }
     Ok(tensors)
 }

@@ -66,16 +66,10 @@ fn check_against_manifest<'a>(
             return fail(format!("missing tensor {}", t.name));
         };
         if dtype != m.dtype {
-            return fail(format!(
-                "{} has dtype {dtype}, expected {}",
-                t.name, m.dtype
-            ));
+            return fail(format!("{} has dtype {dtype}, expected {}", t.name, m.dtype));
         }
         if shape != t.shape {
-            return fail(format!(
-                "{} has shape {:?}, expected {:?}",
-                t.name, shape, t.shape
-            ));
+            return fail(format!("{} has shape {:?}, expected {:?}", t.name, shape, t.shape));
         }
     }
     let mut extras: Vec<&str> = names.filter(|n| m.get(n).is_none()).collect();
@@ -102,49 +96,23 @@ impl Weights {
             .map_err(|e| Error::Weights(format!("{origin}: not a safetensors file ({e})")))?;
         let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
             .map_err(|e| Error::Weights(format!("{origin}: not a safetensors file ({e})")))?;
-        let metadata: BTreeMap<String, String> = header
-            .metadata()
-            .clone()
-            .unwrap_or_default()
-            .into_iter()
-            .collect();
+        let metadata: BTreeMap<String, String> = header.metadata().clone().unwrap_or_default().into_iter().collect();
         for (key, want) in [("format_version", FORMAT_VERSION), ("network", "halflow")] {
             match metadata.get(key) {
                 Some(v) if v == want => {}
-                Some(v) => {
-                    return Err(Error::Weights(format!(
-                        "{origin}: metadata {key} is {v:?}, expected {want:?}"
-                    )))
-                }
-                None => {
-                    return Err(Error::Weights(format!(
-                        "{origin}: metadata has no {key} (expected {want:?})"
-                    )))
-                }
+                Some(v) => return Err(Error::Weights(format!("{origin}: metadata {key} is {v:?}, expected {want:?}"))),
+                None => return Err(Error::Weights(format!("{origin}: metadata has no {key} (expected {want:?})"))),
             }
         }
-        let views: HashMap<String, safetensors::tensor::TensorView> =
-            st.tensors().into_iter().collect();
+        let views: HashMap<String, safetensors::tensor::TensorView> = st.tensors().into_iter().collect();
         check_against_manifest(origin, views.keys().map(|s| s.as_str()), |name| {
-            views
-                .get(name)
-                .map(|v| (format!("{:?}", v.dtype()), v.shape().to_vec()))
+            views.get(name).map(|v| (format!("{:?}", v.dtype()), v.shape().to_vec()))
         })?;
         let tensors = views
             .iter()
             .map(|(name, v)| {
-                let data = v
-                    .data()
-                    .chunks_exact(4)
-                    .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-                    .collect();
-                (
-                    name.clone(),
-                    Tensor {
-                        shape: v.shape().to_vec(),
-                        data,
-                    },
-                )
+                let data = v.data().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+                (name.clone(), Tensor { shape: v.shape().to_vec(), data })
             })
             .collect();
         Ok(Weights { tensors, metadata })
@@ -152,24 +120,14 @@ impl Weights {
 
     /// Builds weights from tensors already in our names, with the same checks
     /// as [`Weights::from_bytes`] (shape and data length included).
-    pub fn from_tensors(
-        tensors: BTreeMap<String, Tensor>,
-        metadata: BTreeMap<String, String>,
-        origin: &str,
-    ) -> Result<Weights> {
+    pub fn from_tensors(tensors: BTreeMap<String, Tensor>, metadata: BTreeMap<String, String>, origin: &str) -> Result<Weights> {
         check_against_manifest(origin, tensors.keys().map(|s| s.as_str()), |name| {
-            tensors
-                .get(name)
-                .map(|t| ("F32".to_string(), t.shape.clone()))
+            tensors.get(name).map(|t| ("F32".to_string(), t.shape.clone()))
         })?;
         for (name, t) in &tensors {
             let n: usize = t.shape.iter().product();
             if t.data.len() != n {
-                return Err(Error::Weights(format!(
-                    "{origin}: {name} has {} values for shape {:?}",
-                    t.data.len(),
-                    t.shape
-                )));
+                return Err(Error::Weights(format!("{origin}: {name} has {} values for shape {:?}", t.data.len(), t.shape)));
             }
         }
         Ok(Weights { tensors, metadata })
@@ -178,34 +136,22 @@ impl Weights {
     /// Writes these tensors with `metadata` (not `self.metadata`: callers
     /// say what the file's source is) as safetensors, atomically.
     pub fn save(&self, path: &Path, metadata: &BTreeMap<String, String>) -> Result<()> {
-        let bytes: Vec<(&str, Vec<u8>)> = self
-            .tensors
-            .iter()
-            .map(|(n, t)| {
-                (
-                    n.as_str(),
-                    t.data.iter().flat_map(|v| v.to_le_bytes()).collect(),
-                )
-            })
-            .collect();
+        let bytes: Vec<(&str, Vec<u8>)> =
+            self.tensors.iter().map(|(n, t)| (n.as_str(), t.data.iter().flat_map(|v| v.to_le_bytes()).collect())).collect();
         let views = bytes.iter().zip(self.tensors.values()).map(|((n, b), t)| {
-            let view =
-                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, t.shape.clone(), b)
-                    .expect("tensor length matches its shape");
+            let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, t.shape.clone(), b)
+                .expect("tensor length matches its shape");
             (*n, view)
         });
         let meta: HashMap<String, String> = metadata.clone().into_iter().collect();
-        let buffer = safetensors::serialize(views, Some(meta))
-            .map_err(|e| Error::Weights(format!("{}: {e}", path.display())))?;
+        let buffer = safetensors::serialize(views, Some(meta)).map_err(|e| Error::Weights(format!("{}: {e}", path.display())))?;
         crate::io::atomic_write(path, |w| w.write_all(&buffer))
     }
 
     /// The tensor `name`. Panics when it does not exist: every manifest name
     /// does, so a miss is a typo in the caller (see [`Weights::try_get`]).
     pub fn get(&self, name: &str) -> &Tensor {
-        self.tensors
-            .get(name)
-            .unwrap_or_else(|| panic!("weights: no tensor named {name}"))
+        self.tensors.get(name).unwrap_or_else(|| panic!("weights: no tensor named {name}"))
     }
 
     pub fn try_get(&self, name: &str) -> Option<&Tensor> {
@@ -243,27 +189,15 @@ impl Weights {
             None => vec![0.0; out],
         };
         let bn = |leaf: &str| self.try_get(&format!("{scope}.bn.{leaf}"));
-        let (Some(gamma), Some(beta), Some(mean), Some(var)) = (
-            bn("gamma"),
-            bn("beta"),
-            bn("moving_mean"),
-            bn("moving_variance"),
-        ) else {
+        let (Some(gamma), Some(beta), Some(mean), Some(var)) =
+            (bn("gamma"), bn("beta"), bn("moving_mean"), bn("moving_variance"))
+        else {
             let b = bias.iter().map(|&v| v as f32).collect();
             return (w.data.clone(), b);
         };
-        let s: Vec<f64> = (0..out)
-            .map(|o| gamma.data[o] as f64 / (var.data[o] as f64 + BN_EPSILON).sqrt())
-            .collect();
-        let weight = w
-            .data
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| (v as f64 * s[i % out]) as f32)
-            .collect();
-        let b = (0..out)
-            .map(|o| ((bias[o] - mean.data[o] as f64) * s[o] + beta.data[o] as f64) as f32)
-            .collect();
+        let s: Vec<f64> = (0..out).map(|o| gamma.data[o] as f64 / (var.data[o] as f64 + BN_EPSILON).sqrt()).collect();
+        let weight = w.data.iter().enumerate().map(|(i, &v)| (v as f64 * s[i % out]) as f32).collect();
+        let b = (0..out).map(|o| ((bias[o] - mean.data[o] as f64) * s[o] + beta.data[o] as f64) as f32).collect();
         (weight, b)
     }
 }

@@ -39,19 +39,13 @@ fn uniform(rng: &mut SplitMix64) -> f64 {
 pub(super) fn random_tensor(seed: u64, name: &str, shape: &[usize]) -> Vec<f32> {
     let (scope, leaf) = split_leaf(name);
     let &(_, body, head, offset) = INIT.iter().find(|(l, ..)| *l == leaf).unwrap();
-    let mut scale = if HEAD_SCOPES.contains(&scope) {
-        head
-    } else {
-        body
-    };
+    let mut scale = if HEAD_SCOPES.contains(&scope) { head } else { body };
     if leaf == "weight" {
         scale *= (3.0 / shape[0] as f64).sqrt();
     }
     let mut rng = SplitMix64::new(seed ^ fnv1a64(name));
     let n: usize = shape.iter().product();
-    (0..n)
-        .map(|_| (uniform(&mut rng) * scale + offset) as f32)
-        .collect()
+    (0..n).map(|_| (uniform(&mut rng) * scale + offset) as f32).collect()
 }
 
 impl Weights {
@@ -63,17 +57,10 @@ impl Weights {
             .iter()
             .map(|t| {
                 let data = random_tensor(seed, &t.name, &t.shape);
-                (
-                    t.name.clone(),
-                    Tensor {
-                        shape: t.shape.clone(),
-                        data,
-                    },
-                )
+                (t.name.clone(), Tensor { shape: t.shape.clone(), data })
             })
             .collect();
-        let mut metadata =
-            super::standard_metadata("synthetic (halflow::weights::Weights::random)");
+        let mut metadata = super::standard_metadata("synthetic (halflow::weights::Weights::random)");
         metadata.insert("training_data".into(), "none".into());
         metadata.insert("seed".into(), seed.to_string());
         Weights { tensors, metadata }

@@ -59,12 +59,7 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
         .offset
         .checked_add(h.size)
         .filter(|&e| e + TRAILER_LEN <= table.len())
-        .ok_or_else(|| {
-            format!(
-                "block at offset {} (size {}) runs past the end of the file",
-                h.offset, h.size
-            )
-        })?;
+        .ok_or_else(|| format!("block at offset {} (size {}) runs past the end of the file", h.offset, h.size))?;
     let contents = &table[h.offset..end];
     let kind = table[end];
     if kind != 0 {
@@ -76,10 +71,7 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
     let stored = u32::from_le_bytes(table[end + 1..end + 5].try_into().unwrap());
     let actual = mask_crc(crc32c::crc32c_append(crc32c::crc32c(contents), &[kind]));
     if stored != actual {
-        return Err(format!(
-            "block at offset {} has a bad checksum (file corrupt?)",
-            h.offset
-        ));
+        return Err(format!("block at offset {} has a bad checksum (file corrupt?)", h.offset));
     }
     Ok(contents)
 }
@@ -91,10 +83,7 @@ fn entries(block: &[u8]) -> Result<Vec<BlockEntry<'_>>, String> {
         return Err(bad());
     }
     let num_restarts = u32::from_le_bytes(block[block.len() - 4..].try_into().unwrap()) as usize;
-    let data_end = block
-        .len()
-        .checked_sub(4 + 4 * num_restarts)
-        .ok_or_else(bad)?;
+    let data_end = block.len().checked_sub(4 + 4 * num_restarts).ok_or_else(bad)?;
     let mut out = Vec::new();
     let mut key: Vec<u8> = Vec::new();
     let mut pos = 0;
@@ -117,10 +106,7 @@ fn entries(block: &[u8]) -> Result<Vec<BlockEntry<'_>>, String> {
 /// Every `(key, value)` of the table, in key order.
 pub fn read_table(table: &[u8]) -> Result<Vec<KeyValue>, String> {
     if table.len() < FOOTER_LEN {
-        return Err(format!(
-            "{} bytes is too short for a table (footer is {FOOTER_LEN})",
-            table.len()
-        ));
+        return Err(format!("{} bytes is too short for a table (footer is {FOOTER_LEN})", table.len()));
     }
     let footer = &table[table.len() - FOOTER_LEN..];
     let magic = u64::from_le_bytes(footer[40..].try_into().unwrap());

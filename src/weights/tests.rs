@@ -19,10 +19,7 @@ fn scope_weights(with_bn: bool, with_bias: bool) -> Weights {
         put("bn.moving_mean", vec![2], vec![1.5, -3.0]);
         put("bn.moving_variance", vec![2], vec![3.999, 0.249]);
     }
-    Weights {
-        tensors: t,
-        metadata: BTreeMap::new(),
-    }
+    Weights { tensors: t, metadata: BTreeMap::new() }
 }
 
 #[test]
@@ -44,10 +41,7 @@ fn folding_without_bias_or_bn() {
     assert_eq!(wf, vec![1.0, 2.0, 3.0, 4.0]);
     assert_eq!(bf, vec![-1.25, 4.0]);
     let plain = scope_weights(false, true);
-    assert_eq!(
-        plain.folded_conv("s"),
-        (vec![1.0, 2.0, 3.0, 4.0], vec![0.5, -1.0])
-    );
+    assert_eq!(plain.folded_conv("s"), (vec![1.0, 2.0, 3.0, 4.0], vec![0.5, -1.0]));
     let bare = scope_weights(false, false);
     assert_eq!(bare.folded_conv("s").1, vec![0.0, 0.0]);
 }
@@ -77,13 +71,8 @@ fn random_is_deterministic_and_in_range() {
             _ if head => (-0.01, 0.01), // head biases
             _ => (-0.1, 0.1),
         };
-        let (min, max) = t.data.iter().fold((f64::MAX, f64::MIN), |(l, h), &v| {
-            (l.min(v as f64), h.max(v as f64))
-        });
-        assert!(
-            min >= lo && max <= hi,
-            "{name}: [{min}, {max}] not in [{lo}, {hi}]"
-        );
+        let (min, max) = t.data.iter().fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v as f64), h.max(v as f64)));
+        assert!(min >= lo && max <= hi, "{name}: [{min}, {max}] not in [{lo}, {hi}]");
         if t.data.len() >= 64 {
             // Uniform over the whole interval, not a constant or a corner of it.
             assert!(max - min > 0.8 * (hi - lo), "{name}: range [{min}, {max}]");
@@ -102,27 +91,16 @@ fn random_first_values_follow_the_spec() {
     let name = "fc2.weight"; // head: gain 0.1, in = 128
     let mut rng = crate::rng::SplitMix64::new(3 ^ crate::rng::fnv1a64(name));
     let u = (((rng.next_u64() >> 40) as f64) + 0.5) * 2f64.powi(-23) - 1.0;
-    assert_eq!(
-        Weights::random(3).get(name).data[0],
-        (u * (0.1 * (3.0f64 / 128.0).sqrt())) as f32
-    );
+    assert_eq!(Weights::random(3).get(name).data[0], (u * (0.1 * (3.0f64 / 128.0).sqrt())) as f32);
 }
 
 #[test]
 fn random_matches_pinned_reference_bits() {
     // Pinned in weights-format/random-weights.md (seed 1), from the Python reference.
     let w = Weights::random(1);
-    let bits = |name: &str, n: usize| -> Vec<u32> {
-        w.get(name).data[..n].iter().map(|v| v.to_bits()).collect()
-    };
-    assert_eq!(
-        bits("sa1.layer0.conv0.weight", 4),
-        [0x3f4163f9, 0x3f78493d, 0x3e1405a4, 0xbe01334c]
-    );
-    assert_eq!(
-        bits("fc1.bn.moving_variance", 3),
-        [0x3f2c9df4, 0x3f31b718, 0x3f9e55c7]
-    );
+    let bits = |name: &str, n: usize| -> Vec<u32> { w.get(name).data[..n].iter().map(|v| v.to_bits()).collect() };
+    assert_eq!(bits("sa1.layer0.conv0.weight", 4), [0x3f4163f9, 0x3f78493d, 0x3e1405a4, 0xbe01334c]);
+    assert_eq!(bits("fc1.bn.moving_variance", 3), [0x3f2c9df4, 0x3f31b718, 0x3f9e55c7]);
 }
 
 #[test]
@@ -133,25 +111,16 @@ fn save_load_round_trip() {
     w.save(&path, &standard_metadata("test")).unwrap();
     let r = Weights::load(&path).unwrap();
     assert_eq!(r.metadata.get("source").map(|s| s.as_str()), Some("test"));
-    assert_eq!(
-        r.metadata.get("format_version").map(|s| s.as_str()),
-        Some(FORMAT_VERSION)
-    );
+    assert_eq!(r.metadata.get("format_version").map(|s| s.as_str()), Some(FORMAT_VERSION));
     let mut meta = standard_metadata("test");
     meta.insert("network".into(), "pointnet".into());
     w.save(&path, &meta).unwrap();
     let e = Weights::load(&path).unwrap_err().to_string();
-    assert!(
-        e.ends_with(r#"metadata network is "pointnet", expected "halflow""#),
-        "{e}"
-    );
+    assert!(e.ends_with(r#"metadata network is "pointnet", expected "halflow""#), "{e}");
     meta.remove("network");
     w.save(&path, &meta).unwrap();
     let e = Weights::load(&path).unwrap_err().to_string();
-    assert!(
-        e.ends_with("metadata has no network (expected \"halflow\")"),
-        "{e}"
-    );
+    assert!(e.ends_with("metadata has no network (expected \"halflow\")"), "{e}");
     for name in w.names() {
         assert_eq!(w.get(name), r.get(name));
     }

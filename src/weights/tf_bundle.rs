@@ -50,10 +50,7 @@ pub struct BundleIndex {
 pub fn is_optimizer_state(name: &str) -> bool {
     name.ends_with("/Adam")
         || name.ends_with("/Adam_1")
-        || matches!(
-            name,
-            "beta1_power" | "beta2_power" | "Variable" | "global_step"
-        )
+        || matches!(name, "beta1_power" | "beta2_power" | "Variable" | "global_step")
 }
 
 /// A protobuf field value by wire type.
@@ -124,15 +121,7 @@ fn decode_shape(buf: &[u8]) -> std::result::Result<Vec<i64>, String> {
 
 /// BundleEntryProto: dtype 1, shape 2, shard_id 3, offset 4, size 5, crc32c 6.
 fn decode_entry(name: String, buf: &[u8]) -> std::result::Result<BundleEntry, String> {
-    let mut e = BundleEntry {
-        name,
-        dtype: 0,
-        shape: vec![],
-        shard_id: 0,
-        offset: 0,
-        size: 0,
-        crc32c: None,
-    };
+    let mut e = BundleEntry { name, dtype: 0, shape: vec![], shard_id: 0, offset: 0, size: 0, crc32c: None };
     for f in fields(buf) {
         match f? {
             (1, Value::Varint(v)) => e.dtype = v as i32,
@@ -141,12 +130,7 @@ fn decode_entry(name: String, buf: &[u8]) -> std::result::Result<BundleEntry, St
             (4, Value::Varint(v)) => e.offset = v,
             (5, Value::Varint(v)) => e.size = v,
             (6, Value::Fixed32(v)) => e.crc32c = Some(v),
-            (7, _) => {
-                return Err(format!(
-                    "{}: sliced (partitioned) variables are not supported",
-                    e.name
-                ))
-            }
+            (7, _) => return Err(format!("{}: sliced (partitioned) variables are not supported", e.name)),
             _ => {}
         }
     }
@@ -157,19 +141,14 @@ fn decode_entry(name: String, buf: &[u8]) -> std::result::Result<BundleEntry, St
 pub fn read_index(path: &Path) -> Result<BundleIndex> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let bad = |msg: String| Error::file(path, msg);
-    let mut index = BundleIndex {
-        num_shards: 1,
-        entries: Vec::new(),
-    };
+    let mut index = BundleIndex { num_shards: 1, entries: Vec::new() };
     for (key, value) in read_table(&bytes).map_err(bad)? {
         if key.is_empty() {
             // BundleHeaderProto: num_shards 1, endianness 2 (0 = little).
             for f in fields(&value) {
                 match f.map_err(bad)? {
                     (1, Value::Varint(n)) => index.num_shards = n as u32,
-                    (2, Value::Varint(1)) => {
-                        return Err(bad("big-endian checkpoints are not supported".into()))
-                    }
+                    (2, Value::Varint(1)) => return Err(bad("big-endian checkpoints are not supported".into())),
                     _ => {}
                 }
             }
@@ -191,44 +170,27 @@ pub fn data_path(prefix: &Path, shard: u32, num_shards: u32) -> PathBuf {
 /// Reads one float tensor's values from its data shard, checking that the
 /// entry's size matches its shape, that the file holds the bytes, and the
 /// crc32c when the index has one. Errors name the data file and the tensor.
-pub fn read_tensor(
-    data_file: &Path,
-    file: &mut std::fs::File,
-    entry: &BundleEntry,
-) -> Result<Vec<f32>> {
+pub fn read_tensor(data_file: &Path, file: &mut std::fs::File, entry: &BundleEntry) -> Result<Vec<f32>> {
     let bad = |msg: String| Error::file(data_file, format!("tensor {}: {msg}", entry.name));
     if entry.dtype != DT_FLOAT {
         return Err(bad(format!("dtype {} is not DT_FLOAT", entry.dtype)));
     }
     let expected = entry.num_elements() * 4;
     if entry.size != expected {
-        return Err(bad(format!(
-            "index says {} bytes, shape {:?} needs {expected}",
-            entry.size, entry.shape
-        )));
+        return Err(bad(format!("index says {} bytes, shape {:?} needs {expected}", entry.size, entry.shape)));
     }
     let len = file.metadata().map_err(|e| Error::io(data_file, e))?.len();
     let end = entry.offset + entry.size;
     if end > len {
-        return Err(bad(format!(
-            "needs bytes {}..{end} but the file has {len} bytes (truncated?)",
-            entry.offset
-        )));
+        return Err(bad(format!("needs bytes {}..{end} but the file has {len} bytes (truncated?)", entry.offset)));
     }
     let mut bytes = vec![0u8; entry.size as usize];
-    file.seek(SeekFrom::Start(entry.offset))
-        .and_then(|_| file.read_exact(&mut bytes))
-        .map_err(|e| Error::io(data_file, e))?;
+    file.seek(SeekFrom::Start(entry.offset)).and_then(|_| file.read_exact(&mut bytes)).map_err(|e| Error::io(data_file, e))?;
     if let Some(stored) = entry.crc32c {
         let actual = mask_crc(crc32c::crc32c(&bytes));
         if actual != stored {
-            return Err(bad(format!(
-                "crc32c mismatch (index {stored:#010x}, data {actual:#010x})"
-            )));
+            return Err(bad(format!("crc32c mismatch (index {stored:#010x}, data {actual:#010x})")));
         }
     }
-    Ok(bytes
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-        .collect())
+    Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect())
 }

@@ -23,7 +23,10 @@ pub fn assert_ok(o: &Output, what: &str) {
 
 /// `shared/fixtures/<rel>` beside the repo (main) or two levels up (worktrees).
 pub fn fixture(rel: &str) -> PathBuf {
-    for base in [concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/"), concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/fixtures/")] {
+    for base in [
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/fixtures/"),
+    ] {
         let p = Path::new(base).join(rel);
         if p.exists() {
             return p;
@@ -58,4 +61,3 @@ pub fn png_size(path: &Path) -> (u32, u32) {
     let info = reader.info();
     (info.width, info.height)
 }
-

@@ -117,7 +117,14 @@ fn check_pooled(groups: usize, k: usize, cin: usize, cout: usize, relu: bool, wi
     // |max(a) - max(b)| <= max |a - b|: the matmul's bound, with the largest scale.
     let tol = 4e-7 * (cin as f32).sqrt() * (1.0 + cin as f32 + 0.5);
     for i in 0..n {
-        assert!((got[i] - want[i]).abs() <= tol, "matmul_maxpool {s:?} k={k}: y[{}][{}] = {} want {}", i / cout, i % cout, got[i], want[i]);
+        assert!(
+            (got[i] - want[i]).abs() <= tol,
+            "matmul_maxpool {s:?} k={k}: y[{}][{}] = {} want {}",
+            i / cout,
+            i % cout,
+            got[i],
+            want[i]
+        );
     }
     assert!(got[n..].iter().all(|v| v.is_nan()), "matmul_maxpool {s:?} wrote past groups x cout");
 }
