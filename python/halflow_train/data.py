@@ -6,6 +6,12 @@ Sources (`--data KIND:DIR`, several allowed):
                     flow/%06d.npy, pair (k, k+1), Velodyne frame; cut like
                     `halflow flow` cuts LiDAR scans (scan_flow::Region::LIDAR:
                     0 < depth < 35 m, ground removed at net y < -1.35 m).
+- `sim-seq:DIR`     the same `halflow simulate` output, as a sequence: pairs
+                    (a, a+g) at random frame gaps g (0, +-1, +-2: the same scan
+                    twice, reversed pairs, longer steps), flow from poses.txt
+                    (points of moving objects, found from flow/a.npy, dropped
+                    from PC1 for g != 1; g = 1 uses flow/a.npy as is). For g = 0
+                    PC2 is the scan with 2 cm noise (resampled by `sample`).
 - `sim-flying:DIR`  `halflow simulate DIR --mode flying`: */pc1.npy, pc2.npy,
                     flow.npy, network frame, depth < 35 m.
 - `ft3d:DIR`        HPLFlowNet-processed FlyingThings3D
@@ -91,18 +97,86 @@ class PairFolders:
         return Pair(f"{self.root.name}/{d.name}", pc1[m], pc2[m], (pc2 - pc1)[m])
 
 
+def read_kitti_poses(path):
+    """(F, 4, 4) float64 from KITTI 12-number rows."""
+    rows = np.loadtxt(path, dtype=np.float64, ndmin=2)
+    if rows.shape[1] != 12:
+        raise ValueError(f"{path}: {rows.shape[1]} numbers per row, expected 12")
+    t = np.tile(np.eye(4), (len(rows), 1, 1))
+    t[:, :3, :] = rows.reshape(-1, 3, 4)
+    return t
+
+
+class SimSequence:
+    """Pairs of a simulated LiDAR sequence at random frame gaps, so the motion
+    between PC1 and PC2 is not the typical forward step of the training
+    streets: the network must match the clouds to know it."""
+    kind = "sim-seq"
+    GAPS = (0, 1, -1, 2, -2)
+    GAP_P = (0.25, 0.35, 0.2, 0.1, 0.1)
+    MOVING = 0.01  # m: a point whose k -> k+1 flow differs more from the ego-motion moves
+
+    def __init__(self, root):
+        self.root = Path(root)
+        self.scans = sorted((self.root / "velodyne").glob("*.bin"))
+        if len(self.scans) < 3:
+            raise ValueError(f"{self.root}: fewer than 3 velodyne/*.bin (not `halflow simulate` street output)")
+        self.poses = read_kitti_poses(self.root / "poses.txt")
+        if len(self.poses) != len(self.scans):
+            raise ValueError(f"{self.root}/poses.txt: {len(self.poses)} poses for {len(self.scans)} scans")
+        # PC1 needs flow/a.npy (to find its moving points): every frame but the last.
+        self.first = [a for a in range(len(self.scans) - 1) if (self.root / "flow" / f"{self.scans[a].stem}.npy").is_file()]
+
+    def __len__(self):
+        return len(self.first)
+
+    def rigid_flow(self, a, b, p):
+        """Velodyne-frame flow of static points p of scan a to scan b."""
+        rel = np.linalg.inv(self.poses[b]) @ self.poses[a]
+        q = p.astype(np.float64) @ rel[:3, :3].T + rel[:3, 3]
+        return (q - p).astype(np.float32)
+
+    def load(self, i, rng=None):
+        """Pair i: (a, a + g) with g drawn from GAPS (rng; default: seeded by i)."""
+        rng = rng if rng is not None else np.random.default_rng(1_000_003 + i)
+        a = self.first[i]
+        choices = [(g, p) for g, p in zip(self.GAPS, self.GAP_P) if 0 <= a + g < len(self.scans)]
+        gaps, p = zip(*choices)
+        g = int(rng.choice(gaps, p=np.asarray(p) / sum(p)))
+        b = a + g
+        v1 = read_velodyne(self.scans[a])
+        f1 = np.load(self.root / "flow" / f"{self.scans[a].stem}.npy")
+        if len(f1) != len(v1):
+            raise ValueError(f"{self.root}/flow/{self.scans[a].stem}.npy: {len(f1)} rows, scan has {len(v1)}")
+        if g == 1:
+            v2, flow = read_velodyne(self.scans[b]), f1
+        else:
+            static = np.linalg.norm(f1 - self.rigid_flow(a, a + 1, v1), axis=1) < self.MOVING
+            v1 = v1[static]
+            flow = self.rigid_flow(a, b, v1)
+            if g == 0:
+                v2 = v1 + rng.normal(0, 0.02, v1.shape).astype(np.float32)
+            else:
+                v2 = read_velodyne(self.scans[b])
+        pc1, pc2, flow = velodyne_to_net(v1), velodyne_to_net(v2), velodyne_to_net(flow)
+        m1, m2 = lidar_region(pc1), lidar_region(pc2)
+        return Pair(f"{self.root.name}/{self.scans[a].stem}+{g}", pc1[m1], pc2[m2], flow[m1])
+
+
 def open_source(spec):
     """`KIND:DIR` -> a dataset with len() and load(i)."""
     kind, sep, path = spec.partition(":")
     if not sep:
-        raise ValueError(f"--data {spec!r}: expected KIND:DIR with KIND sim-street, sim-flying, ft3d or kitti")
+        raise ValueError(f"--data {spec!r}: expected KIND:DIR with KIND sim-street, sim-seq, sim-flying, ft3d or kitti")
     if not Path(path).is_dir():
         raise ValueError(f"{path}: not a directory")
     if kind == "sim-street":
         return SimStreet(path)
+    if kind == "sim-seq":
+        return SimSequence(path)
     if kind in ("sim-flying", "ft3d", "kitti"):
         return PairFolders(path, kind)
-    raise ValueError(f"--data {spec!r}: unknown kind {kind!r} (sim-street, sim-flying, ft3d, kitti)")
+    raise ValueError(f"--data {spec!r}: unknown kind {kind!r} (sim-street, sim-seq, sim-flying, ft3d, kitti)")
 
 
 def rotation_y(angle):
@@ -110,13 +184,16 @@ def rotation_y(angle):
     return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], np.float32)
 
 
-def augment(pair, rng, max_yaw=np.radians(15), ego_yaw=np.radians(2), ego_shift=(0.2, 0.05, 0.4), dropout=0.1):
-    """Random rotation of the whole pair about the up axis, a small extra rigid
-    motion of PC2 (new ego-motion: the flow follows), and point dropout."""
+def augment(pair, rng, max_yaw=np.radians(15), ego_yaw=np.radians(2), ego_shift=(0.2, 0.05, 0.4), dropout=0.1,
+            still_p=0.0):
+    """Random rotation of the whole pair about the up axis, an extra rigid
+    motion of PC2 (new ego-motion: the flow follows; none with probability
+    `still_p`), and point dropout."""
     r = rotation_y(rng.uniform(-max_yaw, max_yaw))
     pc1, pc2, flow = pair.pc1 @ r.T, pair.pc2 @ r.T, pair.flow @ r.T
-    e = rotation_y(rng.uniform(-ego_yaw, ego_yaw))
-    t = (rng.uniform(-1, 1, 3) * np.asarray(ego_shift)).astype(np.float32)
+    still = rng.random() < still_p
+    e = rotation_y(0.0 if still else rng.uniform(-ego_yaw, ego_yaw))
+    t = (np.zeros(3) if still else rng.uniform(-1, 1, 3) * np.asarray(ego_shift)).astype(np.float32)
     pc2 = pc2 @ e.T + t
     flow = (pc1 + flow) @ e.T + t - pc1
     keep1 = rng.random(len(pc1)) >= rng.uniform(0, dropout)
@@ -152,4 +229,5 @@ class Mixture:
 
     def draw(self, rng):
         s = self.sources[rng.choice(len(self.sources), p=self.p)]
-        return s.load(int(rng.integers(len(s))))
+        i = int(rng.integers(len(s)))
+        return s.load(i, rng) if isinstance(s, SimSequence) else s.load(i)

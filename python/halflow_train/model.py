@@ -37,6 +37,15 @@ def init_params(seed, manifest=None):
     return params, state
 
 
+def params_from_weights(path):
+    """(params, state) of a project-format weights file (checked against the manifest)."""
+    from halflow_ref.weights import load_weights
+    w, _ = load_weights(path)
+    params = {k: np.asarray(v, np.float32) for k, v in w.items() if not is_state(k)}
+    state = {k: np.asarray(v, np.float32) for k, v in w.items() if is_state(k)}
+    return params, state
+
+
 def run(params, state, pc1, pc2, preset, train, layer0_neighbours=None):
     """Forward pass on one pair as the engine runs it: both clouds centred by
     PC1's mean. Returns (intermediates, BatchNorm batch statistics)."""

@@ -54,6 +54,12 @@ def parse_args(argv):
     ap.add_argument("--freeze-bn-at", type=int, default=None, help="step at which BatchNorm statistics are re-estimated and frozen (default: min(500, --steps); see above)")
     ap.add_argument("--bn-pairs", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--init-weights", type=Path, default=None,
+                    help="start a new run from these project-format weights (fresh optimiser) instead of Glorot initialisation")
+    ap.add_argument("--ego-yaw", type=float, default=2.0, help="extra PC2 motion: yaw range, +- degrees")
+    ap.add_argument("--still-p", type=float, default=0.0, help="probability of no extra PC2 motion")
+    ap.add_argument("--ego-shift", default="0.2,0.05,0.4",
+                    help="extra PC2 motion: +- range of the shift in net x (left), y (up), z (forward), metres")
     ap.add_argument("--ckpt-every", type=int, default=200)
     ap.add_argument("--log-every", type=int, default=20)
     ap.add_argument("--val-every", type=int, default=1000)
@@ -81,10 +87,11 @@ def make_step(preset, opt, train_bn):
     return step
 
 
-def draw(mix, preset, rng, augment=True):
+def draw(mix, preset, rng, augment=None):
+    """One training pair; `augment`: keyword arguments of data.augment, or None for none."""
     pair = mix.draw(rng)
-    if augment:
-        pair = data.augment(pair, rng)
+    if augment is not None:
+        pair = data.augment(pair, rng, **augment)
     return data.sample(pair, preset.n, rng)
 
 
@@ -105,11 +112,11 @@ def validate(params, state, predict, val_sets, preset):
     return out
 
 
-def estimate_bn(params, state, stats_fn, mix, preset, rng, pairs):
+def estimate_bn(params, state, stats_fn, mix, preset, rng, pairs, augment):
     """Moving statistics = mean over `pairs` training pairs of each pair's batch statistics."""
     acc = None
     for _ in range(pairs):
-        pc1, pc2, _ = draw(mix, preset, rng)
+        pc1, pc2, _ = draw(mix, preset, rng, augment)
         s = jax.tree_util.tree_map(np.asarray, stats_fn(params, state, pc1, pc2))
         acc = s if acc is None else jax.tree_util.tree_map(np.add, acc, s)
     out = dict(state)
@@ -136,13 +143,21 @@ def main(argv=None):
         idx = np.linspace(0, len(src) - 1, min(a.val_pairs, len(src))).astype(int)
         val_sets[spec.split(":", 1)[1].rstrip("/").split("/")[-1]] = [data.sample(src.load(int(i)), preset.n, vr) for i in idx]
 
+    shift = [float(x) for x in a.ego_shift.split(",")]
+    if len(shift) != 3:
+        sys.exit(f"error: --ego-shift {a.ego_shift!r}: expected three comma-separated ranges")
+    aug = {"ego_yaw": np.radians(a.ego_yaw), "ego_shift": tuple(shift), "still_p": a.still_p}
     opt = optax.chain(optax.clip_by_global_norm(a.clip), optax.adam(schedule(a)))
     ckpt_path = a.run_dir / "checkpoint.npz"
     if ckpt_path.exists():
         params, state, opt_state, step, rng, bn_frozen = checkpoint.load(ckpt_path, opt)
         print(f"resuming {ckpt_path} at step {step}", flush=True)
     else:
-        params, state = model.init_params(a.seed)
+        if a.init_weights:
+            params, state = model.params_from_weights(a.init_weights)
+            print(f"new run from {a.init_weights}", flush=True)
+        else:
+            params, state = model.init_params(a.seed)
         params = {k: jnp.asarray(v) for k, v in params.items()}
         state = {k: jnp.asarray(v) for k, v in state.items()}
         opt_state, step, rng, bn_frozen = opt.init(params), 0, np.random.default_rng(a.seed), False
@@ -163,10 +178,10 @@ def main(argv=None):
 
     while step < a.steps and not stop["now"] and (deadline is None or time.time() < deadline):
         if step >= freeze_at and not bn_frozen:
-            state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs)
+            state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs, aug)
             bn_frozen = True
             log.write(json.dumps({"step": step, "event": "batchnorm statistics re-estimated and frozen"}) + "\n")
-        pc1, pc2, flow = draw(mix, preset, rng)
+        pc1, pc2, flow = draw(mix, preset, rng, aug)
         nn0 = tuple(data.layer0_neighbours(pc, preset.n0, preset.k0) for pc in (pc1, pc2))
         if bn_frozen:
             params, opt_state, loss, _, terms, epe, gnorm = frozen_step(params, state, opt_state, pc1, pc2, flow, nn0)
@@ -193,7 +208,7 @@ def main(argv=None):
         print(f"stopped at step {step} of {a.steps}; run the same command to resume", flush=True)
         return 0
     if not bn_frozen:
-        state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs)
+        state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs, aug)
         bn_frozen = True
         save()
     if val_sets:
