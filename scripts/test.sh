@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite from a fresh machine: installs lavapipe (CPU Vulkan)
-# if missing, then runs the Rust tests on it and the Python reference and trainer tests.
+# if missing, then checks formatting and lints, runs the Rust tests on lavapipe
+# and the Python reference and trainer tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -f /usr/share/vulkan/icd.d/lvp_icd.x86_64.json ] && [ "$(id -u)" = 0 ]; then
@@ -8,6 +9,9 @@ if [ ! -f /usr/share/vulkan/icd.d/lvp_icd.x86_64.json ] && [ "$(id -u)" = 0 ]; t
 fi
 # Tests run on lavapipe unless HALFLOW_ADAPTER picks another adapter.
 export HALFLOW_ADAPTER="${HALFLOW_ADAPTER:-llvmpipe}"
+cargo fmt --check
+cargo clippy --release --all-targets -- -D warnings
 cargo test --release
-python3 -m pip install -q -e 'python[test,train]'
+python3 -m pip install -q -e 'python[test,train]' ruff
+ruff check python
 python3 -m pytest -q python/tests

@@ -128,6 +128,7 @@ impl Engine {
     }
 
     /// Network inputs (`xyz`, `centres0`), PC1's sampled rows and the centre.
+    #[allow(clippy::type_complexity)] // one-off tuple, named in the doc line above
     pub fn prepare(
         &self,
         pc1: &[[f32; 3]],

@@ -159,8 +159,8 @@ fn weighted_flow(sources: &[([f32; 3], [f32; 3])], best: &[(f32, usize); 3]) -> 
     for &(d, j) in best.iter().filter(|b| b.0.is_finite()) {
         let w = 1.0 / d.max(1e-10);
         wsum += w;
-        for k in 0..3 {
-            out[k] += w * sources[j].1[k];
+        for (o, s) in out.iter_mut().zip(sources[j].1) {
+            *o += w * s;
         }
     }
     out.map(|v| v / wsum)

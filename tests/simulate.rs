@@ -202,8 +202,8 @@ fn trajectory_starts_still_turns_sharply_and_traffic_keeps_clear() {
     let max_roll = p.iter().map(|t| t.matrix3.y_axis.z.abs().asin()).fold(0.0, f64::max);
     assert!(max_roll < 1f64.to_radians(), "roll {max_roll}");
     for m in street.movers.iter().filter(|m| m.kind != MoverKind::OncomingCar) {
-        for k in 0..p.len() {
-            let d = (m.poses[k].translation - p[k].translation).length();
+        for (k, (mp, ep)) in m.poses.iter().zip(p.iter()).enumerate() {
+            let d = (mp.translation - ep.translation).length();
             assert!(d > 10.0, "{:?} {} within {d} m of ego at frame {k}", m.kind, m.id);
         }
     }

@@ -184,8 +184,10 @@ def rotation_y(angle):
     return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], np.float32)
 
 
-def augment(pair, rng, max_yaw=np.radians(15), ego_yaw=np.radians(2), ego_shift=(0.2, 0.05, 0.4), dropout=0.1,
-            still_p=0.0):
+MAX_YAW, EGO_YAW = np.radians(15), np.radians(2)
+
+
+def augment(pair, rng, max_yaw=MAX_YAW, ego_yaw=EGO_YAW, ego_shift=(0.2, 0.05, 0.4), dropout=0.1, still_p=0.0):
     """Random rotation of the whole pair about the up axis, an extra rigid
     motion of PC2 (new ego-motion: the flow follows; none with probability
     `still_p`), and point dropout."""

@@ -2,7 +2,6 @@
 features, index searches without gradient, BatchNorm with batch statistics
 while training (the statistics are collected so moving averages can be
 updated and re-estimated before export)."""
-import jax
 import jax.numpy as jnp
 from jax import lax
 

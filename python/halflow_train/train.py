@@ -51,7 +51,8 @@ def parse_args(argv):
     ap.add_argument("--min-lr", type=float, default=1e-5)
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
     ap.add_argument("--bn-momentum", type=float, default=0.99)
-    ap.add_argument("--freeze-bn-at", type=int, default=None, help="step at which BatchNorm statistics are re-estimated and frozen (default: min(500, --steps); see above)")
+    ap.add_argument("--freeze-bn-at", type=int, default=None,
+                    help="step at which BatchNorm statistics are re-estimated and frozen (default: min(500, --steps); see above)")
     ap.add_argument("--bn-pairs", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--init-weights", type=Path, default=None,
@@ -64,7 +65,8 @@ def parse_args(argv):
     ap.add_argument("--log-every", type=int, default=20)
     ap.add_argument("--val-every", type=int, default=1000)
     ap.add_argument("--time-budget", type=float, default=None, help="minutes; checkpoint and stop when spent (resume later)")
-    ap.add_argument("--export", type=Path, default=None, help="weights file to write at the end (default RUN_DIR/halflow.safetensors)")
+    ap.add_argument("--export", type=Path, default=None,
+                    help="weights file to write at the end (default RUN_DIR/halflow.safetensors)")
     ap.add_argument("--note", default="", help="free text stored in the exported weights' metadata")
     return ap.parse_args(argv)
 

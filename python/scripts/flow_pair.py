@@ -39,7 +39,8 @@ def main():
         out = h.forward(s1, s2, w, a.preset)
         times.append(time.perf_counter() - t)
     print(f"python reference: {len(p1)}/{len(p2)} points, per pair median {np.median(times):.3f} s "
-          f"(min {min(times):.3f}, max {max(times):.3f}, {len(times)} runs); |flow_l0| mean {np.linalg.norm(out['flow_l0'], axis=1).mean():.4f} m")
+          f"(min {min(times):.3f}, max {max(times):.3f}, {len(times)} runs); "
+          f"|flow_l0| mean {np.linalg.norm(out['flow_l0'], axis=1).mean():.4f} m")
 
 
 if __name__ == "__main__":

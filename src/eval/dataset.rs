@@ -218,7 +218,6 @@ fn load_npz(name: &str, path: &Path) -> Result<PairData> {
                 Err(npy) => npy
                     .try_data::<f64>()
                     .map_err(|_| Error::file(path, "valid_mask1 is not bool or float"))?
-                    .into_iter()
                     .map(|x| x.map(|x| x != 0.0))
                     .collect(),
             }

@@ -45,7 +45,7 @@ impl Camera {
     /// Pixel coordinates, or None for points not in front of the camera (z ≤ 0).
     pub fn project(&self, p: [f64; 3]) -> Option<[f64; 2]> {
         let z = p[2];
-        if !(z > 0.0) {
+        if z.is_nan() || z <= 0.0 {
             return None;
         }
         Some([(p[0] * self.f + self.cx * z) / z, (-p[1] * self.f + self.cy * z) / z])

@@ -130,7 +130,7 @@ impl Gpu {
         let mut limits = wgpu::Limits::downlevel_defaults();
         limits.max_storage_buffers_per_shader_stage = REQUIRED_STORAGE_BUFFERS.max(limits.max_storage_buffers_per_shader_stage);
         limits.max_storage_buffer_binding_size = alimits.max_storage_buffer_binding_size.min(1 << 30);
-        if (limits.max_storage_buffer_binding_size as u64) < REQUIRED_STORAGE_BINDING {
+        if limits.max_storage_buffer_binding_size < REQUIRED_STORAGE_BINDING {
             return Err(Error::Gpu(format!(
                 "adapter {} allows {} MiB per storage binding, the kernels need {} MiB",
                 info.name,
@@ -285,7 +285,7 @@ impl Gpu {
             return Ok(());
         }
         let mut guard = self.staging.lock().unwrap();
-        if guard.as_ref().map_or(true, |b| b.size() < total) {
+        if guard.as_ref().is_none_or(|b| b.size() < total) {
             *guard = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),
                 size: total.next_power_of_two(),

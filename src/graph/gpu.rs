@@ -156,17 +156,17 @@ impl GpuGraph {
                 k(kernels::interp3::interp3(gpu, shape, b(*idx), b(*dist2), b(*feats), b(*out))?)
             }
             Op::Gather { src, idx, center, out, shape } => {
-                k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(|c| b(c)), b(*out))?)
+                k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(&b), b(*out))?)
             }
             Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
                 let shape =
                     kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
-                k(kernels::matmul::matmul(gpu, shape, b(*x), b(*w), bias.map(|t| b(t)), b(*out))?)
+                k(kernels::matmul::matmul(gpu, shape, b(*x), b(*w), bias.map(&b), b(*out))?)
             }
             Op::MatmulMaxPool { x, w, bias, out, rows, k: kk, cin, cout, relu } => {
                 let shape =
                     kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
-                k(kernels::matmul::matmul_maxpool(gpu, shape, *kk as u32, b(*x), b(*w), bias.map(|t| b(t)), b(*out))?)
+                k(kernels::matmul::matmul_maxpool(gpu, shape, *kk as u32, b(*x), b(*w), bias.map(&b), b(*out))?)
             }
             Op::PairLinear { a, p, idx, norm, out, shape } => {
                 let norm = norm.map(|(q, s, w)| (b(q), b(s), b(w)));

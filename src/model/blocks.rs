@@ -30,6 +30,8 @@ fn stack(parts: &[Vec<f32>]) -> Vec<f32> {
     parts.concat()
 }
 
+// Positional shapes until the IR carries them (issue 14: shaped tensors).
+#[allow(clippy::too_many_arguments)]
 impl<'w> Net<'w> {
     pub fn new(w: &'w dyn ConvSource, debug: bool) -> Self {
         Net { g: Graph::default(), w, last_fps: None, debug }

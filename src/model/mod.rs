@@ -31,7 +31,7 @@ impl Preset {
 
     /// Another input size with ft3d's neighbourhoods; n0 = n / 4 must be at least 1024.
     pub fn custom(n: usize) -> Result<Preset> {
-        if n % 4 != 0 || n / 4 < 1024 {
+        if !n.is_multiple_of(4) || n / 4 < 1024 {
             return Err(crate::Error::invalid(format!("preset: N = {n} must be a multiple of 4 with N/4 >= 1024")));
         }
         Ok(Preset { n, n0: n / 4, ..Preset::FT3D })

@@ -52,7 +52,7 @@ pub fn kabsch(src: &[[f32; 3]], dst: &[[f32; 3]], weights: Option<&[f64]>) -> Re
     }
     let weight = |i: usize| weights.map_or(1.0, |w| w[i]);
     let total: f64 = (0..src.len()).map(weight).sum();
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return Err(Error::invalid("kabsch: no points with positive weight"));
     }
     let mut cs = Vector3::zeros();
@@ -76,7 +76,7 @@ pub fn kabsch(src: &[[f32; 3]], dst: &[[f32; 3]], weights: Option<&[f64]>) -> Re
     let (u, v_t) = (svd.u.unwrap(), svd.v_t.unwrap());
     let sv = svd.singular_values;
     // Rank < 2 (all points on a line or coincident) leaves a rotation about that line free.
-    if !(sv[1] > 1e-12 * spread.max(f64::MIN_POSITIVE)) {
+    if sv[1].is_nan() || sv[1] <= 1e-12 * spread.max(f64::MIN_POSITIVE) {
         return Err(Error::invalid("kabsch: points are degenerate (coincident or collinear)"));
     }
     let v = v_t.transpose();

@@ -97,7 +97,7 @@ pub fn kitti_metric(gt: &[Rigid], est: &[Rigid], lengths: &[f64], step: usize) -
             est.len()
         )));
     }
-    if step == 0 || lengths.iter().any(|l| !(*l > 0.0)) {
+    if step == 0 || lengths.iter().any(|l| l.is_nan() || *l <= 0.0) {
         return Err(Error::invalid("odometry metric: step and lengths must be positive"));
     }
     let dist = trajectory_distances(gt);

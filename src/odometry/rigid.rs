@@ -135,7 +135,7 @@ impl Rigid {
         Rigid::new(rot, [t[0], t[1], t[2]])
     }
 
-    fn to_na(&self) -> Matrix4<f64> {
+    fn to_na(self) -> Matrix4<f64> {
         let m = self.to_matrix();
         Matrix4::from_fn(|i, j| m[i][j])
     }

@@ -108,7 +108,9 @@ pub fn flying_pair(cfg: &FlyingConfig, index: usize) -> FlyingPair {
     let cam2_inv = cam2.inverse();
     let jitter_seed = rng.next_u64();
     let focal = cfg.width as f64 / 2.0 / tan_half;
-    let rows: Vec<Vec<([f32; 3], [f32; 3], u32)>> = (0..cfg.height)
+    // Per image row: (PC1 point, its flow, object id) of every pixel hit.
+    type Hit = ([f32; 3], [f32; 3], u32);
+    let rows: Vec<Vec<Hit>> = (0..cfg.height)
         .into_par_iter()
         .map(|j| {
             let mut jr = keyed(jitter_seed, STREAM_FLYING, j as u64, 1, 0);

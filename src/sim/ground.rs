@@ -249,7 +249,7 @@ impl Ground {
         let smp = &self.samples[idx as usize];
         let rel = DVec2::new(x, y) - smp.pos;
         let along = rel.dot(smp.tangent);
-        let offset = rel.perp_dot(smp.tangent) * -1.0;
+        let offset = -rel.perp_dot(smp.tangent);
         Some(RoadCoords { s: smp.s + along, offset, main: smp.main })
     }
 

@@ -44,9 +44,9 @@ impl Image {
             return;
         }
         let i = (y as usize * self.width as usize + x as usize) * 3;
-        for k in 0..3 {
-            let old = self.data[i + k] as f32;
-            self.data[i + k] = (old + (color[k] as f32 - old) * alpha).round() as u8;
+        for (px, c) in self.data[i..i + 3].iter_mut().zip(color) {
+            let old = *px as f32;
+            *px = (old + (c as f32 - old) * alpha).round() as u8;
         }
     }
 
@@ -144,7 +144,7 @@ impl Mapping {
     pub(crate) fn px_per_m(&self) -> f64 {
         self.size as f64 / (2.0 * self.extent.half_side)
     }
-    pub(crate) fn to_px(&self, v: [f64; 2]) -> [f64; 2] {
+    pub(crate) fn to_px(self, v: [f64; 2]) -> [f64; 2] {
         let s = self.px_per_m();
         let (c, h) = (self.extent.center, self.extent.half_side);
         [(v[0] - (c[0] - h)) * s, ((c[1] + h) - v[1]) * s]

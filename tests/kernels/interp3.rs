@@ -41,8 +41,8 @@ fn interp3_edge_cases() {
     let s = Interp3Shape { batch: 2, nq: 5, ns: 7, c: 4 };
     let idx = random_idx(94, 30, 7);
     let feats = random_f32(95, 2 * 7 * 4, -1.0, 1.0);
-    check(s, &idx, &vec![2.0; 30], &feats);
-    check(s, &idx, &vec![0.0; 30], &feats);
+    check(s, &idx, &[2.0; 30], &feats);
+    check(s, &idx, &[0.0; 30], &feats);
     check(s, &idx, &random_f32(96, 30, 0.0, 1e-6), &feats);
     check(Interp3Shape { batch: 1, nq: 3, ns: 1, c: 1 }, &[0; 9], &[0.5, 1.0, 2.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0], &[4.0]);
 }
