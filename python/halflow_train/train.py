@@ -23,6 +23,7 @@ import json
 import signal
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import jax
@@ -45,6 +46,10 @@ def parse_args(argv):
     ap.add_argument("--val-pairs", type=int, default=16, help="pairs per validation source")
     ap.add_argument("--preset", default="ft3d", help="ft3d, kitti or N (points per cloud)")
     ap.add_argument("--steps", type=int, default=10000)
+    ap.add_argument("--batch", type=int, default=1, help="pairs per step (vmapped; for a GPU)")
+    ap.add_argument("--loader-threads", type=int, default=0, help="threads loading the pairs of a batch (0: none)")
+    ap.add_argument("--knn-in-graph", action="store_true",
+                    help="layer-0 neighbours searched by the network (top-k; fast on a GPU) instead of a k-d tree on the CPU")
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--decay-steps", type=int, default=2500, help="lr *= decay-rate every this many steps (smoothly)")
     ap.add_argument("--decay-rate", type=float, default=0.5)
@@ -77,12 +82,22 @@ def schedule(a):
     return lr
 
 
-def make_step(preset, opt, train_bn):
+def make_step(preset, opt, train_bn, batch=1):
+    """One Adam step on one pair, or (batch > 1) on the mean loss of `batch` pairs
+    stacked on a leading axis (vmapped; BatchNorm batch statistics are then
+    averaged over the pairs)."""
     loss_fn = model.make_loss(preset, train_bn)
+    if batch > 1:
+        per_pair = jax.vmap(loss_fn, in_axes=(None, None, 0, 0, 0, 0))
+
+        def loss_fn(params, state, pc1, pc2, flow, nn0):  # noqa: F811 (the batched loss)
+            loss, (stats, terms, epe) = per_pair(params, state, pc1, pc2, flow, nn0)
+            mean = lambda t: jax.tree_util.tree_map(lambda a: a.mean(0), t)
+            return loss.mean(), (mean(stats), terms.mean(0), epe.mean())
 
     @jax.jit
     def step(params, state, opt_state, pc1, pc2, flow, nn0=None):
-        """One Adam step on one pair; nn0: optional (PC1, PC2) layer-0 neighbour lists."""
+        """nn0: optional (PC1, PC2) layer-0 neighbour lists."""
         (loss, (stats, terms, epe)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, state, pc1, pc2, flow, nn0)
         updates, opt_state = opt.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state, loss, stats, terms, epe, optax.tree.norm(grads)
@@ -95,6 +110,25 @@ def draw(mix, preset, rng, augment=None):
     if augment is not None:
         pair = data.augment(pair, rng, **augment)
     return data.sample(pair, preset.n, rng)
+
+
+def draw_batch(mix, preset, rng, augment, batch, knn=True, pool=None):
+    """(pc1, pc2, flow, (nn0 of PC1, nn0 of PC2)) of one pair, or stacked on a
+    leading axis of `batch` pairs. `knn=False`: nn0 is None (the network searches
+    layer 0 itself: fast on a GPU). With a thread pool, `batch > 1` pairs load in
+    parallel, each from its own generator seeded from `rng` (reproducible)."""
+    def one(r):
+        pc1, pc2, flow = draw(mix, preset, r, augment)
+        nn = tuple(data.layer0_neighbours(pc, preset.n0, preset.k0) for pc in (pc1, pc2)) if knn else None
+        return pc1, pc2, flow, nn
+
+    if batch == 1:
+        return one(rng)
+    rngs = [np.random.default_rng(s) for s in rng.integers(0, 2**63, batch)]
+    pairs = list(pool.map(one, rngs)) if pool else [one(r) for r in rngs]
+    pc1, pc2, flow, nn = zip(*pairs)
+    nn0 = (np.stack([n[0] for n in nn]), np.stack([n[1] for n in nn])) if knn else None
+    return np.stack(pc1), np.stack(pc2), np.stack(flow), nn0
 
 
 def validate(params, state, predict, val_sets, preset):
@@ -143,7 +177,8 @@ def main(argv=None):
         src = data.open_source(spec)
         vr = np.random.default_rng(0)
         idx = np.linspace(0, len(src) - 1, min(a.val_pairs, len(src))).astype(int)
-        val_sets[spec.split(":", 1)[1].rstrip("/").split("/")[-1]] = [data.sample(src.load(int(i)), preset.n, vr) for i in idx]
+        kind, _, path = spec.partition(":")
+        val_sets[f"{kind}:{path.rstrip('/').split('/')[-1]}"] = [data.sample(src.load(int(i)), preset.n, vr) for i in idx]
 
     shift = [float(x) for x in a.ego_shift.split(",")]
     if len(shift) != 3:
@@ -165,13 +200,14 @@ def main(argv=None):
         opt_state, step, rng, bn_frozen = opt.init(params), 0, np.random.default_rng(a.seed), False
         (a.run_dir / "config.json").write_text(json.dumps({k: str(v) for k, v in vars(a).items()}, indent=1))
 
-    train_step = make_step(preset, opt, train_bn=True)
-    frozen_step = make_step(preset, opt, train_bn=False)
+    train_step = make_step(preset, opt, train_bn=True, batch=a.batch)
+    frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch)
     predict, stats_fn = model.make_predict(preset), model.make_stats_fn(preset)
     log = open(a.run_dir / "log.jsonl", "a")
     stop = {"now": False}
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.__setitem__("now", True))
+    pool = ThreadPoolExecutor(a.loader_threads) if a.loader_threads > 0 else None
     t_start, deadline = time.time(), (time.time() + 60 * a.time_budget) if a.time_budget else None
     run_loss = None
 
@@ -183,8 +219,7 @@ def main(argv=None):
             state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs, aug)
             bn_frozen = True
             log.write(json.dumps({"step": step, "event": "batchnorm statistics re-estimated and frozen"}) + "\n")
-        pc1, pc2, flow = draw(mix, preset, rng, aug)
-        nn0 = tuple(data.layer0_neighbours(pc, preset.n0, preset.k0) for pc in (pc1, pc2))
+        pc1, pc2, flow, nn0 = draw_batch(mix, preset, rng, aug, a.batch, not a.knn_in_graph, pool)
         if bn_frozen:
             params, opt_state, loss, _, terms, epe, gnorm = frozen_step(params, state, opt_state, pc1, pc2, flow, nn0)
         else:

@@ -138,3 +138,76 @@ def test_precomputed_layer0_neighbours_give_the_same_network():
     with_nn = run(params, state, pc1, pc2, nn0)
     without = jax.jit(lambda p, s, a, b: model.run(p, s, a, b, PRESET, False)[0]["flow_l0"])(params, state, pc1, pc2)
     np.testing.assert_allclose(np.asarray(with_nn), np.asarray(without), atol=1e-5)
+
+
+def test_batched_step_is_the_mean_of_single_pair_steps():
+    """--batch B: one step on B stacked pairs has the mean loss of the B pairs
+    and the mean of their gradients (checked through the Adam-free SGD update)."""
+    from halflow_train.train import make_step
+    params, state = model.init_params(0)
+    params = {k: jnp.asarray(v) for k, v in params.items()}
+    state = {k: jnp.asarray(v) for k, v in state.items()}
+    pairs = []
+    for s in (5, 6):
+        pc1 = cloud(s)
+        flow = np.tile(np.array([[0.1 * s, 0.0, 0.5]], np.float32), (PRESET.n, 1))
+        nn0 = tuple(data.layer0_neighbours(pc, PRESET.n0, PRESET.k0) for pc in (pc1, pc1 + flow))
+        pairs.append((pc1, pc1 + flow, flow, nn0))
+    opt = optax.sgd(1.0)
+    single = make_step(PRESET, opt, train_bn=False)
+    batched = make_step(PRESET, opt, train_bn=False, batch=2)
+    outs = [single(params, state, opt.init(params), *p) for p in pairs]
+    stacked = [np.stack([p[i] for p in pairs]) for i in range(3)]
+    nn = (np.stack([p[3][0] for p in pairs]), np.stack([p[3][1] for p in pairs]))
+    got = batched(params, state, opt.init(params), *stacked, nn)
+    np.testing.assert_allclose(float(got[2]), np.mean([float(o[2]) for o in outs]), rtol=1e-5)
+    name = "fc2.weight" if "fc2.weight" in params else sorted(params)[0]
+    want = np.mean([np.asarray(o[0][name]) for o in outs], axis=0)
+    np.testing.assert_allclose(np.asarray(got[0][name]), want, rtol=1e-4, atol=1e-6)
+
+
+def test_sim_sequence_pairs_follow_the_poses(tmp_path):
+    """sim-seq: for every gap, PC1 + flow lands where the poses put PC1's static
+    points; moving points are dropped off the g = 1 path; g = 0 is the same scan."""
+    rng = np.random.default_rng(1)
+    world = rng.uniform([-30, -30, -1], [30, 30, 3], (3000, 3))
+    frames = 5
+    poses = []
+    for k in range(frames):
+        yaw = 0.02 * k
+        t = np.eye(4)
+        t[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+        t[:3, 3] = [1.1 * k, 0.1 * k, 0.0]
+        poses.append(t)
+    (tmp_path / "velodyne").mkdir()
+    (tmp_path / "flow").mkdir()
+    np.savetxt(tmp_path / "poses.txt", np.array([p[:3].reshape(-1) for p in poses]))
+    for k in range(frames):
+        local = (world - poses[k][:3, 3]) @ poses[k][:3, :3]
+        scan = np.concatenate([local, np.zeros((len(local), 1))], 1).astype(np.float32)
+        scan.tofile(tmp_path / "velodyne" / f"{k:06d}.bin")
+        if k + 1 < frames:
+            nxt = (world - poses[k + 1][:3, 3]) @ poses[k + 1][:3, :3]
+            flow = (nxt - local).astype(np.float32)
+            flow[:100] += [0.5, 0, 0]  # 100 moving points
+            np.save(tmp_path / "flow" / f"{k:06d}.npy", flow)
+    src = data.SimSequence(tmp_path)
+    assert len(src) == frames - 1
+    seen = set()
+    for i in range(len(src)):
+        for _ in range(40):
+            pair = src.load(i, rng)
+            a, g = pair.name.split("/")[-1].split("+")
+            a, g = int(a), int(g)
+            seen.add(g)
+            v1 = pair.pc1[:, [2, 0, 1]]  # net -> Velodyne
+            moved = (v1 + pair.flow[:, [2, 0, 1]]) @ poses[a + g][:3, :3].T + poses[a + g][:3, 3]
+            here = v1 @ poses[a][:3, :3].T + poses[a][:3, 3]
+            err = np.linalg.norm(moved - here, axis=1)
+            if g == 1:
+                assert np.sum(err > 0.4) > 0  # the moving points kept, with their own flow
+            else:
+                assert err.max() < 1e-3, (g, err.max())
+            if g == 0:
+                assert np.abs(pair.flow).max() < 1e-6
+    assert seen == {0, 1, -1, 2, -2}
