@@ -9,14 +9,17 @@ struct Params {
     _pad: u32,
 }
 
+// Invocations per workgroup: set by the launcher (src/kernels), the one place it is defined.
+override WG: u32;
+
 @group(0) @binding(0) var<storage, read> logits: array<f32>;
 @group(0) @binding(1) var<storage, read> values: array<f32>;
 @group(0) @binding(2) var<storage, read_write> out: array<f32>;
 @group(0) @binding(3) var<uniform> p: Params;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let e = gid.x + gid.y * nwg.x * 64u;
+    let e = gid.x + gid.y * nwg.x * WG;
     if (e >= p.g * p.c) {
         return;
     }

@@ -8,18 +8,21 @@ struct Params {
     offset: u32,
 }
 
+// Invocations per workgroup: set by the launcher (src/kernels), the one place it is defined.
+override WG: u32;
+
 @group(0) @binding(0) var<storage, read> a: array<f32>;
 @group(0) @binding(1) var<storage, read> b: array<f32>;
-@group(0) @binding(2) var<storage, read_write> sum: array<f32>;
+@group(0) @binding(2) var<storage, read_write> out: array<f32>;
 @group(0) @binding(3) var<uniform> p: Params;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG)
 fn add(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let e = gid.x + gid.y * nwg.x * 256u;
+    let e = gid.x + gid.y * nwg.x * WG;
     if (e >= p.n) {
         return;
     }
-    sum[e] = a[e] + b[e];
+    out[e] = a[e] + b[e];
 }
 
 // copy_channels binds its own pair of buffers (entry points get separate layouts).
@@ -27,9 +30,9 @@ fn add(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<uniform> q: Params;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG)
 fn copy_channels(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let e = gid.x + gid.y * nwg.x * 256u;
+    let e = gid.x + gid.y * nwg.x * WG;
     if (e >= q.n) {
         return;
     }

@@ -27,8 +27,8 @@ const NONE: u32 = 0xffffffffu;
 
 @group(0) @binding(0) var<storage, read> query: array<f32>;
 @group(0) @binding(1) var<storage, read> source: array<f32>;
-@group(0) @binding(2) var<storage, read_write> out_idx: array<u32>;
-@group(0) @binding(3) var<storage, read_write> out_d2: array<f32>;
+@group(0) @binding(2) var<storage, read_write> idx: array<u32>;
+@group(0) @binding(3) var<storage, read_write> dist2: array<f32>;
 @group(0) @binding(4) var<uniform> p: Params;
 
 var<private> ld: array<f32, 64>;
@@ -217,8 +217,8 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
     if (S == 1u) {
         if (valid) {
             for (var r = 0u; r < K; r++) {
-                out_idx[row + r] = li[r];
-                out_d2[row + r] = ld[r];
+                idx[row + r] = li[r];
+                dist2[row + r] = ld[r];
             }
         }
         return;
@@ -245,7 +245,7 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
         if (rank >= K) {
             break; // later entries of this list rank even lower
         }
-        out_idx[row + rank] = i;
-        out_d2[row + rank] = d;
+        idx[row + rank] = i;
+        dist2[row + rank] = d;
     }
 }

@@ -33,7 +33,7 @@ override RELU: bool = false;
 @group(0) @binding(3) var<storage, read_write> y: array<f32>;
 @group(0) @binding(4) var<uniform> p: Params;
 
-const WG: u32 = 64u;
+override WG: u32;
 
 fn bias4(c4: u32) -> vec4<f32> {
     if (p.has_bias == 0u) {
@@ -101,7 +101,7 @@ fn store4(r: u32, c4: u32, v: vec4<f32>) {
     if (o + 3u < p.cout) { y[base + 3u] = v.w; }
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let e = gid.x + gid.y * nwg.x * WG;
     let cb = e % p.col_blocks;
@@ -128,7 +128,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn matmul_maxpool(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let e = gid.x + gid.y * nwg.x * WG;
     let cb = e % p.col_blocks;

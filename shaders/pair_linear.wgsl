@@ -14,6 +14,9 @@ struct Params {
     _pad: u32,
 }
 
+// Invocations per workgroup: set by the launcher (src/kernels), the one place it is defined.
+override WG: u32;
+
 override RELU: bool = false;
 
 @group(0) @binding(0) var<storage, read> a: array<f32>;
@@ -25,9 +28,9 @@ override RELU: bool = false;
 @group(0) @binding(6) var<storage, read_write> out: array<f32>;
 @group(0) @binding(7) var<uniform> p: Params;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let e = gid.x + gid.y * nwg.x * 64u;
+    let e = gid.x + gid.y * nwg.x * WG;
     let pairs = p.batch * p.nq * p.k;
     let cg = e % p.groups;
     let pair = e / p.groups;      // (b * nq + q) * k + j

@@ -99,7 +99,7 @@ fn rows3(v: &[f32]) -> Vec<[f32; 3]> {
 impl Engine {
     /// Picks the adapter, builds the graph for `opts.preset` and uploads the weights.
     pub fn new(weights: &dyn ConvSource, opts: &EngineOptions) -> Result<Engine> {
-        let gpu = Gpu::new(&GpuOptions { adapter: opts.adapter.clone(), timeout: opts.timeout })?;
+        let gpu = Gpu::new(&GpuOptions { adapter: opts.adapter.clone(), timeout: opts.timeout, ..Default::default() })?;
         Self::with_gpu(gpu, weights, opts.preset)
     }
 

@@ -227,3 +227,17 @@ fn write_st(path: &std::path::Path, tensors: &[&(String, Vec<usize>, Vec<f32>)])
     ]);
     safetensors::serialize_to_file(views, Some(meta), path).unwrap();
 }
+
+#[test]
+fn a_dropped_graph_gives_its_buffers_back_to_the_pool() {
+    let _s = serial();
+    use halflow::graph::gpu::GpuGraph;
+    let g = gpu();
+    let build = || halflow::model::build(Preset::FT3D, synthetic_weights()).unwrap();
+    let first = GpuGraph::new(&g, build()).unwrap();
+    let allocs = g.pool.stats().allocations;
+    assert!(allocs > 0, "the graph's slots come from the pool");
+    drop(first);
+    let _second = GpuGraph::new(&g, build()).unwrap();
+    assert_eq!(g.pool.stats().allocations, allocs, "the second graph allocated instead of reusing the first's slots");
+}

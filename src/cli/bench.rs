@@ -1,7 +1,9 @@
 //! `halflow bench`: per-stage and per-pair time of the network, and device memory.
 
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use halflow::graph::profile;
 use halflow::{FlowOptions, Result, Sampling};
 
 use super::common::EngineArgs;
@@ -13,8 +15,9 @@ Examples:
   halflow bench --preset kitti --iters 5
   HALFLOW_ADAPTER=nvidia halflow bench --preset ft3d --iters 50
 
-Input: the shipped KITTI pair (data/kitti-00, frames 0 and 1, in the paper's
-region) when found, else a seeded synthetic pair. Per-pair time is end to end
+Input: frames 0 and 1 (000000.bin, 000001.bin, in the paper's region) of
+--data, else of data/kitti-00 under the current folder or beside the
+executable when found there, else a seeded synthetic pair. Per-pair time is end to end
 (sampling, upload, all kernels, readback) after one warm-up run; stages are
 timed by submitting each kernel on its own (wall time, so they add submit
 overhead and sum to more than the pair time) unless the adapter has
@@ -28,16 +31,38 @@ pub struct Args {
     /// Skip the per-stage table.
     #[arg(long)]
     no_stages: bool,
+    /// Folder with the KITTI scans 000000.bin and 000001.bin to time (an error if they cannot be read).
+    #[arg(long)]
+    data: Option<PathBuf>,
 }
 
-fn input_pair() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, &'static str) {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/data/kitti-00");
-    let read = |f: &str| -> Option<Vec<[f32; 3]>> {
-        let points = halflow::scan_flow::read_velodyne_scan(std::path::Path::new(&format!("{dir}/{f}"))).ok()?;
-        Some(points.into_iter().filter(|p| halflow::scan_flow::Region::LIDAR.keeps(*p)).collect())
+/// The shipped pair's folder, looked up at run time: `data/kitti-00` under
+/// the current folder, or under the executable's folder or its ancestors
+/// (`target/release/halflow` in a checkout).
+fn shipped_data() -> Option<PathBuf> {
+    let rel = Path::new("data").join("kitti-00");
+    let exe = std::env::current_exe().ok();
+    let roots = std::iter::once(PathBuf::from(".")).chain(exe.iter().flat_map(|e| e.ancestors().skip(1).map(Path::to_path_buf)));
+    roots.map(|r| r.join(&rel)).find(|d| d.join("000000.bin").is_file() && d.join("000001.bin").is_file())
+}
+
+type Cloud = Vec<[f32; 3]>;
+
+fn read_pair(dir: &Path) -> Result<(Cloud, Cloud)> {
+    let read = |f: &str| -> Result<Cloud> {
+        let points = halflow::scan_flow::read_velodyne_scan(&dir.join(f))?;
+        Ok(points.into_iter().filter(|p| halflow::scan_flow::Region::LIDAR.keeps(*p)).collect())
     };
-    if let (Some(a), Some(b)) = (read("000000.bin"), read("000001.bin")) {
-        return (a, b, "KITTI 00 frames 0-1");
+    Ok((read("000000.bin")?, read("000001.bin")?))
+}
+
+fn input_pair(data: Option<&Path>) -> Result<(Cloud, Cloud, String)> {
+    if let Some(dir) = data {
+        let (a, b) = read_pair(dir)?;
+        return Ok((a, b, format!("{} frames 0-1", dir.display())));
+    }
+    if let Some((a, b)) = shipped_data().and_then(|d| read_pair(&d).ok()) {
+        return Ok((a, b, "KITTI 00 frames 0-1".to_string()));
     }
     let mut rng = halflow::rng::SplitMix64::new(5);
     let mut cloud = || -> Vec<[f32; 3]> {
@@ -47,7 +72,7 @@ fn input_pair() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, &'static str) {
     };
     let a = cloud();
     let b = a.iter().map(|p| [p[0], p[1], p[2] - 0.9]).collect();
-    (a, b, "synthetic")
+    Ok((a, b, "synthetic".to_string()))
 }
 
 fn print_table(title: &str, rows: &[(String, Duration)]) {
@@ -69,7 +94,7 @@ pub fn run(a: Args) -> Result<()> {
     let t = Instant::now();
     let engine = a.engine.engine()?;
     let setup = t.elapsed();
-    let (pc1, pc2, what) = input_pair();
+    let (pc1, pc2, what) = input_pair(a.data.as_deref())?;
     let opts = FlowOptions { sampling: Sampling::Random { seed: 0 }, all_levels: false };
     let t = Instant::now();
     engine.flow(&pc1, &pc2, &opts)?;
@@ -110,12 +135,12 @@ pub fn run(a: Args) -> Result<()> {
     if !a.no_stages {
         let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, opts.sampling)?;
         let inputs = [("xyz", &xyz[..]), ("centres0", &centres0[..])];
-        let (stages, how) = match exec.profile_timestamps(engine.gpu(), &inputs)? {
+        let (stages, how) = match profile::by_stage_timestamps(exec, engine.gpu(), &inputs)? {
             Some(s) => (s, "timestamp queries, one submission"),
-            None => (exec.profile(engine.gpu(), &inputs)?, "wall time, kernels submitted one by one"),
+            None => (profile::by_stage(exec, engine.gpu(), &inputs)?, "wall time, kernels submitted one by one"),
         };
         print_table(&format!("stage ({how})"), &stages);
-        let by_kind = exec.profile_by_kernel(engine.gpu(), &inputs)?;
+        let by_kind = profile::by_kernel(exec, engine.gpu(), &inputs)?;
         print_table("kernel (wall time, submitted one by one)", &by_kind);
     }
     Ok(())

@@ -9,8 +9,10 @@ use wgpu::util::DeviceExt;
 use super::pool::BufferPool;
 use crate::{Error, Result};
 
-/// Storage buffers the widest kernel binds at once (the cost-volume kernels).
-pub const REQUIRED_STORAGE_BUFFERS: u32 = 10;
+/// WebGPU's default `maxStorageBuffersPerShaderStage`: an adapter that
+/// offers it must be accepted (the kernels need at most
+/// [`crate::kernels::STORAGE_BUFFERS`]).
+pub const WEBGPU_STORAGE_BUFFERS: u32 = 8;
 /// Largest single binding the kernels need (kitti preset, 16384 x 64 neighbours x 32 channels x 4 bytes
 /// is 128 MiB; larger layers are split by the planner).
 const REQUIRED_STORAGE_BINDING: u64 = 128 << 20;
@@ -26,11 +28,22 @@ pub struct GpuOptions {
     pub adapter: Option<String>,
     /// How long one submission may run before it counts as hung.
     pub timeout: Duration,
+    /// Storage buffers one shader stage must be able to bind: the widest
+    /// kernel's count, which the kernels (not this runtime) know.
+    pub storage_buffers: u32,
+    /// Request at most this many bytes per storage binding (tests of the
+    /// binding limit; `None`: what the adapter offers, up to 1 GiB).
+    pub max_storage_binding: Option<u64>,
 }
 
 impl Default for GpuOptions {
     fn default() -> Self {
-        Self { adapter: None, timeout: Duration::from_secs(120) }
+        Self {
+            adapter: None,
+            timeout: Duration::from_secs(120),
+            storage_buffers: crate::kernels::STORAGE_BUFFERS,
+            max_storage_binding: None,
+        }
     }
 }
 
@@ -93,6 +106,8 @@ pub struct Gpu {
     pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
     modules: Mutex<HashMap<&'static str, Arc<wgpu::ShaderModule>>>,
     staging: Mutex<Option<wgpu::Buffer>>,
+    /// First uncaptured validation error or device loss, reported by the next wait.
+    fault: Arc<Mutex<Option<String>>>,
 }
 
 impl Gpu {
@@ -118,17 +133,17 @@ impl Gpu {
         };
         let info = adapter.get_info();
         let alimits = adapter.limits();
-        if alimits.max_storage_buffers_per_shader_stage < REQUIRED_STORAGE_BUFFERS {
+        if alimits.max_storage_buffers_per_shader_stage < opts.storage_buffers {
             return Err(Error::Gpu(format!(
                 "adapter {} offers {} storage buffers per shader stage, the kernels need {}",
-                info.name, alimits.max_storage_buffers_per_shader_stage, REQUIRED_STORAGE_BUFFERS
+                info.name, alimits.max_storage_buffers_per_shader_stage, opts.storage_buffers
             )));
         }
         if alimits.max_compute_invocations_per_workgroup < 256 || alimits.max_compute_workgroup_storage_size < 16384 {
             return Err(Error::Gpu(format!("adapter {} has too small compute limits", info.name)));
         }
         let mut limits = wgpu::Limits::downlevel_defaults();
-        limits.max_storage_buffers_per_shader_stage = REQUIRED_STORAGE_BUFFERS.max(limits.max_storage_buffers_per_shader_stage);
+        limits.max_storage_buffers_per_shader_stage = opts.storage_buffers.max(limits.max_storage_buffers_per_shader_stage);
         limits.max_storage_buffer_binding_size = alimits.max_storage_buffer_binding_size.min(1 << 30);
         if limits.max_storage_buffer_binding_size < REQUIRED_STORAGE_BINDING {
             return Err(Error::Gpu(format!(
@@ -137,6 +152,9 @@ impl Gpu {
                 limits.max_storage_buffer_binding_size >> 20,
                 REQUIRED_STORAGE_BINDING >> 20
             )));
+        }
+        if let Some(cap) = opts.max_storage_binding {
+            limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.min(cap.max(4));
         }
         limits.max_buffer_size = alimits.max_buffer_size.min(1 << 31);
         limits.max_compute_workgroup_storage_size = alimits.max_compute_workgroup_storage_size.min(32768);
@@ -153,8 +171,20 @@ impl Gpu {
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
         }))
-        .map_err(|e| Error::Gpu(format!("{}: cannot create device: {e}", info.name)))?;
+        .map_err(|e| Error::Gpu(format!("{}: cannot create device: {}", info.name, super::one_line(&e.to_string()))))?;
+        // Errors outside an error scope and device loss are recorded, not
+        // panicked on (wgpu's default), and fail the next wait.
+        let fault: Arc<Mutex<Option<String>>> = Arc::default();
+        let sink = fault.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            sink.lock().unwrap().get_or_insert_with(|| super::one_line(&e.to_string()));
+        }));
+        let sink = fault.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            sink.lock().unwrap().get_or_insert_with(|| format!("device lost ({reason:?}): {}", super::one_line(&msg)));
+        });
         Ok(Gpu {
+            fault,
             pool: BufferPool::new(device.clone()),
             device,
             queue,
@@ -243,6 +273,29 @@ impl Gpu {
         })
     }
 
+    /// Refuses a buffer the device cannot hold, naming it (instead of a wgpu validation error).
+    pub fn check_buffer_size(&self, label: &str, bytes: u64) -> Result<()> {
+        if bytes > self.limits.max_buffer_size {
+            return Err(Error::Gpu(format!(
+                "{label}: a {bytes}-byte buffer exceeds the device's {}-byte buffer limit",
+                self.limits.max_buffer_size
+            )));
+        }
+        Ok(())
+    }
+
+    /// [`upload`](Self::upload) with the size checked first.
+    pub fn try_upload<T: bytemuck::Pod>(&self, label: &str, data: &[T]) -> Result<wgpu::Buffer> {
+        self.check_buffer_size(label, std::mem::size_of_val(data) as u64)?;
+        Ok(self.upload(label, data))
+    }
+
+    /// [`storage`](Self::storage) with the size checked first.
+    pub fn try_storage(&self, label: &str, bytes: u64) -> Result<wgpu::Buffer> {
+        self.check_buffer_size(label, bytes)?;
+        Ok(self.storage(label, bytes))
+    }
+
     /// Overwrite the start of a buffer with `data`.
     pub fn write<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, data: &[T]) {
         if !data.is_empty() {
@@ -263,12 +316,26 @@ impl Gpu {
         self.wait(index)
     }
 
-    /// Wait for a submission, failing after the configured timeout instead of hanging.
+    /// Wait for a submission, failing after the configured timeout instead of
+    /// hanging, or with the first recorded device fault.
     pub fn wait(&self, index: wgpu::SubmissionIndex) -> Result<()> {
-        self.device
+        let polled = self
+            .device
             .poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(self.timeout) })
             .map(|_| ())
-            .map_err(|e| Error::Gpu(format!("waiting for the device ({:?} timeout): {e}", self.timeout)))
+            .map_err(|e| {
+                Error::Gpu(format!("waiting for the device ({:?} timeout): {}", self.timeout, super::one_line(&e.to_string())))
+            });
+        self.check_fault()?;
+        polled
+    }
+
+    /// The first uncaptured device error or device loss since the device was made, if any.
+    pub fn check_fault(&self) -> Result<()> {
+        match self.fault.lock().unwrap().as_ref() {
+            Some(msg) => Err(Error::Gpu(msg.clone())),
+            None => Ok(()),
+        }
     }
 
     /// Copy the first `count` elements of `buffer` back to the host (one reused staging buffer).

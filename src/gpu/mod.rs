@@ -1,12 +1,21 @@
 //! GPU runtime: adapter and device selection, buffers (with a pool), a
-//! pipeline cache, recorded steps, and one readback path with a timeout.
+//! pipeline cache, one launch builder, recorded steps, and one readback path
+//! with a timeout. Device faults (no adapter, validation errors, device
+//! loss, timeouts) come back as [`crate::Error::Gpu`], never as panics.
 //!
 //! Nothing here knows about HALFlow or about any particular kernel.
 
 mod context;
+mod launch;
 mod pool;
 mod step;
 
-pub use context::{list_adapters, AdapterSummary, Gpu, GpuOptions, REQUIRED_STORAGE_BUFFERS};
+pub use context::{list_adapters, AdapterSummary, Gpu, GpuOptions, WEBGPU_STORAGE_BUFFERS};
+pub use launch::{elements, Access, Binding, Field, Launch, ShaderEntry};
 pub use pool::{BufferPool, PoolStats};
-pub use step::{groups_1d, Step};
+pub use step::{encode, groups_1d, Action, Step};
+
+/// wgpu error texts span several lines; our errors are one line each.
+pub(crate) fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}

@@ -1,9 +1,10 @@
-//! Size-keyed buffer pool: the executor acquires intermediate buffers by exact
-//! (256-byte rounded) size and gives them back, so a second run of the same
-//! plan allocates nothing. `stats().allocations` lets tests check that.
+//! Size-keyed buffer pool: a planned graph acquires its intermediate slots
+//! by exact (256-byte rounded) size and releases them when it is dropped, so
+//! the next graph on the same device reuses them; a run itself allocates
+//! nothing. `stats().allocations` lets tests check both.
 
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PoolStats {
@@ -13,15 +14,17 @@ pub struct PoolStats {
     pub bytes: u64,
 }
 
+/// Cheap to clone: clones share one pool.
+#[derive(Clone)]
 pub struct BufferPool {
     device: wgpu::Device,
-    free: Mutex<HashMap<u64, Vec<wgpu::Buffer>>>,
-    stats: Mutex<PoolStats>,
+    free: Arc<Mutex<HashMap<u64, Vec<wgpu::Buffer>>>>,
+    stats: Arc<Mutex<PoolStats>>,
 }
 
 impl BufferPool {
     pub(crate) fn new(device: wgpu::Device) -> Self {
-        Self { device, free: Mutex::new(HashMap::new()), stats: Mutex::new(PoolStats::default()) }
+        Self { device, free: Arc::default(), stats: Arc::default() }
     }
 
     fn bucket(bytes: u64) -> u64 {

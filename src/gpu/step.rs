@@ -1,11 +1,8 @@
 //! A recorded kernel launch: pipeline + bind group + workgroup count, built
-//! once and replayed into any compute pass.
+//! once (by [`super::Launch`]) and replayed into any compute pass; and the
+//! other recorded action, a buffer-to-buffer copy.
 
 use std::sync::Arc;
-
-use wgpu::util::DeviceExt;
-
-use super::Gpu;
 
 pub struct Step {
     pub label: String,
@@ -16,39 +13,13 @@ pub struct Step {
 }
 
 impl Step {
-    /// Binds `buffers` to group 0, bindings 0..n in order, and `params` (a
-    /// uniform block, if any) to binding n.
-    pub fn new(
-        gpu: &Gpu,
-        label: impl Into<String>,
+    pub(crate) fn from_parts(
+        label: String,
         pipeline: Arc<wgpu::ComputePipeline>,
-        buffers: &[&wgpu::Buffer],
-        params: Option<&[u8]>,
+        bind_group: wgpu::BindGroup,
         workgroups: [u32; 3],
+        params: Option<wgpu::Buffer>,
     ) -> Step {
-        let label = label.into();
-        let params = params.map(|p| {
-            let mut bytes = p.to_vec();
-            bytes.resize(bytes.len().max(16).next_multiple_of(16), 0);
-            gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(&label),
-                contents: &bytes,
-                usage: wgpu::BufferUsages::UNIFORM,
-            })
-        });
-        let mut entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
-            .collect();
-        if let Some(p) = &params {
-            entries.push(wgpu::BindGroupEntry { binding: buffers.len() as u32, resource: p.as_entire_binding() });
-        }
-        let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(&label),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &entries,
-        });
         Step { label, pipeline, bind_group, workgroups, _params: params }
     }
 
@@ -61,6 +32,42 @@ impl Step {
 
     pub fn workgroups(&self) -> [u32; 3] {
         self.workgroups
+    }
+}
+
+/// One recorded action of a graph run: a kernel launch or a copy between buffers.
+pub enum Action {
+    Kernel(Step),
+    Copy { src: wgpu::Buffer, src_offset: u64, dst: wgpu::Buffer, bytes: u64 },
+}
+
+impl Action {
+    /// `kernel` label of a launch, `copy` for a copy.
+    pub fn kind(&self) -> &str {
+        match self {
+            Action::Kernel(s) => &s.label,
+            Action::Copy { .. } => "copy",
+        }
+    }
+}
+
+/// Records `actions` in order: consecutive kernels share one compute pass.
+pub fn encode(encoder: &mut wgpu::CommandEncoder, actions: &[&Action]) {
+    let mut i = 0;
+    while i < actions.len() {
+        match actions[i] {
+            Action::Copy { src, src_offset, dst, bytes } => {
+                encoder.copy_buffer_to_buffer(src, *src_offset, dst, 0, *bytes);
+                i += 1;
+            }
+            Action::Kernel(_) => {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                while let Some(Action::Kernel(step)) = actions.get(i) {
+                    step.record(&mut pass);
+                    i += 1;
+                }
+            }
+        }
     }
 }
 

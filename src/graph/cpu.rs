@@ -53,9 +53,8 @@ pub fn run(graph: &Graph, inputs: &HashMap<String, Vec<f32>>) -> Result<HashMap<
                 let (i, d) = knn::knn_cpu(get(*query).f32(), get(*source).f32(), *batch, *nq, *ns, *k)?;
                 vec![(*idx, Value::U32(i)), (*dist2, Value::F32(d))]
             }
-            Op::Gather { src, idx, center, out, shape } => {
-                let c = center.map(|c| get(c).f32());
-                vec![(*out, Value::F32(gather::gather_cpu(*shape, get(*src).f32(), get(*idx).u32(), c)))]
+            Op::Gather { src, idx, out, shape } => {
+                vec![(*out, Value::F32(gather::gather_cpu(*shape, get(*src).f32(), get(*idx).u32())))]
             }
             Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
                 let b = bias.map(|b| get(b).f32());

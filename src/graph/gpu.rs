@@ -4,19 +4,12 @@
 //! requested outputs back in one copy.
 
 use std::collections::HashMap;
-use std::time::{Duration, Instant};
 
 use super::ir::{ConstData, DType, Graph, Op, TensorKind};
 use super::plan::{plan, Plan};
-use crate::gpu::{Gpu, Step};
+use crate::gpu::{Action, Gpu, Step};
 use crate::kernels;
 use crate::{Error, Result};
-
-/// One recorded action: a kernel launch or a buffer-to-buffer copy (slices).
-enum Action {
-    Kernel(Step),
-    Copy { src: usize, src_offset: u64, dst: usize, bytes: u64 },
-}
 
 /// A host copy of one output.
 #[derive(Clone, Debug)]
@@ -47,8 +40,21 @@ pub struct GpuGraph {
     buffers: Vec<wgpu::Buffer>,
     /// Buffer index of each tensor (None for dead temps).
     buffer_of: Vec<Option<usize>>,
-    actions: Vec<(String, Action)>,
+    /// `buffers[first_slot..]` came from the pool and go back to it on drop.
+    first_slot: usize,
+    pub(super) actions: Vec<(String, Action)>,
     const_bytes: u64,
+    pool: crate::gpu::BufferPool,
+}
+
+impl Drop for GpuGraph {
+    /// Gives the planner's slots back to the pool: the next graph planned on
+    /// this device (another preset, a rebuilt engine) reuses them.
+    fn drop(&mut self) {
+        for buffer in self.buffers.drain(..).skip(self.first_slot) {
+            self.pool.release(buffer);
+        }
+    }
 }
 
 impl GpuGraph {
@@ -74,11 +80,11 @@ impl GpuGraph {
                 TensorKind::Const(data) if needed.contains(&t) => {
                     let data = prepare_const(data, matmul_weights.get(&t).copied());
                     const_bytes += data.len() as u64 * 4;
-                    buffers.push(gpu.upload(&info.name, &data));
+                    buffers.push(gpu.try_upload(&info.name, &data)?);
                     buffer_of[t] = Some(buffers.len() - 1);
                 }
                 TensorKind::Input => {
-                    buffers.push(gpu.storage(&info.name, info.len as u64 * 4));
+                    buffers.push(gpu.try_storage(&info.name, info.len as u64 * 4)?);
                     buffer_of[t] = Some(buffers.len() - 1);
                 }
                 _ => {}
@@ -86,6 +92,7 @@ impl GpuGraph {
         }
         let first_slot = buffers.len();
         for &bytes in &plan.slot_bytes {
+            gpu.check_buffer_size("intermediate", bytes)?;
             buffers.push(gpu.pool.acquire(bytes));
         }
         for (t, slot) in plan.slot_of.iter().enumerate() {
@@ -93,7 +100,8 @@ impl GpuGraph {
                 buffer_of[t] = Some(first_slot + s);
             }
         }
-        let mut exec = GpuGraph { graph, plan, buffers, buffer_of, actions: Vec::new(), const_bytes };
+        let pool = gpu.pool.clone();
+        let mut exec = GpuGraph { graph, plan, buffers, buffer_of, first_slot, actions: Vec::new(), const_bytes, pool };
         exec.record(gpu)?;
         Ok(exec)
     }
@@ -155,9 +163,7 @@ impl GpuGraph {
                 let shape = kernels::interp3::Interp3Shape { batch: *batch as u32, nq: *nq as u32, ns: *ns as u32, c: *c as u32 };
                 k(kernels::interp3::interp3(gpu, shape, b(*idx), b(*dist2), b(*feats), b(*out))?)
             }
-            Op::Gather { src, idx, center, out, shape } => {
-                k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(&b), b(*out))?)
-            }
+            Op::Gather { src, idx, out, shape } => k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), b(*out))?),
             Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
                 let shape =
                     kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
@@ -198,9 +204,9 @@ impl GpuGraph {
                 Ok(steps)
             }
             Op::Slice { src, out, start, len } => Ok(vec![Action::Copy {
-                src: self.buffer_of[*src].unwrap(),
+                src: b(*src).clone(),
                 src_offset: *start as u64 * 4,
-                dst: self.buffer_of[*out].unwrap(),
+                dst: b(*out).clone(),
                 bytes: *len as u64 * 4,
             }]),
         }
@@ -216,115 +222,7 @@ impl GpuGraph {
         self.read_outputs(gpu, read)
     }
 
-    /// Like [`run`](Self::run) but submits each action separately and returns
-    /// wall time per stage label (for `halflow bench`; adds submit overhead).
-    pub fn profile(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Vec<(String, Duration)>> {
-        self.profile_with(gpu, inputs, |i| self.actions[i].0.clone())
-    }
-
-    /// Wall time per kernel kind (`matmul`, `knn`, ...), as [`profile`](Self::profile).
-    pub fn profile_by_kernel(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Vec<(String, Duration)>> {
-        self.profile_with(gpu, inputs, |i| match &self.actions[i].1 {
-            Action::Kernel(s) => s.label.clone(),
-            Action::Copy { .. } => "copy".to_string(),
-        })
-    }
-
-    fn profile_with(
-        &self,
-        gpu: &Gpu,
-        inputs: &[(&str, &[f32])],
-        label_of: impl Fn(usize) -> String,
-    ) -> Result<Vec<(String, Duration)>> {
-        self.write_inputs(gpu, inputs)?;
-        let mut stages: Vec<(String, Duration)> = Vec::new();
-        for i in 0..self.actions.len() {
-            let t = Instant::now();
-            let mut encoder = gpu.device.create_command_encoder(&Default::default());
-            self.encode(&mut encoder, i..i + 1);
-            gpu.wait(gpu.queue.submit([encoder.finish()]))?;
-            let dt = t.elapsed();
-            let label = &label_of(i);
-            match stages.iter_mut().find(|(l, _)| l == label) {
-                Some(s) => s.1 += dt,
-                None => stages.push((label.clone(), dt)),
-            }
-        }
-        Ok(stages)
-    }
-
-    /// Device time per stage from timestamp queries: one compute pass per run
-    /// of consecutive kernels with the same stage label, timed at its
-    /// beginning and end, all in one submission (no per-kernel submit
-    /// overhead). `None` when the adapter has no timestamp queries.
-    pub fn profile_timestamps(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Option<Vec<(String, Duration)>>> {
-        if !gpu.has_timestamps() {
-            return Ok(None);
-        }
-        self.write_inputs(gpu, inputs)?;
-        // Runs of kernels with one label; copies (slices) go between passes.
-        let mut runs: Vec<(String, Vec<usize>)> = Vec::new();
-        for (i, (label, action)) in self.actions.iter().enumerate() {
-            if let Action::Kernel(_) = action {
-                match runs.last_mut() {
-                    Some((l, v)) if l == label && v.last() == Some(&(i - 1)) => v.push(i),
-                    _ => runs.push((label.clone(), vec![i])),
-                }
-            }
-        }
-        let count = (runs.len() * 2) as u32;
-        let queries = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
-            label: Some("stages"),
-            ty: wgpu::QueryType::Timestamp,
-            count,
-        });
-        let resolved = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("stage timestamps"),
-            size: count as u64 * 8,
-            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        let mut next = 0usize;
-        for (r, (_, members)) in runs.iter().enumerate() {
-            // Copies that come before this run, in order.
-            while next < members[0] {
-                self.encode(&mut encoder, next..next + 1);
-                next += 1;
-            }
-            let writes = wgpu::ComputePassTimestampWrites {
-                query_set: &queries,
-                beginning_of_pass_write_index: Some(2 * r as u32),
-                end_of_pass_write_index: Some(2 * r as u32 + 1),
-            };
-            let mut pass =
-                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: Some(writes) });
-            for &i in members {
-                if let Action::Kernel(step) = &self.actions[i].1 {
-                    step.record(&mut pass);
-                }
-            }
-            drop(pass);
-            next = members.last().unwrap() + 1;
-        }
-        encoder.resolve_query_set(&queries, 0..count, &resolved, 0);
-        gpu.wait(gpu.queue.submit([encoder.finish()]))?;
-        let mut raw = vec![0u8; count as usize * 8];
-        gpu.read_many(&mut [(&resolved, &mut raw[..])])?;
-        let ticks: Vec<u64> = bytemuck::pod_collect_to_vec(&raw);
-        let period = gpu.queue.get_timestamp_period() as f64;
-        let mut stages: Vec<(String, Duration)> = Vec::new();
-        for (r, (label, _)) in runs.iter().enumerate() {
-            let dt = Duration::from_nanos((ticks[2 * r + 1].saturating_sub(ticks[2 * r]) as f64 * period) as u64);
-            match stages.iter_mut().find(|(l, _)| l == label) {
-                Some(s) => s.1 += dt,
-                None => stages.push((label.clone(), dt)),
-            }
-        }
-        Ok(Some(stages))
-    }
-
-    fn write_inputs(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<()> {
+    pub(super) fn write_inputs(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<()> {
         for (t, info) in self.graph.tensors.iter().enumerate() {
             if info.kind != TensorKind::Input {
                 continue;
@@ -342,24 +240,9 @@ impl GpuGraph {
         Ok(())
     }
 
-    fn encode(&self, encoder: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>) {
-        let mut i = range.start;
-        while i < range.end {
-            match &self.actions[i].1 {
-                Action::Copy { src, src_offset, dst, bytes } => {
-                    encoder.copy_buffer_to_buffer(&self.buffers[*src], *src_offset, &self.buffers[*dst], 0, *bytes);
-                    i += 1;
-                }
-                Action::Kernel(_) => {
-                    let mut pass = encoder.begin_compute_pass(&Default::default());
-                    while i < range.end {
-                        let Action::Kernel(step) = &self.actions[i].1 else { break };
-                        step.record(&mut pass);
-                        i += 1;
-                    }
-                }
-            }
-        }
+    pub(super) fn encode(&self, encoder: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>) {
+        let actions: Vec<&Action> = self.actions[range].iter().map(|(_, a)| a).collect();
+        crate::gpu::encode(encoder, &actions);
     }
 
     fn read_outputs(&self, gpu: &Gpu, read: &[&str]) -> Result<HashMap<String, HostTensor>> {

@@ -60,7 +60,6 @@ pub enum Op {
     Gather {
         src: TensorId,
         idx: TensorId,
-        center: Option<TensorId>,
         out: TensorId,
         shape: GatherShape,
     },
@@ -163,13 +162,9 @@ impl Op {
         match self {
             Op::Fps { xyz, batch, n, .. } => vec![(*xyz, batch * n * 3)],
             Op::Knn { query, source, batch, nq, ns, .. } => vec![(*query, batch * nq * 3), (*source, batch * ns * 3)],
-            Op::Gather { src, idx, center, shape: s, .. } => {
+            Op::Gather { src, idx, shape: s, .. } => {
                 let (b, ns, nq, k, c) = (s.batch as usize, s.ns as usize, s.nq as usize, s.k as usize, s.c as usize);
-                let mut v = vec![(*src, b * ns * c), (*idx, b * nq * k)];
-                if let Some(cen) = center {
-                    v.push((*cen, b * nq * c));
-                }
-                v
+                vec![(*src, b * ns * c), (*idx, b * nq * k)]
             }
             Op::Matmul { x, w, bias, rows, cin, cout, .. } | Op::MatmulMaxPool { x, w, bias, rows, cin, cout, .. } => {
                 let mut v = vec![(*x, rows * cin), (*w, cin * cout)];

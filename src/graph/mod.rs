@@ -6,6 +6,7 @@ pub mod cpu;
 pub mod gpu;
 mod ir;
 mod plan;
+pub mod profile;
 
 pub use ir::{ConstData, DType, Graph, Op, TensorId, TensorInfo, TensorKind};
 pub use plan::{plan, Plan};

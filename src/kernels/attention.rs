@@ -5,33 +5,34 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/attention.wgsl");
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    g: u32,
-    k: u32,
-    c: u32,
-    _pad: u32,
-}
+crate::params_struct!(Params { g, k, c, _pad });
+
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "attention",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("logits"), Binding::read("values"), Binding::write("out")],
+    params: Params::LAYOUT,
+    workgroup: Some(64),
+};
 
 /// GPU launcher: `logits [g][k][c]`, `values [g][k][c]` → `out [g][c]`.
 pub fn attention(gpu: &Gpu, g: u32, k: u32, c: u32, logits: &Buffer, values: &Buffer, out: &Buffer) -> Result<Step> {
     if g == 0 || k == 0 || c == 0 {
         return Err(Error::invalid(format!("attention: empty shape g={g} k={k} c={c}")));
     }
-    let n = g as u64 * k as u64 * c as u64;
-    check_len("attention logits", logits, n)?;
-    check_len("attention values", values, n)?;
-    check_len("attention out", out, g as u64 * c as u64)?;
-    let params = Params { g, k, c, _pad: 0 };
-    let pipeline = gpu.pipeline("attention", SHADER, "main", &[])?;
-    Ok(Step::new(gpu, "attention", pipeline, &[logits, values, out], Some(bytemuck::bytes_of(&params)), groups_1d(g * c, 64)))
+    let n = elements("attention", &[g as u64, k as u64, c as u64])?;
+    Launch::new(gpu, &ENTRY, "attention")
+        .bind(logits, n)
+        .bind(values, n)
+        .bind(out, g as u64 * c as u64)
+        .params(&Params { g, k, c, _pad: 0 })
+        .invocations(g as u64 * c as u64)
 }
 
 /// CPU reference.

@@ -3,29 +3,39 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use crate::gpu::{Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    n: u32,
-    cs: u32,
-    cd: u32,
-    offset: u32,
-}
+crate::params_struct!(Params { n, cs, cd, offset });
+
+pub const ADD: ShaderEntry = ShaderEntry {
+    shader: "elementwise",
+    source: SHADER,
+    entry: "add",
+    bindings: &[Binding::read("a"), Binding::read("b"), Binding::write("out")],
+    params: Params::LAYOUT,
+    workgroup: Some(256),
+};
+
+pub const COPY_CHANNELS: ShaderEntry = ShaderEntry {
+    shader: "elementwise",
+    source: SHADER,
+    entry: "copy_channels",
+    bindings: &[Binding::read("src"), Binding::write("dst")],
+    params: Params::LAYOUT,
+    workgroup: Some(256),
+};
 
 /// GPU `out[i] = a[i] + b[i]` for `i < n` (`out` may not alias `a` or `b`).
 pub fn add(gpu: &Gpu, a: &Buffer, b: &Buffer, out: &Buffer, n: u32) -> Result<Step> {
-    check_len("add a", a, n as u64)?;
-    check_len("add b", b, n as u64)?;
-    check_len("add out", out, n as u64)?;
-    let params = Params { n, cs: 0, cd: 0, offset: 0 };
-    let pipeline = gpu.pipeline("elementwise", SHADER, "add", &[])?;
-    Ok(Step::new(gpu, "add", pipeline, &[a, b, out], Some(bytemuck::bytes_of(&params)), groups_1d(n, 256)))
+    Launch::new(gpu, &ADD, "add")
+        .bind(a, n as u64)
+        .bind(b, n as u64)
+        .bind(out, n as u64)
+        .params(&Params { n, ..Default::default() })
+        .invocations(n as u64)
 }
 
 /// GPU `dst[r][offset + ch] = src[r][ch]` for `src [rows][cs]`, `dst [rows][cd]`;
@@ -38,12 +48,12 @@ pub fn copy_channels(gpu: &Gpu, src: &Buffer, dst: &Buffer, rows: u32, cs: u32, 
         )));
     }
     let n = rows as u64 * cs as u64;
-    check_len("copy_channels src", src, n)?;
-    check_len("copy_channels dst", dst, rows as u64 * cd as u64)?;
-    let n = u32::try_from(n).map_err(|_| Error::invalid(format!("copy_channels: {rows} x {cs} too large")))?;
-    let params = Params { n, cs, cd, offset };
-    let pipeline = gpu.pipeline("elementwise", SHADER, "copy_channels", &[])?;
-    Ok(Step::new(gpu, "copy_channels", pipeline, &[src, dst], Some(bytemuck::bytes_of(&params)), groups_1d(n, 256)))
+    let n32 = u32::try_from(n).map_err(|_| Error::invalid(format!("copy_channels: {rows} x {cs} too large")))?;
+    Launch::new(gpu, &COPY_CHANNELS, "copy_channels")
+        .bind(src, n)
+        .bind(dst, rows as u64 * cd as u64)
+        .params(&Params { n: n32, cs, cd, offset })
+        .invocations(n)
 }
 
 /// CPU reference of `add`: `out = a + b`.

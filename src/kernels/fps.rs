@@ -10,11 +10,23 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{Gpu, Step};
+use crate::gpu::{Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/fps.wgsl");
+
+/// Invocations of the one workgroup per cloud (fixed in the shader: its
+/// workgroup arrays are this long; `tests/shaders.rs` checks the two agree).
+pub const FPS_WORKGROUP: u32 = 256;
+
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "fps",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("xyz"), Binding::write("idx")],
+    params: Params::LAYOUT,
+    workgroup: None,
+};
 
 /// Most points one cloud may have on the GPU: 256 invocations x 32 points each.
 pub const FPS_MAX_POINTS: u32 = 8192;
@@ -29,13 +41,7 @@ pub struct FpsShape {
     pub m: u32,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    n: u32,
-    m: u32,
-    _pad: [u32; 2],
-}
+crate::params_struct!(Params { n, m, _pad0, _pad1 });
 
 /// Farthest point sampling of `xyz [b][n][3]` into `idx [b][m]` (u32, local to each cloud).
 pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
@@ -49,13 +55,14 @@ pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
         return Err(Error::invalid("fps: batch of 0 clouds"));
     }
     let (b, n, m) = (s.batch as u64, s.n as u64, s.m as u64);
-    check_len("fps xyz", xyz, b * n * 3)?;
-    check_len("fps idx", idx, b * m)?;
     // Groups of 4 owned points per invocation; a constant lets the driver unroll.
-    let chunks = s.n.div_ceil(256).div_ceil(4);
-    let pipeline = gpu.pipeline("fps", SHADER, "main", &[("CHUNKS", chunks as f64)])?;
-    let params = Params { n: s.n, m: s.m, _pad: [0; 2] };
-    Ok(Step::new(gpu, "fps", pipeline, &[xyz, idx], Some(bytemuck::bytes_of(&params)), [s.batch, 1, 1]))
+    let chunks = s.n.div_ceil(FPS_WORKGROUP).div_ceil(4);
+    Launch::new(gpu, &ENTRY, "fps")
+        .bind(xyz, b * n * 3)
+        .bind(idx, b * m)
+        .constant("CHUNKS", chunks as f64)
+        .params(&Params { n: s.n, m: s.m, ..Default::default() })
+        .workgroups([s.batch, 1, 1])
 }
 
 /// CPU reference.

@@ -6,11 +6,19 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/interp3.wgsl");
+
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "interp3",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("idx"), Binding::read("dist2"), Binding::read("feats"), Binding::write("out")],
+    params: Params::LAYOUT,
+    workgroup: Some(256),
+};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Interp3Shape {
@@ -23,14 +31,7 @@ pub struct Interp3Shape {
     pub c: u32,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    total: u32,
-    nq: u32,
-    ns: u32,
-    c: u32,
-}
+crate::params_struct!(Params { total, nq, ns, c });
 
 /// Interpolates `feats [b][ns][c]` onto the queries of `idx`/`dist2 [b][nq][3]`
 /// (from `knn` with K = 3) into `out [b][nq][c]`. Indices must be below `ns`.
@@ -39,24 +40,14 @@ pub fn interp3(gpu: &Gpu, s: Interp3Shape, idx: &Buffer, dist2: &Buffer, feats: 
         return Err(Error::invalid("interp3: no source points"));
     }
     let (b, nq, ns, c) = (s.batch as u64, s.nq as u64, s.ns as u64, s.c as u64);
-    check_len("interp3 idx", idx, b * nq * 3)?;
-    check_len("interp3 dist2", dist2, b * nq * 3)?;
-    check_len("interp3 feats", feats, b * ns * c)?;
-    check_len("interp3 out", out, b * nq * c)?;
-    let total = b * nq * c;
-    if total > u32::MAX as u64 {
-        return Err(Error::invalid(format!("interp3: {total} outputs exceed the kernel's 32-bit indexing")));
-    }
-    let params = Params { total: total as u32, nq: s.nq, ns: s.ns, c: s.c };
-    let pipeline = gpu.pipeline("interp3", SHADER, "main", &[])?;
-    Ok(Step::new(
-        gpu,
-        "interp3",
-        pipeline,
-        &[idx, dist2, feats, out],
-        Some(bytemuck::bytes_of(&params)),
-        groups_1d(total as u32, 256),
-    ))
+    let total = elements("interp3", &[b, nq, c])?;
+    Launch::new(gpu, &ENTRY, "interp3")
+        .bind(idx, b * nq * 3)
+        .bind(dist2, b * nq * 3)
+        .bind(feats, b * ns * c)
+        .bind(out, total)
+        .params(&Params { total: total as u32, nq: s.nq, ns: s.ns, c: s.c })
+        .invocations(total)
 }
 
 /// CPU reference.

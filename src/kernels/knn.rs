@@ -11,11 +11,20 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use crate::gpu::{groups_1d, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/knn.wgsl");
+
+/// The workgroup size is the override expression `Q * S` in the shader.
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "knn",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("query"), Binding::read("source"), Binding::write("idx"), Binding::write("dist2")],
+    params: Params::LAYOUT,
+    workgroup: None,
+};
 
 /// Largest K the kernel keeps (its private list length).
 pub const KNN_MAX_K: u32 = 64;
@@ -38,14 +47,7 @@ pub struct KnnShape {
     pub k: u32,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    total_queries: u32,
-    nq: u32,
-    ns: u32,
-    slice: u32,
-}
+crate::params_struct!(Params { total_queries, nq, ns, slice });
 
 /// Worst-case loop iterations of one invocation with `splits` slices (see shaders/knn.wgsl).
 pub fn knn_loop_bound(ns: u32, k: u32, splits: u32) -> u64 {
@@ -79,20 +81,21 @@ pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer
         return Err(Error::invalid(format!("knn: K = {} is above the kernel's maximum of {KNN_MAX_K}", s.k)));
     }
     let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
-    check_len("knn query", query, b * nq * 3)?;
-    check_len("knn source", source, b * ns * 3)?;
-    check_len("knn idx", idx, b * nq * k)?;
-    check_len("knn dist2", dist2, b * nq * k)?;
+    let total = u32::try_from(b * nq).map_err(|_| Error::invalid(format!("knn: {b} x {nq} queries too many")))?;
     let splits = knn_splits(s.ns, s.k)?;
     // Queries per workgroup: as many as the partial lists fit, at most 64 and 256 invocations.
     let fit = (SHARED_ENTRIES / (splits * s.k)).min(64).min(256 / splits).max(1);
     let per_group = 1u32 << fit.ilog2();
-    let constants = [("K", s.k as f64), ("S", splits as f64), ("Q", per_group as f64)];
-    let pipeline = gpu.pipeline("knn", SHADER, "main", &constants)?;
-    let total = s.batch * s.nq;
-    let params = Params { total_queries: total, nq: s.nq, ns: s.ns, slice: s.ns.div_ceil(splits) };
-    let groups = groups_1d(total, per_group);
-    Ok(Step::new(gpu, "knn", pipeline, &[query, source, idx, dist2], Some(bytemuck::bytes_of(&params)), groups))
+    Launch::new(gpu, &ENTRY, "knn")
+        .bind(query, b * nq * 3)
+        .bind(source, b * ns * 3)
+        .bind(idx, b * nq * k)
+        .bind(dist2, b * nq * k)
+        .constant("K", s.k as f64)
+        .constant("S", splits as f64)
+        .constant("Q", per_group as f64)
+        .params(&Params { total_queries: total, nq: s.nq, ns: s.ns, slice: s.ns.div_ceil(splits) })
+        .workgroups(groups_1d(total, per_group))
 }
 
 /// CPU reference.

@@ -10,8 +10,7 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use crate::gpu::{Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/matmul.wgsl");
@@ -29,18 +28,27 @@ pub struct MatmulShape {
     pub relu: bool,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    rows: u32,
-    cin: u32,
-    cout: u32,
-    cout4: u32,
-    col_blocks: u32,
-    has_bias: u32,
-    k: u32,
-    groups: u32,
-}
+crate::params_struct!(Params { rows, cin, cout, cout4, col_blocks, has_bias, k, groups });
+
+const BINDINGS: &[Binding] = &[Binding::read("x"), Binding::read("w"), Binding::read("bias"), Binding::write("y")];
+
+pub const MATMUL: ShaderEntry = ShaderEntry {
+    shader: "matmul",
+    source: SHADER,
+    entry: "main",
+    bindings: BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+};
+
+pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
+    shader: "matmul",
+    source: SHADER,
+    entry: "matmul_maxpool",
+    bindings: BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+};
 
 /// `cout` rounded up to a multiple of 4: the packed row length.
 pub fn padded_cout(cout: usize) -> usize {
@@ -64,18 +72,10 @@ pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
     out
 }
 
-fn check_binding(gpu: &Gpu, what: &str, elems: u64) -> Result<()> {
-    let limit = gpu.limits.max_storage_buffer_binding_size;
-    if elems * 4 > limit {
-        return Err(Error::invalid(format!("{what}: {} bytes exceed the {limit}-byte storage binding limit", elems * 4)));
-    }
-    Ok(())
-}
-
 /// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
 /// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`.
 pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
-    launch(gpu, "main", s, 1, x, w_packed, bias, y)
+    launch(gpu, &MATMUL, s, 1, x, w_packed, bias, y)
 }
 
 /// The rows of a `matmul` in groups of `k` consecutive rows, max-pooled per
@@ -93,13 +93,13 @@ pub fn matmul_maxpool(
     if k == 0 || !s.rows.is_multiple_of(k) {
         return Err(Error::invalid(format!("matmul_maxpool: {} rows are not whole groups of k = {k}", s.rows)));
     }
-    launch(gpu, "matmul_maxpool", s, k, x, w_packed, bias, y)
+    launch(gpu, &MATMUL_MAXPOOL, s, k, x, w_packed, bias, y)
 }
 
 #[allow(clippy::too_many_arguments)]
 fn launch(
     gpu: &Gpu,
-    entry: &str,
+    entry: &'static ShaderEntry,
     s: MatmulShape,
     k: u32,
     x: &Buffer,
@@ -113,15 +113,6 @@ fn launch(
     let (rows, cin, cout) = (s.rows as u64, s.cin as u64, s.cout as u64);
     let groups = s.rows / k;
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
-    check_len("matmul x", x, rows * cin)?;
-    check_len("matmul w (packed)", w_packed, cin * cout4 * 4)?;
-    check_len("matmul y", y, groups as u64 * cout)?;
-    if let Some(b) = bias {
-        check_len("matmul bias", b, cout)?;
-    }
-    for (what, b) in [("matmul x", x), ("matmul w", w_packed), ("matmul y", y)] {
-        check_binding(gpu, what, b.size() / 4)?;
-    }
     let col_blocks = cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32;
     let params = Params {
         rows: s.rows,
@@ -133,22 +124,22 @@ fn launch(
         k,
         groups,
     };
-    let pipeline = gpu.pipeline("matmul", SHADER, entry, &[("RELU", s.relu as u32 as f64)])?;
-    // Without a bias the shader never reads binding 2; x stands in.
-    let b = bias.unwrap_or(x);
+    let pooled = entry.entry == MATMUL_MAXPOOL.entry;
     // One invocation per 4 rows (matmul) or per group (matmul_maxpool) and column block.
-    let row_items = if entry == "main" { s.rows.div_ceil(BLOCK_ROWS) } else { groups };
-    let invocations = u32::try_from(row_items as u64 * col_blocks as u64)
-        .map_err(|_| Error::invalid(format!("matmul: shape {s:?} too large")))?;
-    let label = if entry == "main" { "matmul" } else { "matmul_maxpool" };
-    Ok(Step::new(
-        gpu,
-        label,
-        pipeline,
-        &[x, w_packed, b, y],
-        Some(bytemuck::bytes_of(&params)),
-        groups_1d(invocations, WORKGROUP),
-    ))
+    let row_items = if pooled { groups } else { s.rows.div_ceil(BLOCK_ROWS) };
+    let launch = Launch::new(gpu, entry, if pooled { "matmul_maxpool" } else { "matmul" })
+        .bind(x, rows * cin)
+        .bind(w_packed, cin * cout4 * 4);
+    // Without a bias the shader never reads binding 2; x stands in.
+    let launch = match bias {
+        Some(b) => launch.bind(b, cout),
+        None => launch.unused(x),
+    };
+    launch
+        .bind(y, groups as u64 * cout)
+        .constant("RELU", s.relu as u32 as f64)
+        .params(&params)
+        .invocations(row_items as u64 * col_blocks as u64)
 }
 
 /// CPU reference (f32 accumulation in input-channel order).

@@ -2,31 +2,32 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/maxpool.wgsl");
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    g: u32,
-    k: u32,
-    c: u32,
-    _pad: u32,
-}
+crate::params_struct!(Params { g, k, c, _pad });
+
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "maxpool",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("x"), Binding::write("out")],
+    params: Params::LAYOUT,
+    workgroup: Some(64),
+};
 
 /// GPU launcher: `x [g][k][c]` → `out [g][c]`.
 pub fn maxpool(gpu: &Gpu, g: u32, k: u32, c: u32, x: &Buffer, out: &Buffer) -> Result<Step> {
     if g == 0 || k == 0 || c == 0 {
         return Err(Error::invalid(format!("maxpool: empty shape g={g} k={k} c={c}")));
     }
-    check_len("maxpool x", x, g as u64 * k as u64 * c as u64)?;
-    check_len("maxpool out", out, g as u64 * c as u64)?;
-    let params = Params { g, k, c, _pad: 0 };
-    let pipeline = gpu.pipeline("maxpool", SHADER, "main", &[])?;
-    Ok(Step::new(gpu, "maxpool", pipeline, &[x, out], Some(bytemuck::bytes_of(&params)), groups_1d(g * c, 64)))
+    Launch::new(gpu, &ENTRY, "maxpool")
+        .bind(x, elements("maxpool", &[g as u64, k as u64, c as u64])?)
+        .bind(out, g as u64 * c as u64)
+        .params(&Params { g, k, c, _pad: 0 })
+        .invocations(g as u64 * c as u64)
 }
 
 /// CPU reference.

@@ -24,20 +24,35 @@ pub mod matmul;
 pub mod maxpool;
 pub mod pair_linear;
 
-use crate::{Error, Result};
+use crate::gpu::ShaderEntry;
 
-/// Checks that a buffer holds at least `elems` 4-byte elements.
-pub(crate) fn check_len(what: &str, buffer: &wgpu::Buffer, elems: u64) -> Result<()> {
-    if buffer.size() < elems * 4 {
-        return Err(Error::invalid(format!(
-            "{what}: buffer of {} bytes, need {} ({} elements)",
-            buffer.size(),
-            elems * 4,
-            elems
-        )));
+/// Every shader entry point the kernels launch (checked against the WGSL by `tests/shaders.rs`).
+pub const ENTRIES: &[&ShaderEntry] = &[
+    &attention::ENTRY,
+    &elementwise::ADD,
+    &elementwise::COPY_CHANNELS,
+    &fps::ENTRY,
+    &gather::ENTRY,
+    &interp3::ENTRY,
+    &knn::ENTRY,
+    &matmul::MATMUL,
+    &matmul::MATMUL_MAXPOOL,
+    &maxpool::ENTRY,
+    &pair_linear::ENTRY,
+];
+
+/// Storage buffers the widest kernel binds at once: what a device must offer.
+pub const STORAGE_BUFFERS: u32 = {
+    let mut widest = 0;
+    let mut i = 0;
+    while i < ENTRIES.len() {
+        if ENTRIES[i].storage_buffers() > widest {
+            widest = ENTRIES[i].storage_buffers();
+        }
+        i += 1;
     }
-    Ok(())
-}
+    widest
+};
 
 /// Squared distance as every kernel computes it (f32, unfused, fixed order).
 #[inline]

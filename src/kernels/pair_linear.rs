@@ -14,24 +14,29 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/pair_linear.wgsl");
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    batch: u32,
-    nq: u32,
-    ns: u32,
-    k: u32,
-    c: u32,
-    groups: u32,
-    with_norm: u32,
-    _pad: u32,
-}
+crate::params_struct!(Params { batch, nq, ns, k, c, groups, with_norm, _pad });
+
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "pair_linear",
+    source: SHADER,
+    entry: "main",
+    bindings: &[
+        Binding::read("a"),
+        Binding::read("ps"),
+        Binding::read("idx"),
+        Binding::read("xq"),
+        Binding::read("xs"),
+        Binding::read("wn"),
+        Binding::write("out"),
+    ],
+    params: Params::LAYOUT,
+    workgroup: Some(64),
+};
 
 /// GPU launcher. `norm` is `(xq [b][nq][3], xs [b][ns][3], wn [c])` and must be
 /// given exactly when `s.with_norm`. Writes `out [b][nq][k][c]`.
@@ -55,30 +60,19 @@ pub fn pair_linear(
         return Err(Error::invalid(format!("pair_linear: empty shape {s:?}")));
     }
     let (b, nq, ns, k, c) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64, s.c as u64);
-    check_len("pair_linear a", a, b * nq * c)?;
-    check_len("pair_linear p", p, b * ns * c)?;
-    check_len("pair_linear idx", idx, b * nq * k)?;
-    check_len("pair_linear out", out, b * nq * k * c)?;
-    if let Some((xq, xs, wn)) = norm {
-        check_len("pair_linear xq", xq, b * nq * 3)?;
-        check_len("pair_linear xs", xs, b * ns * 3)?;
-        check_len("pair_linear wn", wn, c)?;
-    }
     let groups = s.c.div_ceil(4);
     let params = Params { batch: s.batch, nq: s.nq, ns: s.ns, k: s.k, c: s.c, groups, with_norm: s.with_norm as u32, _pad: 0 };
-    let pipeline = gpu.pipeline("pair_linear", SHADER, "main", &[("RELU", s.relu as u32 as f64)])?;
+    let launch = Launch::new(gpu, &ENTRY, "pair_linear").bind(a, b * nq * c).bind(p, b * ns * c).bind(idx, b * nq * k);
     // Without the norm term the shader never reads bindings 3..5; `a` stands in.
-    let (xq, xs, wn) = norm.unwrap_or((a, a, a));
-    let invocations =
-        u32::try_from(b * nq * k * groups as u64).map_err(|_| Error::invalid(format!("pair_linear: shape {s:?} too large")))?;
-    Ok(Step::new(
-        gpu,
-        "pair_linear",
-        pipeline,
-        &[a, p, idx, xq, xs, wn, out],
-        Some(bytemuck::bytes_of(&params)),
-        groups_1d(invocations, 64),
-    ))
+    let launch = match norm {
+        Some((xq, xs, wn)) => launch.bind(xq, b * nq * 3).bind(xs, b * ns * 3).bind(wn, c),
+        None => launch.unused(a).unused(a).unused(a),
+    };
+    launch
+        .bind(out, elements("pair_linear", &[b, nq, k, c])?)
+        .constant("RELU", s.relu as u32 as f64)
+        .params(&params)
+        .invocations(elements("pair_linear", &[b, nq, k, groups as u64])?)
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

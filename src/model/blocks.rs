@@ -184,7 +184,7 @@ impl<'w> Net<'w> {
     fn gather_rows(&mut self, src: T, idx: T, batch: usize, ns: usize, nq: usize, k: usize, c: usize, name: &str) -> T {
         let shape = GatherShape { batch: batch as u32, ns: ns as u32, nq: nq as u32, k: k as u32, c: c as u32 };
         let out = self.f32(name, batch * nq * k * c);
-        self.g.push(Op::Gather { src, idx, center: None, out, shape });
+        self.g.push(Op::Gather { src, idx, out, shape });
         out
     }
 

@@ -8,6 +8,7 @@ use halflow::rng::SplitMix64;
 
 mod attention;
 mod elementwise;
+mod faults;
 mod fps;
 mod gather;
 mod interp3;
