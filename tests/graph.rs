@@ -1,6 +1,7 @@
 //! Planner invariants on the real HALFlow graph (no GPU needed).
 
-use halflow::graph::{plan, Op, TensorKind};
+use halflow::graph::{plan, TensorKind};
+use halflow::kernels::fps::Fps;
 use halflow::model::{build, build_debug};
 use halflow::{Preset, Weights};
 
@@ -57,7 +58,8 @@ fn dead_nodes_are_removed_and_debug_outputs_are_extra() {
     assert!(p.live_ops.len() < g.ops.len(), "debug-only slices should be dead in the production graph");
     // PC1's encoder layer 3 is never built: every sa1.layer3 op runs on one cloud.
     for op in &g.ops {
-        if let Op::Fps { xyz, batch, .. } = op {
+        let any: &dyn std::any::Any = op.as_ref();
+        if let Some(Fps { xyz, batch, .. }) = any.downcast_ref::<Fps>() {
             if g.tensors[*xyz].name.contains("pc2.l2") {
                 assert_eq!(*batch, 1);
             }

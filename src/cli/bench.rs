@@ -121,16 +121,7 @@ pub fn run(a: Args) -> Result<()> {
         exec.const_bytes() as f64 / 1e6
     );
     // Multiply-adds of the matmuls actually run (first layers split per point).
-    let flops: f64 =
-        exec.graph()
-            .ops
-            .iter()
-            .map(|op| match op {
-                halflow::graph::Op::Matmul { rows, cin, cout, .. }
-                | halflow::graph::Op::MatmulMaxPool { rows, cin, cout, .. } => 2.0 * (*rows * *cin * *cout) as f64,
-                _ => 0.0,
-            })
-            .sum();
+    let flops: f64 = exec.graph().ops.iter().map(|op| op.flops()).sum();
     println!("matmul work  {:.2} GFLOP per pair", flops / 1e9);
     if !a.no_stages {
         let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, opts.sampling)?;

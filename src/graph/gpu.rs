@@ -5,11 +5,17 @@
 
 use std::collections::HashMap;
 
-use super::ir::{ConstData, DType, Graph, Op, TensorKind};
+use super::ir::{ConstData, DType, Graph, TensorId, TensorKind};
 use super::plan::{plan, Plan};
-use crate::gpu::{Action, Gpu, Step};
-use crate::kernels;
+use crate::gpu::{Action, Gpu};
+use crate::kernels::op::Tensors;
 use crate::{Error, Result};
+
+impl Tensors<wgpu::Buffer> for GpuGraph {
+    fn get(&self, t: TensorId) -> &wgpu::Buffer {
+        self.buf(t)
+    }
+}
 
 /// A host copy of one output.
 #[derive(Clone, Debug)]
@@ -66,19 +72,10 @@ impl GpuGraph {
         let mut const_bytes = 0;
         let needed: std::collections::HashSet<usize> =
             plan.live_ops.iter().flat_map(|&i| graph.ops[i].inputs().into_iter().map(|(t, _)| t)).collect();
-        // Matmul weights are stored in the kernel's packed layout.
-        let matmul_weights: HashMap<usize, (usize, usize)> = graph
-            .ops
-            .iter()
-            .filter_map(|op| match op {
-                Op::Matmul { w, cin, cout, .. } | Op::MatmulMaxPool { w, cin, cout, .. } => Some((*w, (*cin, *cout))),
-                _ => None,
-            })
-            .collect();
         for (t, info) in graph.tensors.iter().enumerate() {
             match &info.kind {
                 TensorKind::Const(data) if needed.contains(&t) => {
-                    let data = prepare_const(data, matmul_weights.get(&t).copied());
+                    let data = device_layout(&graph, t, data);
                     const_bytes += data.len() as u64 * 4;
                     buffers.push(gpu.try_upload(&info.name, &data)?);
                     buffer_of[t] = Some(buffers.len() - 1);
@@ -137,79 +134,12 @@ impl GpuGraph {
     fn record(&mut self, gpu: &Gpu) -> Result<()> {
         let mut actions = Vec::new();
         for &i in &self.plan.live_ops {
-            let op = &self.graph.ops[i];
-            let label = stage_of(&self.graph.tensors[op.outputs()[0].0].name);
-            for a in self.launch(gpu, op)? {
-                actions.push((label.clone(), a));
+            for a in self.graph.ops[i].launch(gpu, self)? {
+                actions.push((self.graph.stages[i].clone(), a));
             }
         }
         self.actions = actions;
         Ok(())
-    }
-
-    fn launch(&self, gpu: &Gpu, op: &Op) -> Result<Vec<Action>> {
-        let b = |t: usize| self.buf(t);
-        let k = |s: Step| Ok(vec![Action::Kernel(s)]);
-        match op {
-            Op::Fps { xyz, out, batch, n, m } => {
-                let shape = kernels::fps::FpsShape { batch: *batch as u32, n: *n as u32, m: *m as u32 };
-                k(kernels::fps::fps(gpu, shape, b(*xyz), b(*out))?)
-            }
-            Op::Knn { query, source, idx, dist2, batch, nq, ns, k: kk } => {
-                let shape = kernels::knn::KnnShape { batch: *batch as u32, nq: *nq as u32, ns: *ns as u32, k: *kk as u32 };
-                k(kernels::knn::knn(gpu, shape, b(*query), b(*source), b(*idx), b(*dist2))?)
-            }
-            Op::Interp3 { idx, dist2, feats, out, batch, nq, ns, c } => {
-                let shape = kernels::interp3::Interp3Shape { batch: *batch as u32, nq: *nq as u32, ns: *ns as u32, c: *c as u32 };
-                k(kernels::interp3::interp3(gpu, shape, b(*idx), b(*dist2), b(*feats), b(*out))?)
-            }
-            Op::Gather { src, idx, out, shape } => k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), b(*out))?),
-            Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
-                let shape =
-                    kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
-                k(kernels::matmul::matmul(gpu, shape, b(*x), b(*w), bias.map(&b), b(*out))?)
-            }
-            Op::MatmulMaxPool { x, w, bias, out, rows, k: kk, cin, cout, relu } => {
-                let shape =
-                    kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
-                k(kernels::matmul::matmul_maxpool(gpu, shape, *kk as u32, b(*x), b(*w), bias.map(&b), b(*out))?)
-            }
-            Op::PairLinear { a, p, idx, norm, out, shape } => {
-                let norm = norm.map(|(q, s, w)| (b(q), b(s), b(w)));
-                k(kernels::pair_linear::pair_linear(gpu, *shape, b(*a), b(*p), b(*idx), norm, b(*out))?)
-            }
-            Op::MaxPool { x, out, g, k: kk, c } => {
-                k(kernels::maxpool::maxpool(gpu, *g as u32, *kk as u32, *c as u32, b(*x), b(*out))?)
-            }
-            Op::Attention { logits, values, out, g, k: kk, c } => {
-                k(kernels::attention::attention(gpu, *g as u32, *kk as u32, *c as u32, b(*logits), b(*values), b(*out))?)
-            }
-            Op::Add { a, b: bb, out, n } => k(kernels::elementwise::add(gpu, b(*a), b(*bb), b(*out), *n as u32)?),
-            Op::Concat { parts, out, rows } => {
-                let cd: usize = parts.iter().map(|p| p.1).sum();
-                let mut offset = 0;
-                let mut steps = Vec::new();
-                for (t, cs) in parts {
-                    steps.push(Action::Kernel(kernels::elementwise::copy_channels(
-                        gpu,
-                        b(*t),
-                        b(*out),
-                        *rows as u32,
-                        *cs as u32,
-                        cd as u32,
-                        offset as u32,
-                    )?));
-                    offset += cs;
-                }
-                Ok(steps)
-            }
-            Op::Slice { src, out, start, len } => Ok(vec![Action::Copy {
-                src: b(*src).clone(),
-                src_offset: *start as u64 * 4,
-                dst: b(*out).clone(),
-                bytes: *len as u64 * 4,
-            }]),
-        }
     }
 
     /// Writes `inputs` (by name), runs every step, reads back `read` (by output name).
@@ -275,21 +205,14 @@ impl GpuGraph {
     }
 }
 
-/// Constants as the kernels want them on the device (matmul weights packed).
-fn prepare_const(data: &ConstData, matmul: Option<(usize, usize)>) -> Vec<u32> {
-    match (data, matmul) {
-        (ConstData::F32(v), Some((cin, cout))) => bytemuck::cast_slice(&kernels::matmul::pack_weights(v, cin, cout)).to_vec(),
-        (ConstData::F32(v), None) => bytemuck::cast_slice(v).to_vec(),
-        (ConstData::U32(v), _) => v.clone(),
-    }
-}
-
-/// Stage label of a tensor name: its scope (`sa1.layer0.p` → `sa1.layer0`).
-fn stage_of(name: &str) -> String {
-    let mut parts = name.split('.');
-    match (parts.next(), parts.next()) {
-        (Some("sa1"), Some(l)) => format!("sa1.{l}"),
-        (Some(a), _) => a.to_string(),
-        _ => name.to_string(),
+/// Constant `t` as the kernels want it on the device: in the layout of the
+/// op that reads it (packed matmul weights), else as it is.
+fn device_layout(graph: &Graph, t: TensorId, data: &ConstData) -> Vec<u32> {
+    match data {
+        ConstData::F32(v) => {
+            let packed = graph.ops.iter().find_map(|op| op.pack_const(t, v));
+            bytemuck::cast_slice(packed.as_deref().unwrap_or(v)).to_vec()
+        }
+        ConstData::U32(v) => v.clone(),
     }
 }

@@ -5,7 +5,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/attention.wgsl");
@@ -53,4 +54,36 @@ pub fn attention_cpu(logits: &[f32], values: &[f32], g: usize, k: usize, c: usiz
         }
     }
     out
+}
+
+/// Graph op: `out [g][c]` = softmax over `k` of `logits [g][k][c]` weighting `values [g][k][c]`.
+#[derive(Clone, Debug)]
+pub struct Attention {
+    pub logits: TensorId,
+    pub values: TensorId,
+    pub out: TensorId,
+    pub g: usize,
+    pub k: usize,
+    pub c: usize,
+}
+
+impl Op for Attention {
+    fn name(&self) -> &'static str {
+        "attention"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        let n = self.g * self.k * self.c;
+        vec![(self.logits, n), (self.values, n)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.g * self.c)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let out = attention_cpu(v.get(self.logits).f32(), v.get(self.values).f32(), self.g, self.k, self.c);
+        Ok(vec![(self.out, Value::F32(out))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let (g, k, c) = (to_u32("attention", "g", self.g)?, to_u32("attention", "k", self.k)?, to_u32("attention", "c", self.c)?);
+        Ok(vec![Action::Kernel(attention(gpu, g, k, c, b.get(self.logits), b.get(self.values), b.get(self.out))?)])
+    }
 }

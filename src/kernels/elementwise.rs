@@ -3,7 +3,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
@@ -66,5 +67,83 @@ pub fn add_cpu(a: &[f32], b: &[f32]) -> Vec<f32> {
 pub fn copy_channels_cpu(src: &[f32], dst: &mut [f32], rows: usize, cs: usize, cd: usize, offset: usize) {
     for r in 0..rows {
         dst[r * cd + offset..r * cd + offset + cs].copy_from_slice(&src[r * cs..(r + 1) * cs]);
+    }
+}
+
+/// Graph op: `out [n] = a + b`.
+#[derive(Clone, Debug)]
+pub struct Add {
+    pub a: TensorId,
+    pub b: TensorId,
+    pub out: TensorId,
+    pub n: usize,
+}
+
+impl Op for Add {
+    fn name(&self) -> &'static str {
+        "add"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.a, self.n), (self.b, self.n)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.n)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        Ok(vec![(self.out, Value::F32(add_cpu(&v.get(self.a).f32()[..self.n], &v.get(self.b).f32()[..self.n])))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let step = add(gpu, b.get(self.a), b.get(self.b), b.get(self.out), to_u32("add", "n", self.n)?)?;
+        Ok(vec![Action::Kernel(step)])
+    }
+}
+
+/// Graph op: channel concatenation of `parts` (`(tensor, channels)`, each `[rows][channels]`).
+#[derive(Clone, Debug)]
+pub struct Concat {
+    pub parts: Vec<(TensorId, usize)>,
+    pub out: TensorId,
+    pub rows: usize,
+}
+
+impl Concat {
+    fn channels(&self) -> usize {
+        self.parts.iter().map(|p| p.1).sum()
+    }
+    /// Each part with its channel offset in the output.
+    fn placed(&self) -> impl Iterator<Item = (TensorId, usize, usize)> + '_ {
+        self.parts.iter().scan(0, |offset, &(t, cs)| {
+            *offset += cs;
+            Some((t, cs, *offset - cs))
+        })
+    }
+}
+
+impl Op for Concat {
+    fn name(&self) -> &'static str {
+        "concat"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        self.parts.iter().map(|&(t, c)| (t, self.rows * c)).collect()
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.rows * self.channels())]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let cd = self.channels();
+        let mut dst = vec![0f32; self.rows * cd];
+        for (t, cs, offset) in self.placed() {
+            copy_channels_cpu(v.get(t).f32(), &mut dst, self.rows, cs, cd, offset);
+        }
+        Ok(vec![(self.out, Value::F32(dst))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let (rows, cd) = (to_u32("concat", "rows", self.rows)?, to_u32("concat", "channels", self.channels())?);
+        self.placed()
+            .map(|(t, cs, offset)| {
+                let step = copy_channels(gpu, b.get(t), b.get(self.out), rows, cs as u32, cd, offset as u32)?;
+                Ok(Action::Kernel(step))
+            })
+            .collect()
     }
 }

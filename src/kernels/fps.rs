@@ -10,7 +10,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/fps.wgsl");
@@ -94,4 +95,37 @@ pub fn fps_cpu(xyz: &[f32], batch: usize, n: usize, m: usize) -> Result<Vec<u32>
         }
     }
     Ok(out)
+}
+
+/// Graph op: `idx [batch][m]` (u32) = FPS of `xyz [batch][n][3]`.
+#[derive(Clone, Debug)]
+pub struct Fps {
+    pub xyz: TensorId,
+    pub out: TensorId,
+    pub batch: usize,
+    pub n: usize,
+    pub m: usize,
+}
+
+impl Op for Fps {
+    fn name(&self) -> &'static str {
+        "fps"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.xyz, self.batch * self.n * 3)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.batch * self.m)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        Ok(vec![(self.out, Value::U32(fps_cpu(v.get(self.xyz).f32(), self.batch, self.n, self.m)?))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let shape = FpsShape {
+            batch: to_u32("fps", "batch", self.batch)?,
+            n: to_u32("fps", "n", self.n)?,
+            m: to_u32("fps", "m", self.m)?,
+        };
+        Ok(vec![Action::Kernel(fps(gpu, shape, b.get(self.xyz), b.get(self.out))?)])
+    }
 }

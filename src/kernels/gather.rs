@@ -6,7 +6,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{Op, TensorId, Tensors, Value};
+use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::Result;
 
 pub const SHADER: &str = include_str!("../../shaders/gather.wgsl");
@@ -55,4 +56,33 @@ pub fn gather_cpu(s: GatherShape, src: &[f32], idx: &[u32]) -> Vec<f32> {
         }
     }
     out
+}
+
+/// Graph op: `out [batch][nq][k][c]` = rows of `src [batch][ns][c]` picked by `idx [batch][nq][k]`.
+#[derive(Clone, Debug)]
+pub struct Gather {
+    pub src: TensorId,
+    pub idx: TensorId,
+    pub out: TensorId,
+    pub shape: GatherShape,
+}
+
+impl Op for Gather {
+    fn name(&self) -> &'static str {
+        "gather"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        let s = self.shape;
+        vec![(self.src, (s.batch * s.ns * s.c) as usize), (self.idx, (s.batch * s.nq * s.k) as usize)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        let s = self.shape;
+        vec![(self.out, s.batch as usize * s.nq as usize * s.k as usize * s.c as usize)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        Ok(vec![(self.out, Value::F32(gather_cpu(self.shape, v.get(self.src).f32(), v.get(self.idx).u32())))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        Ok(vec![Action::Kernel(gather(gpu, self.shape, b.get(self.src), b.get(self.idx), b.get(self.out))?)])
+    }
 }

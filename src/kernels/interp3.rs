@@ -6,7 +6,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/interp3.wgsl");
@@ -68,4 +69,44 @@ pub fn interp3_cpu(idx: &[u32], dist2: &[f32], feats: &[f32], batch: usize, nq: 
         }
     }
     out
+}
+
+/// Graph op: `out [batch][nq][c]` interpolated from `feats [batch][ns][c]` by a 3-NN `idx`/`dist2`.
+#[derive(Clone, Debug)]
+pub struct Interp3 {
+    pub idx: TensorId,
+    pub dist2: TensorId,
+    pub feats: TensorId,
+    pub out: TensorId,
+    pub batch: usize,
+    pub nq: usize,
+    pub ns: usize,
+    pub c: usize,
+}
+
+impl Op for Interp3 {
+    fn name(&self) -> &'static str {
+        "interp3"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        let (b, nq, ns, c) = (self.batch, self.nq, self.ns, self.c);
+        vec![(self.idx, b * nq * 3), (self.dist2, b * nq * 3), (self.feats, b * ns * c)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.batch * self.nq * self.c)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let (i, d, f) = (v.get(self.idx).u32(), v.get(self.dist2).f32(), v.get(self.feats).f32());
+        Ok(vec![(self.out, Value::F32(interp3_cpu(i, d, f, self.batch, self.nq, self.ns, self.c)))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let shape = Interp3Shape {
+            batch: to_u32("interp3", "batch", self.batch)?,
+            nq: to_u32("interp3", "nq", self.nq)?,
+            ns: to_u32("interp3", "ns", self.ns)?,
+            c: to_u32("interp3", "c", self.c)?,
+        };
+        let step = interp3(gpu, shape, b.get(self.idx), b.get(self.dist2), b.get(self.feats), b.get(self.out))?;
+        Ok(vec![Action::Kernel(step)])
+    }
 }

@@ -11,7 +11,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{groups_1d, Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{groups_1d, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/knn.wgsl");
@@ -118,4 +119,44 @@ pub fn knn_cpu(query: &[f32], source: &[f32], batch: usize, nq: usize, ns: usize
         }
     }
     Ok((idx, d2))
+}
+
+/// Graph op: `idx` (u32) and `dist2 [batch][nq][k]` of `query [batch][nq][3]` among `source [batch][ns][3]`.
+#[derive(Clone, Debug)]
+pub struct Knn {
+    pub query: TensorId,
+    pub source: TensorId,
+    pub idx: TensorId,
+    pub dist2: TensorId,
+    pub batch: usize,
+    pub nq: usize,
+    pub ns: usize,
+    pub k: usize,
+}
+
+impl Op for Knn {
+    fn name(&self) -> &'static str {
+        "knn"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.query, self.batch * self.nq * 3), (self.source, self.batch * self.ns * 3)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        let n = self.batch * self.nq * self.k;
+        vec![(self.idx, n), (self.dist2, n)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let (i, d) = knn_cpu(v.get(self.query).f32(), v.get(self.source).f32(), self.batch, self.nq, self.ns, self.k)?;
+        Ok(vec![(self.idx, Value::U32(i)), (self.dist2, Value::F32(d))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let shape = KnnShape {
+            batch: to_u32("knn", "batch", self.batch)?,
+            nq: to_u32("knn", "nq", self.nq)?,
+            ns: to_u32("knn", "ns", self.ns)?,
+            k: to_u32("knn", "k", self.k)?,
+        };
+        let step = knn(gpu, shape, b.get(self.query), b.get(self.source), b.get(self.idx), b.get(self.dist2))?;
+        Ok(vec![Action::Kernel(step)])
+    }
 }

@@ -10,7 +10,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/matmul.wgsl");
@@ -179,4 +180,67 @@ pub fn matmul_maxpool_cpu(
     relu: bool,
 ) -> Vec<f32> {
     super::maxpool::maxpool_cpu(&matmul_cpu(x, w, bias, rows, cin, cout, relu), rows / k, k, cout)
+}
+
+/// Graph op: `out [rows][cout] = act(x [rows][cin] w [cin][cout] + bias)`;
+/// with `pool_k`, the max over each group of `pool_k` consecutive rows
+/// instead (`out [rows / pool_k][cout]`, the product never written).
+#[derive(Clone, Debug)]
+pub struct Matmul {
+    pub x: TensorId,
+    pub w: TensorId,
+    pub bias: Option<TensorId>,
+    pub out: TensorId,
+    pub rows: usize,
+    pub cin: usize,
+    pub cout: usize,
+    pub relu: bool,
+    pub pool_k: Option<usize>,
+}
+
+impl Op for Matmul {
+    fn name(&self) -> &'static str {
+        if self.pool_k.is_some() {
+            "matmul_maxpool"
+        } else {
+            "matmul"
+        }
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        let mut v = vec![(self.x, self.rows * self.cin), (self.w, self.cin * self.cout)];
+        v.extend(self.bias.map(|b| (b, self.cout)));
+        v
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.rows / self.pool_k.unwrap_or(1).max(1) * self.cout)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let (x, w, b) = (v.get(self.x).f32(), v.get(self.w).f32(), self.bias.map(|b| v.get(b).f32()));
+        let out = match self.pool_k {
+            None => matmul_cpu(x, w, b, self.rows, self.cin, self.cout, self.relu),
+            Some(k) => matmul_maxpool_cpu(x, w, b, self.rows, k, self.cin, self.cout, self.relu),
+        };
+        Ok(vec![(self.out, Value::F32(out))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let name = self.name();
+        let shape = MatmulShape {
+            rows: to_u32(name, "rows", self.rows)?,
+            cin: to_u32(name, "cin", self.cin)?,
+            cout: to_u32(name, "cout", self.cout)?,
+            relu: self.relu,
+        };
+        let (x, w, bias, y) = (b.get(self.x), b.get(self.w), self.bias.map(|t| b.get(t)), b.get(self.out));
+        let step = match self.pool_k {
+            None => matmul(gpu, shape, x, w, bias, y)?,
+            Some(k) => matmul_maxpool(gpu, shape, to_u32(name, "k", k)?, x, w, bias, y)?,
+        };
+        Ok(vec![Action::Kernel(step)])
+    }
+    fn pack_const(&self, t: TensorId, data: &[f32]) -> Option<Vec<f32>> {
+        (t == self.w).then(|| pack_weights(data, self.cin, self.cout))
+    }
+    fn flops(&self) -> f64 {
+        2.0 * (self.rows * self.cin * self.cout) as f64
+    }
 }

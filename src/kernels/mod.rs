@@ -22,7 +22,9 @@ pub mod interp3;
 pub mod knn;
 pub mod matmul;
 pub mod maxpool;
+pub mod op;
 pub mod pair_linear;
+pub mod slice;
 
 use crate::gpu::ShaderEntry;
 

@@ -14,7 +14,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
+use super::op::{Op, TensorId, Tensors, Value};
+use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/pair_linear.wgsl");
@@ -120,4 +121,45 @@ pub fn pair_linear_cpu(
         }
     }
     out
+}
+
+/// Graph op: `out [batch][nq][k][c]` from the per-point parts `a`, `p` and,
+/// with `norm = (xq, xs, wn)`, the pair-distance term.
+#[derive(Clone, Debug)]
+pub struct PairLinear {
+    pub a: TensorId,
+    pub p: TensorId,
+    pub idx: TensorId,
+    pub norm: Option<(TensorId, TensorId, TensorId)>,
+    pub out: TensorId,
+    pub shape: PairLinearShape,
+}
+
+impl Op for PairLinear {
+    fn name(&self) -> &'static str {
+        "pair_linear"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        let s = self.shape;
+        let (b, nq, ns, k, c) = (s.batch as usize, s.nq as usize, s.ns as usize, s.k as usize, s.c as usize);
+        let mut v = vec![(self.a, b * nq * c), (self.p, b * ns * c), (self.idx, b * nq * k)];
+        if let Some((xq, xs, wn)) = self.norm {
+            v.extend([(xq, b * nq * 3), (xs, b * ns * 3), (wn, c)]);
+        }
+        v
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        let s = self.shape;
+        vec![(self.out, s.batch as usize * s.nq as usize * s.k as usize * s.c as usize)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let norm = self.norm.map(|(q, s, w)| (v.get(q).f32(), v.get(s).f32(), v.get(w).f32()));
+        let out = pair_linear_cpu(self.shape, v.get(self.a).f32(), v.get(self.p).f32(), v.get(self.idx).u32(), norm);
+        Ok(vec![(self.out, Value::F32(out))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let norm = self.norm.map(|(q, s, w)| (b.get(q), b.get(s), b.get(w)));
+        let step = pair_linear(gpu, self.shape, b.get(self.a), b.get(self.p), b.get(self.idx), norm, b.get(self.out))?;
+        Ok(vec![Action::Kernel(step)])
+    }
 }

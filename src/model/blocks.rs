@@ -5,7 +5,15 @@
 
 use super::{Conv, ConvSource};
 use crate::graph::{DType, Graph, Op, TensorId as T};
-use crate::kernels::{gather::GatherShape, pair_linear::PairLinearShape};
+use crate::kernels::attention::Attention;
+use crate::kernels::elementwise::{Add, Concat};
+use crate::kernels::fps::Fps;
+use crate::kernels::gather::{Gather, GatherShape};
+use crate::kernels::interp3::Interp3;
+use crate::kernels::knn::Knn;
+use crate::kernels::matmul::Matmul;
+use crate::kernels::pair_linear::{PairLinear, PairLinearShape};
+use crate::kernels::slice::Slice;
 use crate::{Error, Result};
 
 pub(crate) struct Net<'w> {
@@ -47,6 +55,19 @@ impl<'w> Net<'w> {
         }
     }
 
+    /// Appends `op`, labelled for profiles with the scope of its first output
+    /// (`sa1.layer0.p` → `sa1.layer0`, `flow_embedding_2.e` → `flow_embedding_2`).
+    fn push(&mut self, op: impl Op) {
+        let name = &self.g.tensors[op.outputs()[0].0].name;
+        let mut parts = name.split('.');
+        let stage = match (parts.next(), parts.next()) {
+            (Some("sa1"), Some(l)) => format!("sa1.{l}"),
+            (Some(a), _) => a.to_string(),
+            _ => name.to_string(),
+        };
+        self.g.push(stage, op);
+    }
+
     fn f32(&mut self, name: &str, len: usize) -> T {
         self.g.temp(name, len, DType::F32)
     }
@@ -62,7 +83,7 @@ impl<'w> Net<'w> {
     /// `out = src[0..len]`: the PC1 part of a batch-2 tensor.
     pub fn first(&mut self, src: T, len: usize, name: &str) -> T {
         let out = self.f32(name, len);
-        self.g.push(Op::Slice { src, out, start: 0, len });
+        self.push(Slice { src, out, start: 0, len });
         self.output(name, out);
         out
     }
@@ -70,7 +91,7 @@ impl<'w> Net<'w> {
     /// `out = src[len..2 len]`: the PC2 part of a batch-2 tensor.
     pub fn second(&mut self, src: T, len: usize, name: &str) -> T {
         let out = self.f32(name, len);
-        self.g.push(Op::Slice { src, out, start: len, len });
+        self.push(Slice { src, out, start: len, len });
         self.output(name, out);
         out
     }
@@ -85,7 +106,7 @@ impl<'w> Net<'w> {
     fn knn(&mut self, query: T, source: T, batch: usize, nq: usize, ns: usize, k: usize, name: &str) -> (T, T) {
         let idx = self.g.temp(format!("{name}.knn"), batch * nq * k, DType::U32);
         let dist2 = self.f32(&format!("{name}.knn_d2"), batch * nq * k);
-        self.g.push(Op::Knn { query, source, idx, dist2, batch, nq, ns, k });
+        self.push(Knn { query, source, idx, dist2, batch, nq, ns, k });
         (idx, dist2)
     }
 
@@ -104,7 +125,7 @@ impl<'w> Net<'w> {
         let wt = self.g.const_f32(format!("{name}.w"), w);
         let bt = b.map(|b| self.g.const_f32(format!("{name}.b"), b));
         let out = self.f32(name, rows * cout);
-        self.g.push(Op::Matmul { x, w: wt, bias: bt, out, rows, cin, cout, relu });
+        self.push(Matmul { x, w: wt, bias: bt, out, rows, cin, cout, relu, pool_k: None });
         out
     }
 
@@ -114,7 +135,7 @@ impl<'w> Net<'w> {
         }
         let c: usize = parts.iter().map(|p| p.1).sum();
         let out = self.f32(name, rows * c);
-        self.g.push(Op::Concat { parts: parts.to_vec(), out, rows });
+        self.push(Concat { parts: parts.to_vec(), out, rows });
         (out, c)
     }
 
@@ -137,7 +158,7 @@ impl<'w> Net<'w> {
         let wt = self.g.const_f32(format!("{scope}.{last}.w"), conv.w);
         let bt = self.g.const_f32(format!("{scope}.{last}.b"), conv.b);
         let out = self.f32(name, rows / k * conv.cout);
-        self.g.push(Op::MatmulMaxPool { x, w: wt, bias: Some(bt), out, rows, k, cin: c, cout: conv.cout, relu: true });
+        self.push(Matmul { x, w: wt, bias: Some(bt), out, rows, cin: c, cout: conv.cout, relu: true, pool_k: Some(k) });
         Ok((out, conv.cout))
     }
 
@@ -177,14 +198,14 @@ impl<'w> Net<'w> {
             with_norm: norm.is_some(),
         };
         let out = self.f32(name, batch * nq * k * c);
-        self.g.push(Op::PairLinear { a, p, idx, norm, out, shape });
+        self.push(PairLinear { a, p, idx, norm, out, shape });
         out
     }
 
     fn gather_rows(&mut self, src: T, idx: T, batch: usize, ns: usize, nq: usize, k: usize, c: usize, name: &str) -> T {
         let shape = GatherShape { batch: batch as u32, ns: ns as u32, nq: nq as u32, k: k as u32, c: c as u32 };
         let out = self.f32(name, batch * nq * k * c);
-        self.g.push(Op::Gather { src, idx, out, shape });
+        self.push(Gather { src, idx, out, shape });
         out
     }
 
@@ -237,12 +258,12 @@ impl<'w> Net<'w> {
     ) -> Result<(T, T)> {
         let fc = self.w.conv(&format!("{scope}.conv0"))?.cin - 3;
         let idx = self.g.temp(format!("fps.{level}"), batch * m, DType::U32);
-        self.g.push(Op::Fps { xyz, out: idx, batch, n, m });
+        self.push(Fps { xyz, out: idx, batch, n, m });
         self.last_fps = Some(idx);
         if batch == 2 {
             for (i, who) in ["pc1", "pc2"].iter().enumerate() {
                 let part = self.g.temp(format!("fps.{who}.{level}"), m, DType::U32);
-                self.g.push(Op::Slice { src: idx, out: part, start: i * m, len: m });
+                self.push(Slice { src: idx, out: part, start: i * m, len: m });
                 self.output(format!("fps.{who}.{level}"), part);
             }
         }
@@ -298,7 +319,7 @@ impl<'w> Net<'w> {
             return Err(Error::Weights(format!("{scope}: mlp2 ends with {lc} channels, mlp1 with {c}")));
         }
         let e = self.f32(&format!("{scope}.e"), n1 * c);
-        self.g.push(Op::Attention { logits, values: h, out: e, g: n1, k, c });
+        self.push(Attention { logits, values: h, out: e, g: n1, k, c });
 
         // Second attention, over the M nearest PC1 points (itself included).
         let (idx_m, _) = self.knn(x1, x1, 1, n1, n1, m, &format!("{scope}.pc1"));
@@ -314,7 +335,7 @@ impl<'w> Net<'w> {
         let (cat, cc) = self.concat(&[(xyz2, xe.cout), (fi, c1), (em, c)], n1 * m, &format!("{scope}.sum_cost_volume.in"));
         let (logits, _) = self.chain(cat, cc, n1 * m, scope, &["sum_cost_volume_0".into(), "sum_cost_volume_1".into()])?;
         let out = self.f32(name, n1 * c);
-        self.g.push(Op::Attention { logits, values: em, out, g: n1, k: m, c });
+        self.push(Attention { logits, values: em, out, g: n1, k: m, c });
         self.output(name, out);
         Ok(out)
     }
@@ -355,7 +376,7 @@ impl<'w> Net<'w> {
     pub fn interpolate(&mut self, xq: T, xs: T, feats: T, nq: usize, ns: usize, c: usize, name: &str) -> Result<T> {
         let (idx, dist2) = self.knn(xq, xs, 1, nq, ns, 3, name);
         let out = self.f32(name, nq * c);
-        self.g.push(Op::Interp3 { idx, dist2, feats, out, batch: 1, nq, ns, c });
+        self.push(Interp3 { idx, dist2, feats, out, batch: 1, nq, ns, c });
         Ok(out)
     }
 
@@ -388,7 +409,7 @@ impl<'w> Net<'w> {
 
     pub fn add(&mut self, a: T, b: T, n: usize, name: &str) -> T {
         let out = self.f32(name, n);
-        self.g.push(Op::Add { a, b, out, n });
+        self.push(Add { a, b, out, n });
         out
     }
 }
