@@ -11,6 +11,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/attention.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
 crate::params_struct!(Params { g, k, c, _pad });
 
 pub const ENTRY: ShaderEntry = ShaderEntry {

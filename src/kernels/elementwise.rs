@@ -9,6 +9,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ADD, &COPY_CHANNELS];
+
 crate::params_struct!(Params { n, cs, cd, offset });
 
 pub const ADD: ShaderEntry = ShaderEntry {

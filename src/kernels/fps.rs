@@ -16,6 +16,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/fps.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
 /// Invocations of the one workgroup per cloud (fixed in the shader: its
 /// workgroup arrays are this long; `tests/shaders.rs` checks the two agree).
 pub const FPS_WORKGROUP: u32 = 256;

@@ -12,6 +12,9 @@ use crate::Result;
 
 pub const SHADER: &str = include_str!("../../shaders/gather.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GatherShape {
     pub batch: u32,

@@ -12,6 +12,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/interp3.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "interp3",
     source: SHADER,

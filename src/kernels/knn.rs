@@ -17,6 +17,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/knn.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
 /// The workgroup size is the override expression `Q * S` in the shader.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "knn",

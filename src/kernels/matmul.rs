@@ -16,6 +16,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/matmul.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&MATMUL, &MATMUL_MAXPOOL];
+
 /// Rows and output channels one shader invocation computes (register block).
 const BLOCK_ROWS: u32 = 4;
 const BLOCK_COLS: u32 = 8;

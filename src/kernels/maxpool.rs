@@ -7,6 +7,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/maxpool.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
 crate::params_struct!(Params { g, k, c, _pad });
 
 pub const ENTRY: ShaderEntry = ShaderEntry {

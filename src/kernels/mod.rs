@@ -1,8 +1,16 @@
-//! Compute kernels. One op = three places with the same name:
-//! `shaders/<op>.wgsl`, its launcher here in `src/kernels/<op>.rs` (bind
-//! layout, shape checks, workgroup count) and, in the same file, the op's
-//! plain-Rust CPU reference `<op>_cpu` (small, obvious, slow; the executable
-//! definition of what the kernel must compute). Tests in `tests/kernels/`.
+//! Compute kernels. An op is one module, `src/kernels/<op>.rs`, beside its
+//! shader `shaders/<op>.wgsl`. The module owns:
+//! - the host side of the shader interface ([`ShaderEntry`]: bindings,
+//!   params layout, workgroup size; `tests/shaders.rs` checks it against the
+//!   WGSL with naga);
+//! - its launcher (through [`crate::gpu::Launch`], which does every
+//!   length, overflow and limit check);
+//! - its plain-Rust CPU reference `<op>_cpu` (small, obvious, slow; the
+//!   executable definition of what the kernel must compute);
+//! - its graph op (an [`op::Op`]: inputs, outputs, shapes, CPU run, launch,
+//!   weight packing), through which the IR and both executors reach it.
+//!
+//! Tests in `tests/kernels/`.
 //!
 //! Conventions shared by every op:
 //! - tensors are row-major `f32` (indices `u32`), flattened; a leading batch
@@ -14,44 +22,37 @@
 //!
 //! Launchers return a [`crate::gpu::Step`]: built once, replayed every run.
 
-pub mod attention;
-pub mod elementwise;
-pub mod fps;
-pub mod gather;
-pub mod interp3;
-pub mod knn;
-pub mod matmul;
-pub mod maxpool;
 pub mod op;
-pub mod pair_linear;
 pub mod slice;
 
 use crate::gpu::ShaderEntry;
 
-/// Every shader entry point the kernels launch (checked against the WGSL by `tests/shaders.rs`).
-pub const ENTRIES: &[&ShaderEntry] = &[
-    &attention::ENTRY,
-    &elementwise::ADD,
-    &elementwise::COPY_CHANNELS,
-    &fps::ENTRY,
-    &gather::ENTRY,
-    &interp3::ENTRY,
-    &knn::ENTRY,
-    &matmul::MATMUL,
-    &matmul::MATMUL_MAXPOOL,
-    &maxpool::ENTRY,
-    &pair_linear::ENTRY,
-];
+/// Declares the kernel modules and collects each one's `ENTRIES` (its
+/// shader entry points): adding an op is one line here.
+macro_rules! kernels {
+    ($($module:ident),* $(,)?) => {
+        $(pub mod $module;)*
+        /// Every shader entry point the kernels launch, by module (checked
+        /// against the WGSL by `tests/shaders.rs`).
+        pub const ENTRIES: &[&[&ShaderEntry]] = &[$($module::ENTRIES),*];
+    };
+}
+
+kernels!(attention, elementwise, fps, gather, interp3, knn, matmul, maxpool, pair_linear);
 
 /// Storage buffers the widest kernel binds at once: what a device must offer.
 pub const STORAGE_BUFFERS: u32 = {
     let mut widest = 0;
-    let mut i = 0;
-    while i < ENTRIES.len() {
-        if ENTRIES[i].storage_buffers() > widest {
-            widest = ENTRIES[i].storage_buffers();
+    let mut m = 0;
+    while m < ENTRIES.len() {
+        let mut i = 0;
+        while i < ENTRIES[m].len() {
+            if ENTRIES[m][i].storage_buffers() > widest {
+                widest = ENTRIES[m][i].storage_buffers();
+            }
+            i += 1;
         }
-        i += 1;
+        m += 1;
     }
     widest
 };

@@ -20,6 +20,9 @@ use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/pair_linear.wgsl");
 
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
 crate::params_struct!(Params { batch, nq, ns, k, c, groups, with_norm, _pad });
 
 pub const ENTRY: ShaderEntry = ShaderEntry {
