@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use halflow::io::{self, Frame};
-use halflow::scan_flow::{dense_flow, Region};
+use halflow::scan_flow::{dense_flow, Region, GROUND_Y, MAX_DEPTH};
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
 use super::common::{check_writable, EngineArgs, FrameArg};
@@ -53,14 +53,14 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     passes: usize,
     /// Keep points with depth (net z) below this (metres).
-    #[arg(long, default_value_t = 35.0)]
+    #[arg(long, default_value_t = MAX_DEPTH as f32)]
     max_depth: f32,
     /// Keep points behind the sensor too (default: only depth > 0, as the paper).
     #[arg(long)]
     keep_behind: bool,
     /// Ground removal for LiDAR (Velodyne-frame) input: drop points lower than this
     /// (net y, metres; the sensor is at 0). Network-frame input keeps its ground.
-    #[arg(long, default_value_t = -1.35, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = GROUND_Y as f32, allow_hyphen_values = true)]
     ground_height: f32,
     /// Keep ground points.
     #[arg(long)]

@@ -4,6 +4,7 @@
 //! network with on raw scans.
 
 use super::PairData;
+use crate::scan_flow::region::{GROUND_Y, MAX_DEPTH, MIN_DEPTH};
 
 /// Which points of a pair count.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -20,13 +21,13 @@ impl Protocol {
     /// No filtering.
     pub const NONE: Protocol = Protocol { min_depth: None, max_depth: None, ground_y: None };
     /// FlyingThings3D: depth < 35 m in both frames.
-    pub const FT3D: Protocol = Protocol { min_depth: None, max_depth: Some(35.0), ground_y: None };
+    pub const FT3D: Protocol = Protocol { min_depth: None, max_depth: Some(MAX_DEPTH), ground_y: None };
     /// KITTI: depth 0..35 m and ground removed below net-frame y = −1.35 m, the value of
     /// NETWORK.md. (HPLFlowNet's code uses −1.4 on its processed KITTI frame, and the
     /// official-graph fixture kept y > −1.4; pass `ground_y: Some(-1.4)` to match those.)
     /// Processed KITTI frames hold only points in front (z > 0); the lower bound matters
     /// for whole LiDAR scans, where it drops what lies behind the sensor.
-    pub const KITTI: Protocol = Protocol { min_depth: Some(0.0), max_depth: Some(35.0), ground_y: Some(-1.35) };
+    pub const KITTI: Protocol = Protocol { min_depth: Some(MIN_DEPTH), max_depth: Some(MAX_DEPTH), ground_y: Some(GROUND_Y) };
 
     /// Whether a point p of PC1 with ground-truth destination q = p + gt counts. As in
     /// HPLFlowNet, "ground" needs both p and q below the threshold; depth needs both in range.

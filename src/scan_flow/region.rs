@@ -1,0 +1,57 @@
+//! The paper's region of interest, in ONE place: the depth limit and the
+//! ground height of NETWORK.md ("Input preparation" 5), used by the scan
+//! pipeline here, by `eval::protocol` and by `halflow flow`'s defaults.
+
+/// Depth (network z, metres) below which points are kept: the paper's 35 m.
+pub const MAX_DEPTH: f64 = 35.0;
+/// Depth above which points are kept: in front of the sensor.
+pub const MIN_DEPTH: f64 = 0.0;
+/// KITTI ground removal: points lower than this (network y, metres; the sensor at 0) are ground.
+pub const GROUND_Y: f64 = -1.35;
+
+/// Which points of a LiDAR scan the network sees (network frame: x left, y up, z forward).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Region {
+    /// Keep `min_depth < z < max_depth` (the paper: 0 < z < 35 m, in front of the sensor).
+    pub min_depth: Option<f32>,
+    pub max_depth: Option<f32>,
+    /// Drop ground: points with `y < ground_y` (NETWORK.md: -1.35 m for KITTI).
+    pub ground_y: Option<f32>,
+    /// Keep points within this horizontal distance `sqrt(x² + z²)`.
+    pub max_radius: Option<f32>,
+}
+
+impl Region {
+    /// The paper's KITTI protocol.
+    pub const LIDAR: Region = Region {
+        min_depth: Some(MIN_DEPTH as f32),
+        max_depth: Some(MAX_DEPTH as f32),
+        ground_y: Some(GROUND_Y as f32),
+        max_radius: None,
+    };
+    /// Keep everything.
+    pub const ALL: Region = Region { min_depth: None, max_depth: None, ground_y: None, max_radius: None };
+
+    pub fn keeps(&self, p: [f32; 3]) -> bool {
+        let [x, y, z] = p;
+        self.min_depth.is_none_or(|d| z > d)
+            && self.max_depth.is_none_or(|d| z < d)
+            && self.ground_y.is_none_or(|g| y >= g)
+            && self.max_radius.is_none_or(|r| x * x + z * z <= r * r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn region_follows_the_protocol() {
+        let r = Region::LIDAR;
+        assert!(r.keeps([0.0, 0.0, 10.0]));
+        assert!(!r.keeps([0.0, 0.0, 36.0]));
+        assert!(!r.keeps([0.0, 0.0, -5.0]));
+        assert!(!r.keeps([0.0, -1.5, 10.0]));
+        assert!(Region::ALL.keeps([0.0, -100.0, -100.0]));
+    }
+}
