@@ -21,7 +21,7 @@ use std::time::Duration;
 
 use crate::gpu::{Gpu, GpuOptions};
 use crate::graph::gpu::{GpuGraph, HostTensor};
-use crate::model::{self, ConvSource, Preset};
+use crate::model::{self, names, ConvSource, Preset};
 use crate::prepare::{centred, centroid, sample_indices};
 use crate::rng::SplitMix64;
 use crate::{Error, Result};
@@ -176,26 +176,23 @@ impl Engine {
     /// Scene flow of PC1 towards PC2 (both in the network frame, any size).
     pub fn flow(&self, pc1: &[[f32; 3]], pc2: &[[f32; 3]], opts: &FlowOptions) -> Result<FlowResult> {
         let (xyz, centres0, pc1_rows, center) = self.prepare(pc1, pc2, opts.sampling)?;
-        let mut read = vec!["flow_l0", "xyz.pc1.l0"];
-        if opts.all_levels {
-            read.extend(["flow_l1", "xyz.pc1.l1", "flow_l2", "xyz.pc1.l2", "flow_l3", "xyz.l3_flow"]);
-        }
-        let out = self.exec.run(&self.gpu, &[("xyz", &xyz), ("centres0", &centres0)], &read)?;
+        let levels = if opts.all_levels { 4 } else { 1 };
+        let read: Vec<&str> = (0..levels).flat_map(|l| [names::FLOW[l], names::POINTS[l]]).collect();
+        let out = self.exec.run(&self.gpu, &[(names::XYZ, &xyz), (names::CENTRES0, &centres0)], &read)?;
         let uncentre = |t: &HostTensor| -> Result<Vec<[f32; 3]>> {
             Ok(rows3(t.f32()?).into_iter().map(|p| [p[0] + center[0], p[1] + center[1], p[2] + center[2]]).collect())
         };
-        let mut coarse = Vec::new();
-        if opts.all_levels {
-            for (f, x) in [("flow_l1", "xyz.pc1.l1"), ("flow_l2", "xyz.pc1.l2"), ("flow_l3", "xyz.l3_flow")] {
-                coarse.push(Level { points: uncentre(&out[x])?, flow: rows3(out[f].f32()?) });
-            }
-        }
-        Ok(FlowResult { points: uncentre(&out["xyz.pc1.l0"])?, flow: rows3(out["flow_l0"].f32()?), pc1_rows, coarse, center })
+        let level = |l: usize| -> Result<Level> {
+            Ok(Level { points: uncentre(&out[names::POINTS[l]])?, flow: rows3(out[names::FLOW[l]].f32()?) })
+        };
+        let coarse = (1..levels).map(level).collect::<Result<Vec<_>>>()?;
+        let Level { points, flow } = level(0)?;
+        Ok(FlowResult { points, flow, pc1_rows, coarse, center })
     }
 
     /// Runs the graph with the given prepared inputs and reads named outputs
     /// (tests and debugging: every intermediate of `model::build` is readable).
     pub fn run_raw(&self, xyz: &[f32], centres0: &[f32], read: &[&str]) -> Result<std::collections::HashMap<String, HostTensor>> {
-        self.exec.run(&self.gpu, &[("xyz", xyz), ("centres0", centres0)], read)
+        self.exec.run(&self.gpu, &[(names::XYZ, xyz), (names::CENTRES0, centres0)], read)
     }
 }

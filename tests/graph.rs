@@ -71,3 +71,48 @@ fn dead_nodes_are_removed_and_debug_outputs_are_extra() {
     assert!(!g.outputs.iter().any(|(n, _)| n == "emb_l2"));
     assert!(g.tensors.iter().filter(|t| matches!(t.kind, TensorKind::Input)).count() == 2);
 }
+
+#[test]
+fn tensors_carry_the_shapes_of_the_network_table() {
+    let w = Weights::random(1);
+    let g = build_debug(Preset::FT3D, &w).unwrap();
+    // By output name where the graph gives one, else by tensor name.
+    let shape = |name: &str| {
+        let t = g.outputs.iter().find(|(n, _)| n == name).map(|o| o.1);
+        let t = t.or_else(|| g.tensors.iter().position(|t| t.name == name)).unwrap_or_else(|| panic!("no tensor {name}"));
+        g.tensors[t].shape
+    };
+    // NETWORK.md "Whole graph": channels per level come from the weights.
+    for (name, want) in [
+        ("xyz", [2, 8192, 3]),
+        ("centres0", [2, 2048, 3]),
+        ("feat.pc1.l0", [1, 2048, 32]),
+        ("feat.pc1.l1", [1, 1024, 64]),
+        ("feat.pc1.l2", [1, 256, 128]),
+        ("feat.pc2.l3", [1, 64, 256]),
+        ("emb_l2", [1, 256, 128]),
+        ("feat_l3", [1, 64, 256]),
+        ("feat_l4", [1, 16, 512]),
+        ("up_l3", [1, 64, 512]),
+        ("cv_l3", [1, 64, 256]),
+        ("fine_l1", [1, 1024, 128]),
+        ("h_l0", [1, 2048, 256]),
+        ("flow_l3", [1, 64, 3]),
+        ("flow_l0", [1, 2048, 3]),
+    ] {
+        assert_eq!(shape(name), want, "{name}");
+    }
+    for t in &g.tensors {
+        assert_eq!(t.shape.iter().product::<usize>(), t.len, "{}: shape {:?}", t.name, t.shape);
+    }
+}
+
+#[test]
+fn check_names_a_tensor_whose_shape_is_not_its_length() {
+    let w = Weights::random(1);
+    let mut g = build(Preset::FT3D, &w).unwrap();
+    let t = g.tensors.iter().position(|t| t.name == "feat.pc1.l1").unwrap();
+    g.tensors[t].shape = [1, 1024, 63];
+    let err = g.check().unwrap_err().to_string();
+    assert!(err.contains("feat.pc1.l1") && err.contains("shape"), "{err}");
+}

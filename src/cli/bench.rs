@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use halflow::graph::profile;
+use halflow::model::names;
 use halflow::{FlowOptions, Result, Sampling};
 
 use super::common::EngineArgs;
@@ -125,7 +126,7 @@ pub fn run(a: Args) -> Result<()> {
     println!("matmul work  {:.2} GFLOP per pair", flops / 1e9);
     if !a.no_stages {
         let (xyz, centres0, _, _) = engine.prepare(&pc1, &pc2, opts.sampling)?;
-        let inputs = [("xyz", &xyz[..]), ("centres0", &centres0[..])];
+        let inputs = [(names::XYZ, &xyz[..]), (names::CENTRES0, &centres0[..])];
         let (stages, how) = match profile::by_stage_timestamps(exec, engine.gpu(), &inputs)? {
             Some(s) => (s, "timestamp queries, one submission"),
             None => (profile::by_stage(exec, engine.gpu(), &inputs)?, "wall time, kernels submitted one by one"),

@@ -1,11 +1,15 @@
-//! Tensors (flat arrays with an element count and dtype) and ops over them.
-//! Shapes live in the ops (each op carries the sizes its kernel needs, see
-//! [`Op`]), so a tensor is just storage; `Graph::check` validates sizes once
-//! at build time.
+//! Tensors (row-major arrays with a `[batch, rows, channels]` shape and a
+//! dtype) and ops over them. Each op also carries the sizes its kernel needs
+//! (see [`Op`]); `Graph::check` validates once at build time that every
+//! tensor's shape is its length and that ops read and write whole,
+//! defined tensors.
 
 use std::sync::Arc;
 
 pub use crate::kernels::op::{Op, TensorId};
+
+/// `[batch, rows, channels]`.
+pub type Shape = [usize; 3];
 use crate::{Error, Result};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,6 +37,10 @@ pub enum ConstData {
 #[derive(Clone, Debug)]
 pub struct TensorInfo {
     pub name: String,
+    /// `[batch, rows, channels]` (per-neighbour tensors fold K into rows;
+    /// weights are `[1, cin, cout]`, vectors `[1, 1, n]`).
+    pub shape: Shape,
+    /// Elements: the product of `shape`.
     pub len: usize,
     pub dtype: DType,
     pub kind: TensorKind,
@@ -49,23 +57,44 @@ pub struct Graph {
 }
 
 impl Graph {
-    fn add(&mut self, name: impl Into<String>, len: usize, dtype: DType, kind: TensorKind) -> TensorId {
-        self.tensors.push(TensorInfo { name: name.into(), len, dtype, kind });
+    fn add(&mut self, name: impl Into<String>, shape: Shape, dtype: DType, kind: TensorKind) -> TensorId {
+        let len = shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d)).unwrap_or(usize::MAX);
+        self.tensors.push(TensorInfo { name: name.into(), shape, len, dtype, kind });
         self.tensors.len() - 1
     }
-    pub fn input(&mut self, name: impl Into<String>, len: usize) -> TensorId {
-        self.add(name, len, DType::F32, TensorKind::Input)
+    pub fn input(&mut self, name: impl Into<String>, shape: Shape) -> TensorId {
+        self.add(name, shape, DType::F32, TensorKind::Input)
     }
+    /// A constant vector, shape `[1, 1, len]`.
     pub fn const_f32(&mut self, name: impl Into<String>, data: Vec<f32>) -> TensorId {
-        let len = data.len();
-        self.add(name, len, DType::F32, TensorKind::Const(ConstData::F32(data)))
+        self.const_shaped(name, [1, 1, data.len()], data)
     }
-    pub fn const_u32(&mut self, name: impl Into<String>, data: Vec<u32>) -> TensorId {
-        let len = data.len();
-        self.add(name, len, DType::U32, TensorKind::Const(ConstData::U32(data)))
+    /// A constant of the given shape (weights: `[1, cin, cout]`); `data` must fill it.
+    pub fn const_shaped(&mut self, name: impl Into<String>, shape: Shape, data: Vec<f32>) -> TensorId {
+        let t = self.add(name, shape, DType::F32, TensorKind::Const(ConstData::F32(data)));
+        self.fix_const_len(t)
     }
-    pub fn temp(&mut self, name: impl Into<String>, len: usize, dtype: DType) -> TensorId {
-        self.add(name, len, dtype, TensorKind::Temp)
+    pub fn const_u32(&mut self, name: impl Into<String>, shape: Shape, data: Vec<u32>) -> TensorId {
+        let t = self.add(name, shape, DType::U32, TensorKind::Const(ConstData::U32(data)));
+        self.fix_const_len(t)
+    }
+    /// A constant's `len` is what its data holds, so that `check` can name a shape it does not fill.
+    fn fix_const_len(&mut self, t: TensorId) -> TensorId {
+        let info = &mut self.tensors[t];
+        if let TensorKind::Const(data) = &info.kind {
+            info.len = match data {
+                ConstData::F32(v) => v.len(),
+                ConstData::U32(v) => v.len(),
+            };
+        }
+        t
+    }
+    pub fn temp(&mut self, name: impl Into<String>, shape: Shape, dtype: DType) -> TensorId {
+        self.add(name, shape, dtype, TensorKind::Temp)
+    }
+    /// `[batch, rows, channels]` of a tensor.
+    pub fn shape(&self, t: TensorId) -> Shape {
+        self.tensors[t].shape
     }
     /// Appends `op`, labelled `stage` in profiles.
     pub fn push(&mut self, stage: impl Into<String>, op: impl Op) {
@@ -76,8 +105,15 @@ impl Graph {
         self.outputs.push((name.into(), t));
     }
 
-    /// Every op reads defined tensors of sufficient size and writes each temp once.
+    /// Every tensor's shape is its length; every op reads defined tensors of
+    /// sufficient size and writes each temp once, whole.
     pub fn check(&self) -> Result<()> {
+        for t in &self.tensors {
+            let elems = t.shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+            if elems != Some(t.len) {
+                return Err(Error::invalid(format!("graph: tensor {} has shape {:?} but {} elements", t.name, t.shape, t.len)));
+            }
+        }
         let mut defined: Vec<bool> = self.tensors.iter().map(|t| !matches!(t.kind, TensorKind::Temp)).collect();
         for (i, op) in self.ops.iter().enumerate() {
             for (t, need) in op.inputs() {

@@ -8,5 +8,5 @@ mod ir;
 mod plan;
 pub mod profile;
 
-pub use ir::{ConstData, DType, Graph, Op, TensorId, TensorInfo, TensorKind};
+pub use ir::{ConstData, DType, Graph, Op, Shape, TensorId, TensorInfo, TensorKind};
 pub use plan::{plan, Plan};

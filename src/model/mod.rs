@@ -1,10 +1,13 @@
 //! HALFlow as a [`Graph`]: presets and the layer table of NETWORK.md, step by
 //! step. Knows nothing of wgpu: the graph is data that an executor runs.
 //!
-//! Graph inputs: `xyz` `[2][N][3]` (PC1 then PC2, centred, network frame) and
-//! `centres0` `[2][n0][3]` (the first n0 points of each cloud).
-//! Outputs: `flow_l0..flow_l3`, the sampled coordinates of each level and,
-//! for tests, the intermediates named as in `tests/golden/README.md`.
+//! Graph inputs ([`names`]): `xyz` `[2, N, 3]` (PC1 then PC2, centred,
+//! network frame) and `centres0` `[2, n0, 3]` (the first n0 points of each
+//! cloud). Outputs: `flow_l0..flow_l3`, the sampled coordinates of each
+//! level and, for tests, the intermediates named as in
+//! `tests/golden/README.md`. Blocks pass tensor handles; batch, point counts
+//! and channels travel in the graph's shapes, layer widths come from the
+//! weights.
 
 mod blocks;
 
@@ -64,6 +67,19 @@ pub trait ConvSource {
     fn conv(&self, scope: &str) -> Result<Conv>;
 }
 
+/// Names of the graph's inputs and of the outputs the engine reads, shared
+/// by the model, the engine and `halflow bench`.
+pub mod names {
+    /// `[2, N, 3]`: PC1 then PC2, centred, network frame.
+    pub const XYZ: &str = "xyz";
+    /// `[2, n0, 3]`: the first n0 points of each cloud (layer 0's centres).
+    pub const CENTRES0: &str = "centres0";
+    /// Flow at levels 0..3 (`[1, points, 3]`).
+    pub const FLOW: [&str; 4] = ["flow_l0", "flow_l1", "flow_l2", "flow_l3"];
+    /// PC1's points at levels 0..3, where `FLOW` is given (level 3: `layer3_flow`'s FPS).
+    pub const POINTS: [&str; 4] = ["xyz.pc1.l0", "xyz.pc1.l1", "xyz.pc1.l2", "xyz.l3_flow"];
+}
+
 /// Level sizes: l0 = n0, then 1024, 256, 64, 16.
 pub const L1: usize = 1024;
 pub const L2: usize = 256;
@@ -85,69 +101,69 @@ pub fn build_debug(preset: Preset, weights: &dyn ConvSource) -> Result<Graph> {
 fn build_graph(preset: Preset, weights: &dyn ConvSource, debug: bool) -> Result<Graph> {
     let Preset { n, n0, k0, k1 } = preset;
     let mut net = Net::new(weights, debug);
-    let xyz = net.g.input("xyz", 2 * n * 3);
-    let centres0 = net.g.input("centres0", 2 * n0 * 3);
+    let xyz = net.g.input(names::XYZ, [2, n, 3]);
+    let centres0 = net.g.input(names::CENTRES0, [2, n0, 3]);
 
     // Step 1: encoder, PC1 and PC2 together (batch 2, shared weights).
-    let f_l0 = net.set_conv("sa1.layer0", xyz, None, centres0, 2, n, n0, k0, "feat.l0")?;
-    let (xyz_l1, f_l1) = net.fps_set_conv("sa1.layer1", centres0, f_l0, 2, n0, L1, k1, "l1")?;
-    let (xyz_l2, f_l2) = net.fps_set_conv("sa1.layer2", xyz_l1, f_l1, 2, L1, L2, 16, "l2")?;
+    let f_l0 = net.set_conv("sa1.layer0", xyz, None, centres0, k0, "feat.l0")?;
+    let (xyz_l1, f_l1) = net.fps_set_conv("sa1.layer1", centres0, f_l0, L1, k1, "l1")?;
+    let (xyz_l2, f_l2) = net.fps_set_conv("sa1.layer2", xyz_l1, f_l1, L2, 16, "l2")?;
     // Layer 3 runs on PC2 only (PC1's is never used).
-    let xyz2_l2 = net.second(xyz_l2, L2 * 3, "xyz.pc2.l2");
-    let f2_l2 = net.second(f_l2, L2 * 128, "feat.pc2.l2");
-    let (xyz2_l3, f2_l3) = net.fps_set_conv("sa1.layer3", xyz2_l2, f2_l2, 1, L2, L3, 16, "pc2.l3")?;
+    let xyz2_l2 = net.second(xyz_l2, "xyz.pc2.l2");
+    let f2_l2 = net.second(f_l2, "feat.pc2.l2");
+    let (xyz2_l3, f2_l3) = net.fps_set_conv("sa1.layer3", xyz2_l2, f2_l2, L3, 16, "pc2.l3")?;
     net.name_fps("fps.pc2.l3");
     net.output("feat.pc2.l3", f2_l3);
 
-    let xyz1_l0 = net.first(centres0, n0 * 3, "xyz.pc1.l0");
-    let xyz1_l1 = net.first(xyz_l1, L1 * 3, "xyz.pc1.l1");
-    let xyz2_l1 = net.second(xyz_l1, L1 * 3, "xyz.pc2.l1");
-    let xyz1_l2 = net.first(xyz_l2, L2 * 3, "xyz.pc1.l2");
-    let f1_l0 = net.first(f_l0, n0 * 32, "feat.pc1.l0");
-    let f1_l1 = net.first(f_l1, L1 * 64, "feat.pc1.l1");
-    let f2_l1 = net.second(f_l1, L1 * 64, "feat.pc2.l1");
-    let f1_l2 = net.first(f_l2, L2 * 128, "feat.pc1.l2");
-    net.second(f_l0, n0 * 32, "feat.pc2.l0");
+    let xyz1_l0 = net.first(centres0, names::POINTS[0]);
+    let xyz1_l1 = net.first(xyz_l1, names::POINTS[1]);
+    let xyz2_l1 = net.second(xyz_l1, "xyz.pc2.l1");
+    let xyz1_l2 = net.first(xyz_l2, names::POINTS[2]);
+    let f1_l0 = net.first(f_l0, "feat.pc1.l0");
+    let f1_l1 = net.first(f_l1, "feat.pc1.l1");
+    let f2_l1 = net.second(f_l1, "feat.pc2.l1");
+    let f1_l2 = net.first(f_l2, "feat.pc1.l2");
+    net.second(f_l0, "feat.pc2.l0");
 
     // Step 2: attentive embedding at level 2.
-    let emb_l2 = net.cost_volume("flow_embedding_2", xyz1_l2, f1_l2, 128, xyz2_l2, f2_l2, 128, L2, L2, 4, 32, "emb_l2")?;
+    let emb_l2 = net.cost_volume("flow_embedding_2", xyz1_l2, f1_l2, xyz2_l2, f2_l2, 4, 32, "emb_l2")?;
     // Steps 3-4: set conv down to levels 3 and 4 on PC1's embedding.
-    let (xyz1_l3, feat_l3) = net.fps_set_conv("layer3_flow", xyz1_l2, emb_l2, 1, L2, L3, 16, "l3_flow")?;
+    let (xyz1_l3, feat_l3) = net.fps_set_conv("layer3_flow", xyz1_l2, emb_l2, L3, 16, "l3_flow")?;
     net.name_fps("fps.l3_flow");
     net.output("feat_l3", feat_l3);
-    let (xyz1_l4, feat_l4) = net.fps_set_conv("layer4", xyz1_l3, feat_l3, 1, L3, L4, 8, "l4")?;
+    let (xyz1_l4, feat_l4) = net.fps_set_conv("layer4", xyz1_l3, feat_l3, L4, 8, "l4")?;
     net.name_fps("fps.l4");
     net.output("feat_l4", feat_l4);
     // Steps 5-9: level 3.
-    let up_l3 = net.set_upconv("up_sa_layer1", xyz1_l3, feat_l3, 256, xyz1_l4, feat_l4, 512, L3, L4, 8, "up_l3")?;
-    let coarse_l3 = net.linear("fc2_flow3", up_l3, L3)?;
-    let warped_l3 = net.add(xyz1_l3, coarse_l3, L3 * 3, "warped_l3");
-    let cv_l3 = net.cost_volume("l3_cost_volume", warped_l3, feat_l3, 256, xyz2_l3, f2_l3, 256, L3, L3, 4, 6, "cv_l3")?;
-    let fine_l3 = net.finer("l3_finer", &[(coarse_l3, 3), (feat_l3, 256), (cv_l3, 256), (up_l3, 512)], L3, "fine_l3")?;
-    let flow_l3 = net.linear("flow3", fine_l3, L3)?;
-    net.output("flow_l3", flow_l3);
+    let up_l3 = net.set_upconv("up_sa_layer1", xyz1_l3, feat_l3, xyz1_l4, feat_l4, 8, "up_l3")?;
+    let coarse_l3 = net.linear("fc2_flow3", up_l3)?;
+    let warped_l3 = net.add(xyz1_l3, coarse_l3, "warped_l3");
+    let cv_l3 = net.cost_volume("l3_cost_volume", warped_l3, feat_l3, xyz2_l3, f2_l3, 4, 6, "cv_l3")?;
+    let fine_l3 = net.finer("l3_finer", &[coarse_l3, feat_l3, cv_l3, up_l3], "fine_l3")?;
+    let flow_l3 = net.linear("flow3", fine_l3)?;
+    net.output(names::FLOW[3], flow_l3);
     // Steps 10-14: level 2.
-    let up_l2 = net.set_upconv("up_sa_layer2", xyz1_l2, f1_l2, 128, xyz1_l3, fine_l3, 256, L2, L3, 8, "up_l2")?;
-    let coarse_l2 = net.interpolate(xyz1_l2, xyz1_l3, flow_l3, L2, L3, 3, "coarse_l2")?;
-    let warped_l2 = net.add(xyz1_l2, coarse_l2, L2 * 3, "warped_l2");
-    let cv_l2 = net.cost_volume("l2_cost_volume", warped_l2, f1_l2, 128, xyz2_l2, f2_l2, 128, L2, L2, 4, 6, "cv_l2")?;
-    let fine_l2 = net.finer("l2_finer", &[(coarse_l2, 3), (f1_l2, 128), (cv_l2, 128), (up_l2, 128)], L2, "fine_l2")?;
-    let flow_l2 = net.linear("flow2", fine_l2, L2)?;
-    net.output("flow_l2", flow_l2);
+    let up_l2 = net.set_upconv("up_sa_layer2", xyz1_l2, f1_l2, xyz1_l3, fine_l3, 8, "up_l2")?;
+    let coarse_l2 = net.interpolate(xyz1_l2, xyz1_l3, flow_l3, "coarse_l2")?;
+    let warped_l2 = net.add(xyz1_l2, coarse_l2, "warped_l2");
+    let cv_l2 = net.cost_volume("l2_cost_volume", warped_l2, f1_l2, xyz2_l2, f2_l2, 4, 6, "cv_l2")?;
+    let fine_l2 = net.finer("l2_finer", &[coarse_l2, f1_l2, cv_l2, up_l2], "fine_l2")?;
+    let flow_l2 = net.linear("flow2", fine_l2)?;
+    net.output(names::FLOW[2], flow_l2);
     // Steps 15-19: level 1.
-    let up_l1 = net.set_upconv("up_sa_layer1_folw", xyz1_l1, f1_l1, 64, xyz1_l2, fine_l2, 128, L1, L2, 8, "up_l1")?;
-    let coarse_l1 = net.interpolate(xyz1_l1, xyz1_l2, flow_l2, L1, L2, 3, "coarse_l1")?;
-    let warped_l1 = net.add(xyz1_l1, coarse_l1, L1 * 3, "warped_l1");
-    let cv_l1 = net.cost_volume("l1_cost_volume", warped_l1, f1_l1, 64, xyz2_l1, f2_l1, 64, L1, L1, 4, 6, "cv_l1")?;
-    let fine_l1 = net.finer("l1_finer", &[(coarse_l1, 3), (f1_l1, 64), (cv_l1, 64), (up_l1, 128)], L1, "fine_l1")?;
-    let flow_l1 = net.linear("flow1", fine_l1, L1)?;
-    net.output("flow_l1", flow_l1);
+    let up_l1 = net.set_upconv("up_sa_layer1_folw", xyz1_l1, f1_l1, xyz1_l2, fine_l2, 8, "up_l1")?;
+    let coarse_l1 = net.interpolate(xyz1_l1, xyz1_l2, flow_l2, "coarse_l1")?;
+    let warped_l1 = net.add(xyz1_l1, coarse_l1, "warped_l1");
+    let cv_l1 = net.cost_volume("l1_cost_volume", warped_l1, f1_l1, xyz2_l1, f2_l1, 4, 6, "cv_l1")?;
+    let fine_l1 = net.finer("l1_finer", &[coarse_l1, f1_l1, cv_l1, up_l1], "fine_l1")?;
+    let flow_l1 = net.linear("flow1", fine_l1)?;
+    net.output(names::FLOW[1], flow_l1);
     // Steps 20-21: back to the n0 layer-0 centres.
-    let fine_l0 = net.interpolate(xyz1_l0, xyz1_l1, fine_l1, n0, L1, 128, "interp_l0")?;
-    let h_l0 = net.mlp("fa_layer4", &["conv_0", "conv_1"], &[(fine_l0, 128), (f1_l0, 32)], n0, "h_l0")?;
-    let h_fc1 = net.mlp("", &["fc1"], &[(h_l0, 256)], n0, "fc1")?;
-    let flow_l0 = net.linear("fc2", h_fc1, n0)?;
-    net.output("flow_l0", flow_l0);
+    let fine_l0 = net.interpolate(xyz1_l0, xyz1_l1, fine_l1, "interp_l0")?;
+    let h_l0 = net.mlp("fa_layer4", &["conv_0", "conv_1"], &[fine_l0, f1_l0], "h_l0")?;
+    let h_fc1 = net.mlp("", &["fc1"], &[h_l0], "fc1")?;
+    let flow_l0 = net.linear("fc2", h_fc1)?;
+    net.output(names::FLOW[0], flow_l0);
     net.g.check()?;
     Ok(net.g)
 }
