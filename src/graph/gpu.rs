@@ -4,18 +4,17 @@
 //! requested outputs back in one copy.
 
 use std::collections::HashMap;
-use std::time::{Duration, Instant};
 
-use super::ir::{ConstData, DType, Graph, Op, TensorKind};
+use super::ir::{ConstData, DType, Graph, TensorId, TensorKind};
 use super::plan::{plan, Plan};
-use crate::gpu::{Gpu, Step};
-use crate::kernels;
+use crate::gpu::{Action, Gpu};
+use crate::kernels::op::Tensors;
 use crate::{Error, Result};
 
-/// One recorded action: a kernel launch or a buffer-to-buffer copy (slices).
-enum Action {
-    Kernel(Step),
-    Copy { src: usize, src_offset: u64, dst: usize, bytes: u64 },
+impl Tensors<wgpu::Buffer> for GpuGraph {
+    fn get(&self, t: TensorId) -> &wgpu::Buffer {
+        self.buf(t)
+    }
 }
 
 /// A host copy of one output.
@@ -47,8 +46,21 @@ pub struct GpuGraph {
     buffers: Vec<wgpu::Buffer>,
     /// Buffer index of each tensor (None for dead temps).
     buffer_of: Vec<Option<usize>>,
-    actions: Vec<(String, Action)>,
+    /// `buffers[first_slot..]` came from the pool and go back to it on drop.
+    first_slot: usize,
+    pub(super) actions: Vec<(String, Action)>,
     const_bytes: u64,
+    pool: crate::gpu::BufferPool,
+}
+
+impl Drop for GpuGraph {
+    /// Gives the planner's slots back to the pool: the next graph planned on
+    /// this device (another preset, a rebuilt engine) reuses them.
+    fn drop(&mut self) {
+        for buffer in self.buffers.drain(..).skip(self.first_slot) {
+            self.pool.release(buffer);
+        }
+    }
 }
 
 impl GpuGraph {
@@ -60,25 +72,16 @@ impl GpuGraph {
         let mut const_bytes = 0;
         let needed: std::collections::HashSet<usize> =
             plan.live_ops.iter().flat_map(|&i| graph.ops[i].inputs().into_iter().map(|(t, _)| t)).collect();
-        // Matmul weights are stored in the kernel's packed layout.
-        let matmul_weights: HashMap<usize, (usize, usize)> = graph
-            .ops
-            .iter()
-            .filter_map(|op| match op {
-                Op::Matmul { w, cin, cout, .. } | Op::MatmulMaxPool { w, cin, cout, .. } => Some((*w, (*cin, *cout))),
-                _ => None,
-            })
-            .collect();
         for (t, info) in graph.tensors.iter().enumerate() {
             match &info.kind {
                 TensorKind::Const(data) if needed.contains(&t) => {
-                    let data = prepare_const(data, matmul_weights.get(&t).copied());
+                    let data = device_layout(&graph, t, data);
                     const_bytes += data.len() as u64 * 4;
-                    buffers.push(gpu.upload(&info.name, &data));
+                    buffers.push(gpu.try_upload(&info.name, &data)?);
                     buffer_of[t] = Some(buffers.len() - 1);
                 }
                 TensorKind::Input => {
-                    buffers.push(gpu.storage(&info.name, info.len as u64 * 4));
+                    buffers.push(gpu.try_storage(&info.name, info.len as u64 * 4)?);
                     buffer_of[t] = Some(buffers.len() - 1);
                 }
                 _ => {}
@@ -86,6 +89,7 @@ impl GpuGraph {
         }
         let first_slot = buffers.len();
         for &bytes in &plan.slot_bytes {
+            gpu.check_buffer_size("intermediate", bytes)?;
             buffers.push(gpu.pool.acquire(bytes));
         }
         for (t, slot) in plan.slot_of.iter().enumerate() {
@@ -93,7 +97,8 @@ impl GpuGraph {
                 buffer_of[t] = Some(first_slot + s);
             }
         }
-        let mut exec = GpuGraph { graph, plan, buffers, buffer_of, actions: Vec::new(), const_bytes };
+        let pool = gpu.pool.clone();
+        let mut exec = GpuGraph { graph, plan, buffers, buffer_of, first_slot, actions: Vec::new(), const_bytes, pool };
         exec.record(gpu)?;
         Ok(exec)
     }
@@ -129,81 +134,12 @@ impl GpuGraph {
     fn record(&mut self, gpu: &Gpu) -> Result<()> {
         let mut actions = Vec::new();
         for &i in &self.plan.live_ops {
-            let op = &self.graph.ops[i];
-            let label = stage_of(&self.graph.tensors[op.outputs()[0].0].name);
-            for a in self.launch(gpu, op)? {
-                actions.push((label.clone(), a));
+            for a in self.graph.ops[i].launch(gpu, self)? {
+                actions.push((self.graph.stages[i].clone(), a));
             }
         }
         self.actions = actions;
         Ok(())
-    }
-
-    fn launch(&self, gpu: &Gpu, op: &Op) -> Result<Vec<Action>> {
-        let b = |t: usize| self.buf(t);
-        let k = |s: Step| Ok(vec![Action::Kernel(s)]);
-        match op {
-            Op::Fps { xyz, out, batch, n, m } => {
-                let shape = kernels::fps::FpsShape { batch: *batch as u32, n: *n as u32, m: *m as u32 };
-                k(kernels::fps::fps(gpu, shape, b(*xyz), b(*out))?)
-            }
-            Op::Knn { query, source, idx, dist2, batch, nq, ns, k: kk } => {
-                let shape = kernels::knn::KnnShape { batch: *batch as u32, nq: *nq as u32, ns: *ns as u32, k: *kk as u32 };
-                k(kernels::knn::knn(gpu, shape, b(*query), b(*source), b(*idx), b(*dist2))?)
-            }
-            Op::Interp3 { idx, dist2, feats, out, batch, nq, ns, c } => {
-                let shape = kernels::interp3::Interp3Shape { batch: *batch as u32, nq: *nq as u32, ns: *ns as u32, c: *c as u32 };
-                k(kernels::interp3::interp3(gpu, shape, b(*idx), b(*dist2), b(*feats), b(*out))?)
-            }
-            Op::Gather { src, idx, center, out, shape } => {
-                k(kernels::gather::gather(gpu, *shape, b(*src), b(*idx), center.map(&b), b(*out))?)
-            }
-            Op::Matmul { x, w, bias, out, rows, cin, cout, relu } => {
-                let shape =
-                    kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
-                k(kernels::matmul::matmul(gpu, shape, b(*x), b(*w), bias.map(&b), b(*out))?)
-            }
-            Op::MatmulMaxPool { x, w, bias, out, rows, k: kk, cin, cout, relu } => {
-                let shape =
-                    kernels::matmul::MatmulShape { rows: *rows as u32, cin: *cin as u32, cout: *cout as u32, relu: *relu };
-                k(kernels::matmul::matmul_maxpool(gpu, shape, *kk as u32, b(*x), b(*w), bias.map(&b), b(*out))?)
-            }
-            Op::PairLinear { a, p, idx, norm, out, shape } => {
-                let norm = norm.map(|(q, s, w)| (b(q), b(s), b(w)));
-                k(kernels::pair_linear::pair_linear(gpu, *shape, b(*a), b(*p), b(*idx), norm, b(*out))?)
-            }
-            Op::MaxPool { x, out, g, k: kk, c } => {
-                k(kernels::maxpool::maxpool(gpu, *g as u32, *kk as u32, *c as u32, b(*x), b(*out))?)
-            }
-            Op::Attention { logits, values, out, g, k: kk, c } => {
-                k(kernels::attention::attention(gpu, *g as u32, *kk as u32, *c as u32, b(*logits), b(*values), b(*out))?)
-            }
-            Op::Add { a, b: bb, out, n } => k(kernels::elementwise::add(gpu, b(*a), b(*bb), b(*out), *n as u32)?),
-            Op::Concat { parts, out, rows } => {
-                let cd: usize = parts.iter().map(|p| p.1).sum();
-                let mut offset = 0;
-                let mut steps = Vec::new();
-                for (t, cs) in parts {
-                    steps.push(Action::Kernel(kernels::elementwise::copy_channels(
-                        gpu,
-                        b(*t),
-                        b(*out),
-                        *rows as u32,
-                        *cs as u32,
-                        cd as u32,
-                        offset as u32,
-                    )?));
-                    offset += cs;
-                }
-                Ok(steps)
-            }
-            Op::Slice { src, out, start, len } => Ok(vec![Action::Copy {
-                src: self.buffer_of[*src].unwrap(),
-                src_offset: *start as u64 * 4,
-                dst: self.buffer_of[*out].unwrap(),
-                bytes: *len as u64 * 4,
-            }]),
-        }
     }
 
     /// Writes `inputs` (by name), runs every step, reads back `read` (by output name).
@@ -216,115 +152,7 @@ impl GpuGraph {
         self.read_outputs(gpu, read)
     }
 
-    /// Like [`run`](Self::run) but submits each action separately and returns
-    /// wall time per stage label (for `halflow bench`; adds submit overhead).
-    pub fn profile(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Vec<(String, Duration)>> {
-        self.profile_with(gpu, inputs, |i| self.actions[i].0.clone())
-    }
-
-    /// Wall time per kernel kind (`matmul`, `knn`, ...), as [`profile`](Self::profile).
-    pub fn profile_by_kernel(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Vec<(String, Duration)>> {
-        self.profile_with(gpu, inputs, |i| match &self.actions[i].1 {
-            Action::Kernel(s) => s.label.clone(),
-            Action::Copy { .. } => "copy".to_string(),
-        })
-    }
-
-    fn profile_with(
-        &self,
-        gpu: &Gpu,
-        inputs: &[(&str, &[f32])],
-        label_of: impl Fn(usize) -> String,
-    ) -> Result<Vec<(String, Duration)>> {
-        self.write_inputs(gpu, inputs)?;
-        let mut stages: Vec<(String, Duration)> = Vec::new();
-        for i in 0..self.actions.len() {
-            let t = Instant::now();
-            let mut encoder = gpu.device.create_command_encoder(&Default::default());
-            self.encode(&mut encoder, i..i + 1);
-            gpu.wait(gpu.queue.submit([encoder.finish()]))?;
-            let dt = t.elapsed();
-            let label = &label_of(i);
-            match stages.iter_mut().find(|(l, _)| l == label) {
-                Some(s) => s.1 += dt,
-                None => stages.push((label.clone(), dt)),
-            }
-        }
-        Ok(stages)
-    }
-
-    /// Device time per stage from timestamp queries: one compute pass per run
-    /// of consecutive kernels with the same stage label, timed at its
-    /// beginning and end, all in one submission (no per-kernel submit
-    /// overhead). `None` when the adapter has no timestamp queries.
-    pub fn profile_timestamps(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<Option<Vec<(String, Duration)>>> {
-        if !gpu.has_timestamps() {
-            return Ok(None);
-        }
-        self.write_inputs(gpu, inputs)?;
-        // Runs of kernels with one label; copies (slices) go between passes.
-        let mut runs: Vec<(String, Vec<usize>)> = Vec::new();
-        for (i, (label, action)) in self.actions.iter().enumerate() {
-            if let Action::Kernel(_) = action {
-                match runs.last_mut() {
-                    Some((l, v)) if l == label && v.last() == Some(&(i - 1)) => v.push(i),
-                    _ => runs.push((label.clone(), vec![i])),
-                }
-            }
-        }
-        let count = (runs.len() * 2) as u32;
-        let queries = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
-            label: Some("stages"),
-            ty: wgpu::QueryType::Timestamp,
-            count,
-        });
-        let resolved = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("stage timestamps"),
-            size: count as u64 * 8,
-            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        let mut next = 0usize;
-        for (r, (_, members)) in runs.iter().enumerate() {
-            // Copies that come before this run, in order.
-            while next < members[0] {
-                self.encode(&mut encoder, next..next + 1);
-                next += 1;
-            }
-            let writes = wgpu::ComputePassTimestampWrites {
-                query_set: &queries,
-                beginning_of_pass_write_index: Some(2 * r as u32),
-                end_of_pass_write_index: Some(2 * r as u32 + 1),
-            };
-            let mut pass =
-                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: Some(writes) });
-            for &i in members {
-                if let Action::Kernel(step) = &self.actions[i].1 {
-                    step.record(&mut pass);
-                }
-            }
-            drop(pass);
-            next = members.last().unwrap() + 1;
-        }
-        encoder.resolve_query_set(&queries, 0..count, &resolved, 0);
-        gpu.wait(gpu.queue.submit([encoder.finish()]))?;
-        let mut raw = vec![0u8; count as usize * 8];
-        gpu.read_many(&mut [(&resolved, &mut raw[..])])?;
-        let ticks: Vec<u64> = bytemuck::pod_collect_to_vec(&raw);
-        let period = gpu.queue.get_timestamp_period() as f64;
-        let mut stages: Vec<(String, Duration)> = Vec::new();
-        for (r, (label, _)) in runs.iter().enumerate() {
-            let dt = Duration::from_nanos((ticks[2 * r + 1].saturating_sub(ticks[2 * r]) as f64 * period) as u64);
-            match stages.iter_mut().find(|(l, _)| l == label) {
-                Some(s) => s.1 += dt,
-                None => stages.push((label.clone(), dt)),
-            }
-        }
-        Ok(Some(stages))
-    }
-
-    fn write_inputs(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<()> {
+    pub(super) fn write_inputs(&self, gpu: &Gpu, inputs: &[(&str, &[f32])]) -> Result<()> {
         for (t, info) in self.graph.tensors.iter().enumerate() {
             if info.kind != TensorKind::Input {
                 continue;
@@ -342,24 +170,9 @@ impl GpuGraph {
         Ok(())
     }
 
-    fn encode(&self, encoder: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>) {
-        let mut i = range.start;
-        while i < range.end {
-            match &self.actions[i].1 {
-                Action::Copy { src, src_offset, dst, bytes } => {
-                    encoder.copy_buffer_to_buffer(&self.buffers[*src], *src_offset, &self.buffers[*dst], 0, *bytes);
-                    i += 1;
-                }
-                Action::Kernel(_) => {
-                    let mut pass = encoder.begin_compute_pass(&Default::default());
-                    while i < range.end {
-                        let Action::Kernel(step) = &self.actions[i].1 else { break };
-                        step.record(&mut pass);
-                        i += 1;
-                    }
-                }
-            }
-        }
+    pub(super) fn encode(&self, encoder: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>) {
+        let actions: Vec<&Action> = self.actions[range].iter().map(|(_, a)| a).collect();
+        crate::gpu::encode(encoder, &actions);
     }
 
     fn read_outputs(&self, gpu: &Gpu, read: &[&str]) -> Result<HashMap<String, HostTensor>> {
@@ -392,21 +205,14 @@ impl GpuGraph {
     }
 }
 
-/// Constants as the kernels want them on the device (matmul weights packed).
-fn prepare_const(data: &ConstData, matmul: Option<(usize, usize)>) -> Vec<u32> {
-    match (data, matmul) {
-        (ConstData::F32(v), Some((cin, cout))) => bytemuck::cast_slice(&kernels::matmul::pack_weights(v, cin, cout)).to_vec(),
-        (ConstData::F32(v), None) => bytemuck::cast_slice(v).to_vec(),
-        (ConstData::U32(v), _) => v.clone(),
-    }
-}
-
-/// Stage label of a tensor name: its scope (`sa1.layer0.p` → `sa1.layer0`).
-fn stage_of(name: &str) -> String {
-    let mut parts = name.split('.');
-    match (parts.next(), parts.next()) {
-        (Some("sa1"), Some(l)) => format!("sa1.{l}"),
-        (Some(a), _) => a.to_string(),
-        _ => name.to_string(),
+/// Constant `t` as the kernels want it on the device: in the layout of the
+/// op that reads it (packed matmul weights), else as it is.
+fn device_layout(graph: &Graph, t: TensorId, data: &ConstData) -> Vec<u32> {
+    match data {
+        ConstData::F32(v) => {
+            let packed = graph.ops.iter().find_map(|op| op.pack_const(t, v));
+            bytemuck::cast_slice(packed.as_deref().unwrap_or(v)).to_vec()
+        }
+        ConstData::U32(v) => v.clone(),
     }
 }

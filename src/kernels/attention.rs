@@ -5,33 +5,38 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/attention.wgsl");
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    g: u32,
-    k: u32,
-    c: u32,
-    _pad: u32,
-}
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
+crate::params_struct!(Params { g, k, c, _pad });
+
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "attention",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("logits"), Binding::read("values"), Binding::write("out")],
+    params: Params::LAYOUT,
+    workgroup: Some(64),
+};
 
 /// GPU launcher: `logits [g][k][c]`, `values [g][k][c]` → `out [g][c]`.
 pub fn attention(gpu: &Gpu, g: u32, k: u32, c: u32, logits: &Buffer, values: &Buffer, out: &Buffer) -> Result<Step> {
     if g == 0 || k == 0 || c == 0 {
         return Err(Error::invalid(format!("attention: empty shape g={g} k={k} c={c}")));
     }
-    let n = g as u64 * k as u64 * c as u64;
-    check_len("attention logits", logits, n)?;
-    check_len("attention values", values, n)?;
-    check_len("attention out", out, g as u64 * c as u64)?;
-    let params = Params { g, k, c, _pad: 0 };
-    let pipeline = gpu.pipeline("attention", SHADER, "main", &[])?;
-    Ok(Step::new(gpu, "attention", pipeline, &[logits, values, out], Some(bytemuck::bytes_of(&params)), groups_1d(g * c, 64)))
+    let n = elements("attention", &[g as u64, k as u64, c as u64])?;
+    Launch::new(gpu, &ENTRY, "attention")
+        .bind(logits, n)
+        .bind(values, n)
+        .bind(out, g as u64 * c as u64)
+        .params(&Params { g, k, c, _pad: 0 })
+        .invocations(g as u64 * c as u64)
 }
 
 /// CPU reference.
@@ -52,4 +57,36 @@ pub fn attention_cpu(logits: &[f32], values: &[f32], g: usize, k: usize, c: usiz
         }
     }
     out
+}
+
+/// Graph op: `out [g][c]` = softmax over `k` of `logits [g][k][c]` weighting `values [g][k][c]`.
+#[derive(Clone, Debug)]
+pub struct Attention {
+    pub logits: TensorId,
+    pub values: TensorId,
+    pub out: TensorId,
+    pub g: usize,
+    pub k: usize,
+    pub c: usize,
+}
+
+impl Op for Attention {
+    fn name(&self) -> &'static str {
+        "attention"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        let n = self.g * self.k * self.c;
+        vec![(self.logits, n), (self.values, n)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.g * self.c)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let out = attention_cpu(v.get(self.logits).f32(), v.get(self.values).f32(), self.g, self.k, self.c);
+        Ok(vec![(self.out, Value::F32(out))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let (g, k, c) = (to_u32("attention", "g", self.g)?, to_u32("attention", "k", self.k)?, to_u32("attention", "c", self.c)?);
+        Ok(vec![Action::Kernel(attention(gpu, g, k, c, b.get(self.logits), b.get(self.values), b.get(self.out))?)])
+    }
 }

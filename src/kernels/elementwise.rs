@@ -3,29 +3,43 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    n: u32,
-    cs: u32,
-    cd: u32,
-    offset: u32,
-}
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ADD, &COPY_CHANNELS];
+
+crate::params_struct!(Params { n, cs, cd, offset });
+
+pub const ADD: ShaderEntry = ShaderEntry {
+    shader: "elementwise",
+    source: SHADER,
+    entry: "add",
+    bindings: &[Binding::read("a"), Binding::read("b"), Binding::write("out")],
+    params: Params::LAYOUT,
+    workgroup: Some(256),
+};
+
+pub const COPY_CHANNELS: ShaderEntry = ShaderEntry {
+    shader: "elementwise",
+    source: SHADER,
+    entry: "copy_channels",
+    bindings: &[Binding::read("src"), Binding::write("dst")],
+    params: Params::LAYOUT,
+    workgroup: Some(256),
+};
 
 /// GPU `out[i] = a[i] + b[i]` for `i < n` (`out` may not alias `a` or `b`).
 pub fn add(gpu: &Gpu, a: &Buffer, b: &Buffer, out: &Buffer, n: u32) -> Result<Step> {
-    check_len("add a", a, n as u64)?;
-    check_len("add b", b, n as u64)?;
-    check_len("add out", out, n as u64)?;
-    let params = Params { n, cs: 0, cd: 0, offset: 0 };
-    let pipeline = gpu.pipeline("elementwise", SHADER, "add", &[])?;
-    Ok(Step::new(gpu, "add", pipeline, &[a, b, out], Some(bytemuck::bytes_of(&params)), groups_1d(n, 256)))
+    Launch::new(gpu, &ADD, "add")
+        .bind(a, n as u64)
+        .bind(b, n as u64)
+        .bind(out, n as u64)
+        .params(&Params { n, ..Default::default() })
+        .invocations(n as u64)
 }
 
 /// GPU `dst[r][offset + ch] = src[r][ch]` for `src [rows][cs]`, `dst [rows][cd]`;
@@ -38,12 +52,12 @@ pub fn copy_channels(gpu: &Gpu, src: &Buffer, dst: &Buffer, rows: u32, cs: u32, 
         )));
     }
     let n = rows as u64 * cs as u64;
-    check_len("copy_channels src", src, n)?;
-    check_len("copy_channels dst", dst, rows as u64 * cd as u64)?;
-    let n = u32::try_from(n).map_err(|_| Error::invalid(format!("copy_channels: {rows} x {cs} too large")))?;
-    let params = Params { n, cs, cd, offset };
-    let pipeline = gpu.pipeline("elementwise", SHADER, "copy_channels", &[])?;
-    Ok(Step::new(gpu, "copy_channels", pipeline, &[src, dst], Some(bytemuck::bytes_of(&params)), groups_1d(n, 256)))
+    let n32 = u32::try_from(n).map_err(|_| Error::invalid(format!("copy_channels: {rows} x {cs} too large")))?;
+    Launch::new(gpu, &COPY_CHANNELS, "copy_channels")
+        .bind(src, n)
+        .bind(dst, rows as u64 * cd as u64)
+        .params(&Params { n: n32, cs, cd, offset })
+        .invocations(n)
 }
 
 /// CPU reference of `add`: `out = a + b`.
@@ -56,5 +70,83 @@ pub fn add_cpu(a: &[f32], b: &[f32]) -> Vec<f32> {
 pub fn copy_channels_cpu(src: &[f32], dst: &mut [f32], rows: usize, cs: usize, cd: usize, offset: usize) {
     for r in 0..rows {
         dst[r * cd + offset..r * cd + offset + cs].copy_from_slice(&src[r * cs..(r + 1) * cs]);
+    }
+}
+
+/// Graph op: `out [n] = a + b`.
+#[derive(Clone, Debug)]
+pub struct Add {
+    pub a: TensorId,
+    pub b: TensorId,
+    pub out: TensorId,
+    pub n: usize,
+}
+
+impl Op for Add {
+    fn name(&self) -> &'static str {
+        "add"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.a, self.n), (self.b, self.n)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.n)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        Ok(vec![(self.out, Value::F32(add_cpu(&v.get(self.a).f32()[..self.n], &v.get(self.b).f32()[..self.n])))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let step = add(gpu, b.get(self.a), b.get(self.b), b.get(self.out), to_u32("add", "n", self.n)?)?;
+        Ok(vec![Action::Kernel(step)])
+    }
+}
+
+/// Graph op: channel concatenation of `parts` (`(tensor, channels)`, each `[rows][channels]`).
+#[derive(Clone, Debug)]
+pub struct Concat {
+    pub parts: Vec<(TensorId, usize)>,
+    pub out: TensorId,
+    pub rows: usize,
+}
+
+impl Concat {
+    fn channels(&self) -> usize {
+        self.parts.iter().map(|p| p.1).sum()
+    }
+    /// Each part with its channel offset in the output.
+    fn placed(&self) -> impl Iterator<Item = (TensorId, usize, usize)> + '_ {
+        self.parts.iter().scan(0, |offset, &(t, cs)| {
+            *offset += cs;
+            Some((t, cs, *offset - cs))
+        })
+    }
+}
+
+impl Op for Concat {
+    fn name(&self) -> &'static str {
+        "concat"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        self.parts.iter().map(|&(t, c)| (t, self.rows * c)).collect()
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.rows * self.channels())]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let cd = self.channels();
+        let mut dst = vec![0f32; self.rows * cd];
+        for (t, cs, offset) in self.placed() {
+            copy_channels_cpu(v.get(t).f32(), &mut dst, self.rows, cs, cd, offset);
+        }
+        Ok(vec![(self.out, Value::F32(dst))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let (rows, cd) = (to_u32("concat", "rows", self.rows)?, to_u32("concat", "channels", self.channels())?);
+        self.placed()
+            .map(|(t, cs, offset)| {
+                let step = copy_channels(gpu, b.get(t), b.get(self.out), rows, cs as u32, cd, offset as u32)?;
+                Ok(Action::Kernel(step))
+            })
+            .collect()
     }
 }

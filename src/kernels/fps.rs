@@ -10,11 +10,27 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{Gpu, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/fps.wgsl");
+
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
+/// Invocations of the one workgroup per cloud (fixed in the shader: its
+/// workgroup arrays are this long; `tests/shaders.rs` checks the two agree).
+pub const FPS_WORKGROUP: u32 = 256;
+
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "fps",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("xyz"), Binding::write("idx")],
+    params: Params::LAYOUT,
+    workgroup: None,
+};
 
 /// Most points one cloud may have on the GPU: 256 invocations x 32 points each.
 pub const FPS_MAX_POINTS: u32 = 8192;
@@ -29,13 +45,7 @@ pub struct FpsShape {
     pub m: u32,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    n: u32,
-    m: u32,
-    _pad: [u32; 2],
-}
+crate::params_struct!(Params { n, m, _pad0, _pad1 });
 
 /// Farthest point sampling of `xyz [b][n][3]` into `idx [b][m]` (u32, local to each cloud).
 pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
@@ -49,13 +59,14 @@ pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
         return Err(Error::invalid("fps: batch of 0 clouds"));
     }
     let (b, n, m) = (s.batch as u64, s.n as u64, s.m as u64);
-    check_len("fps xyz", xyz, b * n * 3)?;
-    check_len("fps idx", idx, b * m)?;
     // Groups of 4 owned points per invocation; a constant lets the driver unroll.
-    let chunks = s.n.div_ceil(256).div_ceil(4);
-    let pipeline = gpu.pipeline("fps", SHADER, "main", &[("CHUNKS", chunks as f64)])?;
-    let params = Params { n: s.n, m: s.m, _pad: [0; 2] };
-    Ok(Step::new(gpu, "fps", pipeline, &[xyz, idx], Some(bytemuck::bytes_of(&params)), [s.batch, 1, 1]))
+    let chunks = s.n.div_ceil(FPS_WORKGROUP).div_ceil(4);
+    Launch::new(gpu, &ENTRY, "fps")
+        .bind(xyz, b * n * 3)
+        .bind(idx, b * m)
+        .constant("CHUNKS", chunks as f64)
+        .params(&Params { n: s.n, m: s.m, ..Default::default() })
+        .workgroups([s.batch, 1, 1])
 }
 
 /// CPU reference.
@@ -87,4 +98,37 @@ pub fn fps_cpu(xyz: &[f32], batch: usize, n: usize, m: usize) -> Result<Vec<u32>
         }
     }
     Ok(out)
+}
+
+/// Graph op: `idx [batch][m]` (u32) = FPS of `xyz [batch][n][3]`.
+#[derive(Clone, Debug)]
+pub struct Fps {
+    pub xyz: TensorId,
+    pub out: TensorId,
+    pub batch: usize,
+    pub n: usize,
+    pub m: usize,
+}
+
+impl Op for Fps {
+    fn name(&self) -> &'static str {
+        "fps"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.xyz, self.batch * self.n * 3)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.batch * self.m)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        Ok(vec![(self.out, Value::U32(fps_cpu(v.get(self.xyz).f32(), self.batch, self.n, self.m)?))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let shape = FpsShape {
+            batch: to_u32("fps", "batch", self.batch)?,
+            n: to_u32("fps", "n", self.n)?,
+            m: to_u32("fps", "m", self.m)?,
+        };
+        Ok(vec![Action::Kernel(fps(gpu, shape, b.get(self.xyz), b.get(self.out))?)])
+    }
 }

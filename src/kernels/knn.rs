@@ -11,11 +11,24 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{groups_1d, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/knn.wgsl");
+
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+
+/// The workgroup size is the override expression `Q * S` in the shader.
+pub const ENTRY: ShaderEntry = ShaderEntry {
+    shader: "knn",
+    source: SHADER,
+    entry: "main",
+    bindings: &[Binding::read("query"), Binding::read("source"), Binding::write("idx"), Binding::write("dist2")],
+    params: Params::LAYOUT,
+    workgroup: None,
+};
 
 /// Largest K the kernel keeps (its private list length).
 pub const KNN_MAX_K: u32 = 64;
@@ -38,14 +51,7 @@ pub struct KnnShape {
     pub k: u32,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    total_queries: u32,
-    nq: u32,
-    ns: u32,
-    slice: u32,
-}
+crate::params_struct!(Params { total_queries, nq, ns, slice });
 
 /// Worst-case loop iterations of one invocation with `splits` slices (see shaders/knn.wgsl).
 pub fn knn_loop_bound(ns: u32, k: u32, splits: u32) -> u64 {
@@ -79,20 +85,21 @@ pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer
         return Err(Error::invalid(format!("knn: K = {} is above the kernel's maximum of {KNN_MAX_K}", s.k)));
     }
     let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
-    check_len("knn query", query, b * nq * 3)?;
-    check_len("knn source", source, b * ns * 3)?;
-    check_len("knn idx", idx, b * nq * k)?;
-    check_len("knn dist2", dist2, b * nq * k)?;
+    let total = u32::try_from(b * nq).map_err(|_| Error::invalid(format!("knn: {b} x {nq} queries too many")))?;
     let splits = knn_splits(s.ns, s.k)?;
     // Queries per workgroup: as many as the partial lists fit, at most 64 and 256 invocations.
     let fit = (SHARED_ENTRIES / (splits * s.k)).min(64).min(256 / splits).max(1);
     let per_group = 1u32 << fit.ilog2();
-    let constants = [("K", s.k as f64), ("S", splits as f64), ("Q", per_group as f64)];
-    let pipeline = gpu.pipeline("knn", SHADER, "main", &constants)?;
-    let total = s.batch * s.nq;
-    let params = Params { total_queries: total, nq: s.nq, ns: s.ns, slice: s.ns.div_ceil(splits) };
-    let groups = groups_1d(total, per_group);
-    Ok(Step::new(gpu, "knn", pipeline, &[query, source, idx, dist2], Some(bytemuck::bytes_of(&params)), groups))
+    Launch::new(gpu, &ENTRY, "knn")
+        .bind(query, b * nq * 3)
+        .bind(source, b * ns * 3)
+        .bind(idx, b * nq * k)
+        .bind(dist2, b * nq * k)
+        .constant("K", s.k as f64)
+        .constant("S", splits as f64)
+        .constant("Q", per_group as f64)
+        .params(&Params { total_queries: total, nq: s.nq, ns: s.ns, slice: s.ns.div_ceil(splits) })
+        .workgroups(groups_1d(total, per_group))
 }
 
 /// CPU reference.
@@ -115,4 +122,44 @@ pub fn knn_cpu(query: &[f32], source: &[f32], batch: usize, nq: usize, ns: usize
         }
     }
     Ok((idx, d2))
+}
+
+/// Graph op: `idx` (u32) and `dist2 [batch][nq][k]` of `query [batch][nq][3]` among `source [batch][ns][3]`.
+#[derive(Clone, Debug)]
+pub struct Knn {
+    pub query: TensorId,
+    pub source: TensorId,
+    pub idx: TensorId,
+    pub dist2: TensorId,
+    pub batch: usize,
+    pub nq: usize,
+    pub ns: usize,
+    pub k: usize,
+}
+
+impl Op for Knn {
+    fn name(&self) -> &'static str {
+        "knn"
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.query, self.batch * self.nq * 3), (self.source, self.batch * self.ns * 3)]
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        let n = self.batch * self.nq * self.k;
+        vec![(self.idx, n), (self.dist2, n)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let (i, d) = knn_cpu(v.get(self.query).f32(), v.get(self.source).f32(), self.batch, self.nq, self.ns, self.k)?;
+        Ok(vec![(self.idx, Value::U32(i)), (self.dist2, Value::F32(d))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let shape = KnnShape {
+            batch: to_u32("knn", "batch", self.batch)?,
+            nq: to_u32("knn", "nq", self.nq)?,
+            ns: to_u32("knn", "ns", self.ns)?,
+            k: to_u32("knn", "k", self.k)?,
+        };
+        let step = knn(gpu, shape, b.get(self.query), b.get(self.source), b.get(self.idx), b.get(self.dist2))?;
+        Ok(vec![Action::Kernel(step)])
+    }
 }

@@ -10,11 +10,14 @@
 
 use wgpu::Buffer;
 
-use super::check_len;
-use crate::gpu::{groups_1d, Gpu, Step};
+use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/matmul.wgsl");
+
+/// This module's shader entry points (see [`super::ENTRIES`]).
+pub const ENTRIES: &[&ShaderEntry] = &[&MATMUL, &MATMUL_MAXPOOL];
 
 /// Rows and output channels one shader invocation computes (register block).
 const BLOCK_ROWS: u32 = 4;
@@ -29,18 +32,27 @@ pub struct MatmulShape {
     pub relu: bool,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    rows: u32,
-    cin: u32,
-    cout: u32,
-    cout4: u32,
-    col_blocks: u32,
-    has_bias: u32,
-    k: u32,
-    groups: u32,
-}
+crate::params_struct!(Params { rows, cin, cout, cout4, col_blocks, has_bias, k, groups });
+
+const BINDINGS: &[Binding] = &[Binding::read("x"), Binding::read("w"), Binding::read("bias"), Binding::write("y")];
+
+pub const MATMUL: ShaderEntry = ShaderEntry {
+    shader: "matmul",
+    source: SHADER,
+    entry: "main",
+    bindings: BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+};
+
+pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
+    shader: "matmul",
+    source: SHADER,
+    entry: "matmul_maxpool",
+    bindings: BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+};
 
 /// `cout` rounded up to a multiple of 4: the packed row length.
 pub fn padded_cout(cout: usize) -> usize {
@@ -64,18 +76,10 @@ pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
     out
 }
 
-fn check_binding(gpu: &Gpu, what: &str, elems: u64) -> Result<()> {
-    let limit = gpu.limits.max_storage_buffer_binding_size;
-    if elems * 4 > limit {
-        return Err(Error::invalid(format!("{what}: {} bytes exceed the {limit}-byte storage binding limit", elems * 4)));
-    }
-    Ok(())
-}
-
 /// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
 /// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`.
 pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
-    launch(gpu, "main", s, 1, x, w_packed, bias, y)
+    launch(gpu, &MATMUL, s, 1, x, w_packed, bias, y)
 }
 
 /// The rows of a `matmul` in groups of `k` consecutive rows, max-pooled per
@@ -93,13 +97,13 @@ pub fn matmul_maxpool(
     if k == 0 || !s.rows.is_multiple_of(k) {
         return Err(Error::invalid(format!("matmul_maxpool: {} rows are not whole groups of k = {k}", s.rows)));
     }
-    launch(gpu, "matmul_maxpool", s, k, x, w_packed, bias, y)
+    launch(gpu, &MATMUL_MAXPOOL, s, k, x, w_packed, bias, y)
 }
 
 #[allow(clippy::too_many_arguments)]
 fn launch(
     gpu: &Gpu,
-    entry: &str,
+    entry: &'static ShaderEntry,
     s: MatmulShape,
     k: u32,
     x: &Buffer,
@@ -113,15 +117,6 @@ fn launch(
     let (rows, cin, cout) = (s.rows as u64, s.cin as u64, s.cout as u64);
     let groups = s.rows / k;
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
-    check_len("matmul x", x, rows * cin)?;
-    check_len("matmul w (packed)", w_packed, cin * cout4 * 4)?;
-    check_len("matmul y", y, groups as u64 * cout)?;
-    if let Some(b) = bias {
-        check_len("matmul bias", b, cout)?;
-    }
-    for (what, b) in [("matmul x", x), ("matmul w", w_packed), ("matmul y", y)] {
-        check_binding(gpu, what, b.size() / 4)?;
-    }
     let col_blocks = cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32;
     let params = Params {
         rows: s.rows,
@@ -133,22 +128,22 @@ fn launch(
         k,
         groups,
     };
-    let pipeline = gpu.pipeline("matmul", SHADER, entry, &[("RELU", s.relu as u32 as f64)])?;
-    // Without a bias the shader never reads binding 2; x stands in.
-    let b = bias.unwrap_or(x);
+    let pooled = entry.entry == MATMUL_MAXPOOL.entry;
     // One invocation per 4 rows (matmul) or per group (matmul_maxpool) and column block.
-    let row_items = if entry == "main" { s.rows.div_ceil(BLOCK_ROWS) } else { groups };
-    let invocations = u32::try_from(row_items as u64 * col_blocks as u64)
-        .map_err(|_| Error::invalid(format!("matmul: shape {s:?} too large")))?;
-    let label = if entry == "main" { "matmul" } else { "matmul_maxpool" };
-    Ok(Step::new(
-        gpu,
-        label,
-        pipeline,
-        &[x, w_packed, b, y],
-        Some(bytemuck::bytes_of(&params)),
-        groups_1d(invocations, WORKGROUP),
-    ))
+    let row_items = if pooled { groups } else { s.rows.div_ceil(BLOCK_ROWS) };
+    let launch = Launch::new(gpu, entry, if pooled { "matmul_maxpool" } else { "matmul" })
+        .bind(x, rows * cin)
+        .bind(w_packed, cin * cout4 * 4);
+    // Without a bias the shader never reads binding 2; x stands in.
+    let launch = match bias {
+        Some(b) => launch.bind(b, cout),
+        None => launch.unused(x),
+    };
+    launch
+        .bind(y, groups as u64 * cout)
+        .constant("RELU", s.relu as u32 as f64)
+        .params(&params)
+        .invocations(row_items as u64 * col_blocks as u64)
 }
 
 /// CPU reference (f32 accumulation in input-channel order).
@@ -188,4 +183,67 @@ pub fn matmul_maxpool_cpu(
     relu: bool,
 ) -> Vec<f32> {
     super::maxpool::maxpool_cpu(&matmul_cpu(x, w, bias, rows, cin, cout, relu), rows / k, k, cout)
+}
+
+/// Graph op: `out [rows][cout] = act(x [rows][cin] w [cin][cout] + bias)`;
+/// with `pool_k`, the max over each group of `pool_k` consecutive rows
+/// instead (`out [rows / pool_k][cout]`, the product never written).
+#[derive(Clone, Debug)]
+pub struct Matmul {
+    pub x: TensorId,
+    pub w: TensorId,
+    pub bias: Option<TensorId>,
+    pub out: TensorId,
+    pub rows: usize,
+    pub cin: usize,
+    pub cout: usize,
+    pub relu: bool,
+    pub pool_k: Option<usize>,
+}
+
+impl Op for Matmul {
+    fn name(&self) -> &'static str {
+        if self.pool_k.is_some() {
+            "matmul_maxpool"
+        } else {
+            "matmul"
+        }
+    }
+    fn inputs(&self) -> Vec<(TensorId, usize)> {
+        let mut v = vec![(self.x, self.rows * self.cin), (self.w, self.cin * self.cout)];
+        v.extend(self.bias.map(|b| (b, self.cout)));
+        v
+    }
+    fn outputs(&self) -> Vec<(TensorId, usize)> {
+        vec![(self.out, self.rows / self.pool_k.unwrap_or(1).max(1) * self.cout)]
+    }
+    fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
+        let (x, w, b) = (v.get(self.x).f32(), v.get(self.w).f32(), self.bias.map(|b| v.get(b).f32()));
+        let out = match self.pool_k {
+            None => matmul_cpu(x, w, b, self.rows, self.cin, self.cout, self.relu),
+            Some(k) => matmul_maxpool_cpu(x, w, b, self.rows, k, self.cin, self.cout, self.relu),
+        };
+        Ok(vec![(self.out, Value::F32(out))])
+    }
+    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+        let name = self.name();
+        let shape = MatmulShape {
+            rows: to_u32(name, "rows", self.rows)?,
+            cin: to_u32(name, "cin", self.cin)?,
+            cout: to_u32(name, "cout", self.cout)?,
+            relu: self.relu,
+        };
+        let (x, w, bias, y) = (b.get(self.x), b.get(self.w), self.bias.map(|t| b.get(t)), b.get(self.out));
+        let step = match self.pool_k {
+            None => matmul(gpu, shape, x, w, bias, y)?,
+            Some(k) => matmul_maxpool(gpu, shape, to_u32(name, "k", k)?, x, w, bias, y)?,
+        };
+        Ok(vec![Action::Kernel(step)])
+    }
+    fn pack_const(&self, t: TensorId, data: &[f32]) -> Option<Vec<f32>> {
+        (t == self.w).then(|| pack_weights(data, self.cin, self.cout))
+    }
+    fn flops(&self) -> f64 {
+        2.0 * (self.rows * self.cin * self.cout) as f64
+    }
 }
