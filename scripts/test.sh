@@ -11,6 +11,7 @@ fi
 export HALFLOW_ADAPTER="${HALFLOW_ADAPTER:-llvmpipe}"
 cargo fmt --check
 cargo clippy --release --all-targets -- -D warnings
+python3 -m pip install -q rosbags
 cargo test --release
 python3 -m pip install -q -e 'python[test,train]' ruff
 ruff check python

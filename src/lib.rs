@@ -3,7 +3,7 @@
 //! Layers, top to bottom (each depends only on those below it):
 //! `engine` (facade) → [`model`] → [`graph`] → [`kernels`] → [`gpu`];
 //! pure services ([`odometry`], [`eval`], [`sim`], [`viz`]) and formats
-//! ([`io`], [`weights`]) never touch the GPU.
+//! ([`io`], [`recording`], [`weights`]) never touch the GPU.
 
 pub mod error;
 pub mod rng;
@@ -19,6 +19,7 @@ pub mod kernels;
 pub mod model;
 
 pub mod io;
+pub mod recording;
 pub mod weights;
 
 pub mod eval;

@@ -16,6 +16,7 @@ Examples:
   halflow flow a.pcd b.pcd --frame velodyne -o flow.ply
   halflow flow pc1.npy pc2.npy --frame net --as-given --no-region --sampled -o out.npy
   halflow flow a.bin b.bin --weights halflow.safetensors --preset kitti --passes 4
+  halflow flow drive.bag --topic /velodyne_points --pair 10 11 -o flow.npy
 
 Output (by the extension of -o): .npy is an (N, 3) float32 array with one row
 per row of PC1, in PC1's frame: rows the network sampled get its flow, other
@@ -28,14 +29,23 @@ network's own points are written: .npy/.bin rows are x, y, z, fx, fy, fz.
 Default weights: built in, trained on `halflow simulate` data (LiDAR streets
 and flying objects); their measured accuracy is in weights/README.md. The
 authors' released checkpoint (trained on FlyingThings3D) converts with
-`halflow convert` and runs with --weights.")]
+`halflow convert` and runs with --weights.
+
+A recording (ROS 1 .bag; ROS 2 bag folder, or its .db3 or .mcap file; a
+plain .mcap) as PC1 with --topic T --pair I J: messages I and J (0-based)
+of T's sensor_msgs/PointCloud2 messages, in the frame of the sensor
+(velodyne by default); the output has one row per point of message I
+(height x width, invalid points get NaN). Without --topic the error lists
+the topics.")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
-    /// First cloud (.bin KITTI Velodyne, .npy, .ply, .pcd).
+    /// First cloud (.bin KITTI Velodyne, .npy, .ply, .pcd), or a recording (with --topic, --pair).
     pc1: PathBuf,
     /// Second cloud.
-    pc2: PathBuf,
+    pc2: Option<PathBuf>,
+    #[command(flatten)]
+    recording: super::recording_args::FlowRecordingArgs,
     /// Output file: .npy, .bin or .ply.
     #[arg(short, long, default_value = "flow.npy")]
     output: PathBuf,
@@ -90,8 +100,7 @@ struct Points {
     rows: Option<Vec<usize>>,
 }
 
-fn read_points(path: &Path) -> Result<Points> {
-    let cloud = io::read_cloud(path)?;
+fn read_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
     let file_rows = cloud.len();
     let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
     if cloud.points.iter().all(finite) {
@@ -128,11 +137,13 @@ pub fn run(a: Args) -> Result<()> {
         check_writable(v)?;
     }
     let preset: Preset = a.engine.preset()?;
-    let frame_of = |p: &Path| a.frame.map(Frame::from).unwrap_or_else(|| FrameArg::default_for(p));
-    let (frame1, frame2) = (frame_of(&a.pc1), frame_of(&a.pc2));
-    let input1 = read_points(&a.pc1)?;
+    let [in1, in2] = super::recording_args::flow_inputs(&a.pc1, a.pc2.as_deref(), &a.recording)?;
+    let (frame1, frame2) =
+        (a.frame.map(Frame::from).unwrap_or(in1.default_frame), a.frame.map(Frame::from).unwrap_or(in2.default_frame));
+    let (name1, name2) = (in1.name, in2.name);
+    let input1 = read_points(&name1, in1.cloud)?;
     let (mut pc1, file_rows1, rows1) = (input1.points, input1.file_rows, input1.rows);
-    let mut pc2 = read_points(&a.pc2)?.points;
+    let mut pc2 = read_points(&name2, in2.cloud)?.points;
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
@@ -171,7 +182,7 @@ pub fn run(a: Args) -> Result<()> {
             t.elapsed()
         );
         let kept2 = pc2.iter().filter(|p| region.keeps(**p)).count();
-        for (name, kept) in [(&a.pc1, d.kept), (&a.pc2, kept2)] {
+        for (name, kept) in [(&name1, d.kept), (&name2, kept2)] {
             if kept < preset.n {
                 eprintln!(
                     "warning: {}: {kept} points in the region < {} network points: the sample repeats points (shortfall rule)",

@@ -9,6 +9,7 @@ mod eval;
 mod flow;
 mod info;
 mod odometry;
+mod recording_args;
 mod score_poses;
 mod simulate;
 
@@ -27,7 +28,7 @@ enum Command {
     Flow(flow::Args),
     /// Time the network per stage on the chosen adapter.
     Bench(bench::Args),
-    /// LiDAR odometry from scene flow over a folder of scans.
+    /// LiDAR odometry from scene flow over a folder of scans or a recording's topic.
     Odometry(odometry::Args),
     /// Scene flow metrics on pairs with ground truth.
     Eval(eval::Args),

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use halflow::io;
 use halflow::odometry::{self, Rigid, Solver};
-use halflow::scan_flow::{net_to_velodyne, pair_increments, read_velodyne_scan, Region};
+use halflow::scan_flow::{net_to_velodyne, pair_increments, Region};
 use halflow::{Error, Result};
 
 use super::common::{check_writable, EngineArgs};
@@ -38,6 +38,8 @@ Examples:
   halflow odometry sim/velodyne --gt sim/poses.txt --solver plain
   halflow odometry sim/velodyne --gt sim/poses.txt --solver cauchy,plain -o ours.txt
       one network pass per pair, both fits: ours.txt (cauchy) and ours-plain.txt
+  halflow odometry drive.bag --topic /velodyne_points -o poses.txt
+      poses.txt and poses.times.txt (each pose's message header stamp)
 
 Every .bin in DIR, in name order; for each consecutive pair the network's
 flow, a rigid fit, and the chained pose (KITTI format, 12 numbers a line,
@@ -49,12 +51,23 @@ network pass: the first writes OUTPUT, each other one <stem>-<solver>.<ext>
 beside it (poses.txt -> poses-plain.txt); --resume continues all of them
 from the shortest. With --gt: the KITTI devkit metric (100..800 m), or for
 shorter sequences the same formula over shorter lengths (labelled), one line
-per solver. --plot draws the first solver's trajectory.")]
+per solver. --plot draws the first solver's trajectory.
+
+A recording (ROS 1 .bag; ROS 2 bag folder, or its .db3 or .mcap file; a
+plain .mcap) with --topic: that topic's sensor_msgs/PointCloud2 messages
+in stored order are the scans (taken in the sensor frame, x forward, y left,
+z up, as Velodyne scans; invalid points dropped). Without --topic the error
+lists the topics with their types and message counts. Every message is
+checked before the run; OUTPUT's <stem>.times.txt gets each pose's
+header stamp (seconds, 9 decimals), one line per pose.")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
-    /// Folder of KITTI Velodyne .bin scans.
+    /// Folder of KITTI Velodyne .bin scans, or a recording (with --topic).
     dir: PathBuf,
+    /// The sensor_msgs/PointCloud2 topic of a recording.
+    #[arg(long)]
+    topic: Option<String>,
     /// Output poses (KITTI format) of the first solver.
     #[arg(short, long, default_value = "poses.txt")]
     output: PathBuf,
@@ -115,7 +128,7 @@ fn output_paths(output: &Path, solvers: &[SolverArg]) -> Result<Vec<PathBuf>> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let files = scans(&a.dir)?;
+    let files = super::recording_args::scans(&a.dir, a.topic.as_deref(), scans)?;
     let outputs = output_paths(&a.output, &a.solver)?;
     for o in &outputs {
         check_writable(o)?;
@@ -164,12 +177,13 @@ pub fn run(a: Args) -> Result<()> {
     let start = increments[0].len();
     bar.set_position(start as u64);
     let mut prev: Option<Vec<[f32; 3]>> = None;
-    for k in start..files.len() - 1 {
+    let mut reader = files.reader(start);
+    for _ in start..files.len() - 1 {
         let pc1 = match prev.take() {
             Some(p) => p,
-            None => read_velodyne_scan(&files[k])?,
+            None => reader.next_scan()?,
         };
-        let pc2 = read_velodyne_scan(&files[k + 1])?;
+        let pc2 = reader.next_scan()?;
         // One network pass, one fit per solver.
         let incs = pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed)?;
         for ((inc, all), path) in incs.iter().zip(&mut increments).zip(&outputs) {
@@ -186,6 +200,9 @@ pub fn run(a: Args) -> Result<()> {
         // Again at the end: a resumed run with nothing left to do still leaves equal lengths.
         io::write_poses(path, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;
         println!("wrote {}: {} poses ({frame_name} frame)", path.display(), poses.len());
+    }
+    if let Some(times) = files.write_times(&a.output, all_poses[0].len())? {
+        println!("wrote {}: pose times", times.display());
     }
     if let Some(gt) = &gt {
         for (poses, s) in all_poses.iter().zip(&a.solver) {

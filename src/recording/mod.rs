@@ -1,0 +1,247 @@
+//! Recordings as scan sequences: `sensor_msgs/PointCloud2` messages of one
+//! topic from a ROS 1 bag (`.bag`), a ROS 2 bag (its folder, or one `.db3` or
+//! `.mcap` storage file) or a plain MCAP file. Pure Rust plus the bundled
+//! SQLite, no GPU.
+//!
+//! Messages come in the order stored (ROS 1 chunks and MCAP in file order;
+//! `.db3`, which has no order of its own, by receive timestamp then row, as
+//! `ros2 bag play`); a ROS 2 bag folder's storage files in name order.
+//! [`Recording::clouds`] checks the whole topic before it returns, so a bad
+//! message fails before any work, and [`Recording::stream`] decodes them
+//! again one by one on a thread while the caller works.
+//!
+//! [`decode_pointcloud2`] is the entry point from bytes (for fuzzing).
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use crate::{Error, Result};
+
+mod mcap;
+mod pointcloud2;
+mod ros1_bag;
+mod ros2_db3;
+
+pub use pointcloud2::{Encoding, PointCloud2, Stamp};
+
+/// A topic as the recording declares it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct Topic {
+    pub name: String,
+    pub msg_type: String,
+    /// `ros1`, `cdr`, ...: how its messages are serialized.
+    pub encoding: String,
+}
+
+/// Called per message with its topic, receive/log time (ns) and bytes.
+pub(crate) type Visitor<'a> = dyn FnMut(&Topic, u64, &[u8]) -> Result<ControlFlow<()>> + 'a;
+
+/// A topic with its message count, for listings.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TopicInfo {
+    pub name: String,
+    pub msg_type: String,
+    pub count: u64,
+}
+
+/// `a (T, n messages), b (...)`: one line.
+pub fn describe_topics(topics: &[TopicInfo]) -> String {
+    if topics.is_empty() {
+        return "no topics".into();
+    }
+    let list: Vec<String> = topics.iter().map(|t| format!("{} ({}, {} messages)", t.name, t.msg_type, t.count)).collect();
+    list.join(", ")
+}
+
+/// Decodes one serialized PointCloud2; errors name `name` (the file, or the file and message).
+pub fn decode_pointcloud2(bytes: &[u8], encoding: Encoding, name: &Path) -> Result<PointCloud2> {
+    pointcloud2::decode(bytes, encoding).map_err(|m| Error::file(name, m))
+}
+
+/// A crate's error message on one line.
+pub(crate) fn one_line(e: &dyn std::fmt::Display) -> String {
+    e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+#[derive(Clone, Debug)]
+enum Storage {
+    Ros1(PathBuf),
+    Mcap(PathBuf),
+    Db3(PathBuf),
+}
+
+/// An opened recording: its path and its storage file(s).
+#[derive(Clone, Debug)]
+pub struct Recording {
+    path: PathBuf,
+    files: Vec<Storage>,
+}
+
+fn ext_of(path: &Path) -> String {
+    path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase()
+}
+
+/// `name_10.db3` after `name_9.db3`: the split index compared as a number.
+fn split_key(path: &Path) -> (String, u64, String) {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let digits = stem.len() - stem.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+    let (base, num) = stem.split_at(stem.len() - digits);
+    (base.to_owned(), num.parse().unwrap_or(0), stem.clone())
+}
+
+impl Recording {
+    /// Whether `path` looks like a recording: a `.bag`, `.mcap` or `.db3`
+    /// file, or a folder with a ROS 2 bag's `metadata.yaml`.
+    pub fn is_recording(path: &Path) -> bool {
+        if path.is_dir() {
+            return path.join("metadata.yaml").is_file();
+        }
+        matches!(ext_of(path).as_str(), "bag" | "mcap" | "db3")
+    }
+
+    pub fn open(path: &Path) -> Result<Recording> {
+        let storage = |p: &Path| match ext_of(p).as_str() {
+            "bag" => Some(Storage::Ros1(p.to_path_buf())),
+            "mcap" => Some(Storage::Mcap(p.to_path_buf())),
+            "db3" => Some(Storage::Db3(p.to_path_buf())),
+            _ => None,
+        };
+        let files = if path.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(path)
+                .map_err(|e| Error::io(path, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| matches!(ext_of(p).as_str(), "mcap" | "db3"))
+                .collect();
+            found.sort_by_key(|p| split_key(p));
+            let kinds: std::collections::BTreeSet<String> = found.iter().map(|p| ext_of(p)).collect();
+            if kinds.len() > 1 {
+                return Err(Error::file(path, "ROS 2 bag folder holds both .db3 and .mcap files"));
+            }
+            if found.is_empty() {
+                return Err(Error::file(path, "no .db3 or .mcap storage file in this ROS 2 bag folder"));
+            }
+            found.iter().filter_map(|p| storage(p)).collect()
+        } else {
+            let s = storage(path)
+                .ok_or_else(|| Error::file(path, "not a recording (supported: .bag, .mcap, .db3, a ROS 2 bag folder)"))?;
+            std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+            vec![s]
+        };
+        Ok(Recording { path: path.to_path_buf(), files })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Every message of every storage file in order (`only`: of that topic).
+    fn visit(&self, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
+        let mut done = false;
+        for file in &self.files {
+            let mut g = |t: &Topic, time: u64, data: &[u8]| {
+                let flow = f(t, time, data)?;
+                done = flow.is_break();
+                Ok(flow)
+            };
+            match file {
+                Storage::Ros1(p) => ros1_bag::visit(p, only, &mut g)?,
+                Storage::Mcap(p) => mcap::visit(p, only, &mut g)?,
+                Storage::Db3(p) => ros2_db3::visit(p, only, &mut g)?,
+            }
+            if done {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// The topics by name with their message counts (reads every message).
+    pub fn topics(&self) -> Result<Vec<TopicInfo>> {
+        let mut topics: Vec<TopicInfo> = Vec::new();
+        self.visit(None, &mut |t, _, _| {
+            match topics.iter_mut().find(|x| x.name == t.name) {
+                Some(x) => x.count += 1,
+                None => topics.push(TopicInfo { name: t.name.clone(), msg_type: t.msg_type.clone(), count: 1 }),
+            }
+            Ok(ControlFlow::Continue(()))
+        })?;
+        topics.sort_by(|a, b| a.name.cmp(&b.name));
+        Ok(topics)
+    }
+
+    /// Calls `f` with each cloud of `topic` in order (index, cloud) until it breaks.
+    pub fn for_each_cloud(&self, topic: &str, f: &mut dyn FnMut(usize, PointCloud2) -> Result<ControlFlow<()>>) -> Result<()> {
+        let mut k = 0;
+        let mut seen = false;
+        self.visit(Some(topic), &mut |t, time, data| {
+            seen = true;
+            let encoding = message_encoding(t).map_err(|m| Error::file(&self.path, m))?;
+            let cloud = pointcloud2::decode(data, encoding)
+                .map_err(|m| Error::file(&self.path, format!("{} message {k} (time {time} ns): {m}", t.name)))?;
+            k += 1;
+            f(k - 1, cloud)
+        })?;
+        if !seen {
+            let topics = self.topics()?;
+            return Err(Error::file(&self.path, format!("no messages on topic {topic}; topics: {}", describe_topics(&topics))));
+        }
+        Ok(())
+    }
+
+    /// Checks every message of `topic` (decodes each) and returns their header stamps.
+    pub fn clouds(&self, topic: &str) -> Result<Vec<Stamp>> {
+        let mut stamps = Vec::new();
+        self.for_each_cloud(topic, &mut |_, c| {
+            stamps.push(c.stamp);
+            Ok(ControlFlow::Continue(()))
+        })?;
+        Ok(stamps)
+    }
+
+    /// The clouds of `topic` from index `start` on, decoded on a thread a
+    /// couple of messages ahead of the consumer; dropping the stream stops it.
+    pub fn stream(&self, topic: &str, start: usize) -> CloudStream {
+        let (tx, rx) = std::sync::mpsc::sync_channel(2);
+        let (rec, topic) = (self.clone(), topic.to_owned());
+        std::thread::spawn(move || {
+            let result = rec.for_each_cloud(&topic, &mut |k, cloud| {
+                if k < start {
+                    return Ok(ControlFlow::Continue(()));
+                }
+                // A closed receiver: the consumer is done.
+                Ok(if tx.send(Ok(cloud)).is_ok() { ControlFlow::Continue(()) } else { ControlFlow::Break(()) })
+            });
+            if let Err(e) = result {
+                let _ = tx.send(Err(e));
+            }
+        });
+        CloudStream { rx }
+    }
+}
+
+/// The serialization of a topic's messages, when it is a PointCloud2 topic.
+fn message_encoding(t: &Topic) -> std::result::Result<Encoding, String> {
+    if !matches!(t.msg_type.as_str(), "sensor_msgs/PointCloud2" | "sensor_msgs/msg/PointCloud2") {
+        return Err(format!("topic {} is {}, not sensor_msgs/PointCloud2", t.name, t.msg_type));
+    }
+    match t.encoding.as_str() {
+        "ros1" => Ok(Encoding::Ros1),
+        "cdr" => Ok(Encoding::Cdr),
+        e => Err(format!("topic {}: unsupported message encoding {e:?} (supported: ros1, cdr)", t.name)),
+    }
+}
+
+/// Decoded clouds in order; see [`Recording::stream`].
+pub struct CloudStream {
+    rx: std::sync::mpsc::Receiver<Result<PointCloud2>>,
+}
+
+impl Iterator for CloudStream {
+    type Item = Result<PointCloud2>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.rx.recv().ok()
+    }
+}
+
+#[cfg(test)]
+mod tests;

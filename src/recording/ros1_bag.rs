@@ -1,0 +1,97 @@
+//! ROS 1 bags (format 2.0) through the `rosbag` crate: the chunks are read in
+//! file order, each chunk's connection records name the topics.
+//!
+//! The crate trusts the bag header's `index_pos` (it slices the memory map
+//! with it), so the header is checked here first: a truncated bag, or one
+//! whose recording was cut before the index was written, fails with a message
+//! instead of a panic.
+
+use std::collections::HashMap;
+use std::io::Read;
+use std::ops::ControlFlow;
+use std::path::Path;
+
+use rosbag::{ChunkRecord, MessageRecord, RosBag};
+
+use super::{one_line, Topic, Visitor};
+use crate::{Error, Result};
+
+const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
+/// The bag header record is padded to 4 KiB by every writer; more is not a bag header.
+const MAX_HEADER: u32 = 1 << 20;
+
+/// Where the chunk section starts and the index section starts, from the bag header record.
+fn chunk_section(path: &Path) -> Result<(u64, u64)> {
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let mut head = Vec::new();
+    file.by_ref().take(MAGIC.len() as u64 + 4 + MAX_HEADER as u64 + 4).read_to_end(&mut head).map_err(|e| Error::io(path, e))?;
+    if !head.starts_with(MAGIC) {
+        return Err(Error::file(path, "not a ROS 1 bag (no #ROSBAG V2.0 line)"));
+    }
+    let bad = || Error::file(path, "truncated or malformed ROS 1 bag header record");
+    let u32_at = |at: usize| -> Option<u32> { Some(u32::from_le_bytes(head.get(at..at + 4)?.try_into().ok()?)) };
+    let header_len = u32_at(MAGIC.len()).filter(|&n| n <= MAX_HEADER).ok_or_else(bad)? as usize;
+    let fields_at = MAGIC.len() + 4;
+    let mut fields = head.get(fields_at..fields_at + header_len).ok_or_else(bad)?;
+    let mut index_pos = None;
+    while fields.len() >= 4 {
+        let n = u32::from_le_bytes(fields[..4].try_into().unwrap()) as usize;
+        let field = fields.get(4..4 + n).ok_or_else(bad)?;
+        if let Some(v) = field.strip_prefix(b"index_pos=") {
+            index_pos = Some(u64::from_le_bytes(v.try_into().map_err(|_| bad())?));
+        }
+        fields = &fields[4 + n..];
+    }
+    let data_len = u32_at(fields_at + header_len).ok_or_else(bad)? as u64;
+    let start = (fields_at + header_len + 4) as u64 + data_len;
+    let index_pos = index_pos.ok_or_else(bad)?;
+    if index_pos == 0 {
+        return Err(Error::file(path, "ROS 1 bag has no index (recording not closed?): reindex it with `rosbag reindex`"));
+    }
+    if index_pos > size {
+        return Err(Error::file(
+            path,
+            format!("truncated ROS 1 bag: the index starts at byte {index_pos}, the file is {size} bytes"),
+        ));
+    }
+    if index_pos < start {
+        return Err(Error::file(path, format!("malformed ROS 1 bag: index_pos {index_pos} is inside the bag header")));
+    }
+    Ok((start, index_pos))
+}
+
+/// Every message in file order (`only`: of that topic), with its topic and receive time.
+pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
+    chunk_section(path)?;
+    let bag = RosBag::new(path).map_err(|e| Error::io(path, e))?;
+    let bad = |e: rosbag::Error, at: &str| Error::file(path, format!("malformed ROS 1 bag: {at}: {}", one_line(&e)));
+    // Connection id -> topic; a message on an id not yet seen is an error (the format puts connections first).
+    let mut connections: HashMap<u32, Topic> = HashMap::new();
+    for (k, chunk) in bag.chunk_records().enumerate() {
+        let chunk = match chunk.map_err(|e| bad(e, &format!("chunk record {k}")))? {
+            ChunkRecord::Chunk(c) => c,
+            ChunkRecord::IndexData(_) => continue,
+        };
+        for record in chunk.messages() {
+            match record.map_err(|e| bad(e, &format!("in chunk {k}")))? {
+                MessageRecord::Connection(c) => {
+                    let topic = Topic { name: c.topic.to_owned(), msg_type: c.tp.to_owned(), encoding: "ros1".into() };
+                    connections.insert(c.id, topic);
+                }
+                MessageRecord::MessageData(m) => {
+                    let topic = connections.get(&m.conn_id).ok_or_else(|| {
+                        Error::file(path, format!("malformed ROS 1 bag: message on connection {} before its record", m.conn_id))
+                    })?;
+                    if only.is_some_and(|t| t != topic.name) {
+                        continue;
+                    }
+                    if let ControlFlow::Break(()) = f(topic, m.time, m.data)? {
+                        return Ok(());
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
