@@ -41,7 +41,12 @@ fn simulate(d: &Path) -> PathBuf {
 
 /// `write_recording.py KIND sim OUT --layout LAYOUT`, returns OUT.
 fn write(d: &Path, kind: &str, layout: &str, out: &str) -> PathBuf {
-    let o = Command::new("python3").arg(script()).args([kind, "sim", out, "--layout", layout]).current_dir(d).output().unwrap();
+    write_compressed(d, kind, layout, "none", out)
+}
+
+fn write_compressed(d: &Path, kind: &str, layout: &str, compression: &str, out: &str) -> PathBuf {
+    let args = [kind, "sim", out, "--layout", layout, "--compression", compression];
+    let o = Command::new("python3").arg(script()).args(args).current_dir(d).output().unwrap();
     assert!(o.status.success(), "write_recording.py {kind} failed:\n{}", String::from_utf8_lossy(&o.stderr));
     d.join(out)
 }
@@ -65,7 +70,6 @@ fn odometry_from_each_recording_kind_equals_the_folder_run() {
     for (kind, layout, rec, input) in [
         ("ros1", "f64be", "rec.bag", "rec.bag"),
         ("ros2-db3", "padded", "db3bag", "db3bag"),
-        ("ros2-db3", "plain", "db3plain", "db3plain/db3plain.db3"),
         ("ros2-mcap", "plain", "mcapbag", "mcapbag"),
         ("mcap", "padded", "plain.mcap", "plain.mcap"),
     ] {
@@ -77,6 +81,60 @@ fn odometry_from_each_recording_kind_equals_the_folder_run() {
         assert!(poses == folder, "{kind} {layout}: poses differ from the folder run:\n{}", String::from_utf8_lossy(&poses));
         let times = std::fs::read_to_string(d.join(out.replace(".txt", ".times.txt"))).unwrap();
         assert_eq!(times, expected_times(), "{kind}: pose times");
+    }
+}
+
+/// x, y, z and intensity of a KITTI .bin, as bits.
+fn bin_records(path: &Path) -> Vec<[u32; 4]> {
+    let bytes = std::fs::read(path).unwrap();
+    bytes.chunks_exact(16).map(|r| std::array::from_fn(|i| u32::from_le_bytes(r[4 * i..4 * i + 4].try_into().unwrap()))).collect()
+}
+
+#[test]
+fn every_kind_layout_and_compression_gives_the_scans_bit_for_bit() {
+    if !have_rosbags() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = simulate(d);
+    let scans: Vec<Vec<[u32; 4]>> = (0..FRAMES).map(|k| bin_records(&sim.join(format!("velodyne/{k:06}.bin")))).collect();
+    // (kind, compression, output name, the storage file inside a bag folder to open instead of the folder).
+    let cases = [
+        ("ros1", "bz2", "r-bz2.bag", None),
+        ("ros1", "lz4", "r-lz4.bag", None),
+        ("ros2-db3", "none", "db", Some("db3")),
+        ("ros2-db3", "message", "db-msg", None),
+        ("ros2-db3", "file", "db-file", None),
+        ("ros2-mcap", "storage", "mc-sto", Some("mcap")),
+        ("ros2-mcap", "file", "mc-file", Some("mcap.zstd")),
+        ("mcap", "none", "m.mcap", None),
+    ];
+    for (kind, compression, out, inner) in cases {
+        for layout in ["plain", "padded", "f64be"] {
+            let out = format!("{layout}-{out}");
+            let written = write_compressed(d, kind, layout, compression, &out);
+            let input = inner.map_or(written.clone(), |ext| written.join(format!("{out}.{ext}")));
+            let what = format!("{kind} {layout} {compression}");
+            let rec = halflow::recording::Recording::open(&input).unwrap_or_else(|e| panic!("{what}: {e}"));
+            let mut k = 0;
+            rec.for_each_cloud("/points", &mut |i, c| {
+                assert_eq!(i, k);
+                let (points, intensity) = (c.points, c.intensity.expect("intensity"));
+                let got: Vec<[u32; 4]> = points
+                    .iter()
+                    .zip(&intensity)
+                    .filter(|(p, _)| p.iter().all(|v| v.is_finite()))
+                    .map(|(p, i)| [p[0].to_bits(), p[1].to_bits(), p[2].to_bits(), i.to_bits()])
+                    .collect();
+                assert!(got == scans[k], "{what}: scan {k} differs from its .bin");
+                assert_eq!(c.stamp.to_string(), expected_times().lines().nth(k).unwrap(), "{what}");
+                k += 1;
+                Ok(std::ops::ControlFlow::Continue(()))
+            })
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert_eq!(k, FRAMES, "{what}");
+        }
     }
 }
 
@@ -148,6 +206,25 @@ fn missing_or_wrong_topic_lists_the_topics() {
     );
 }
 
+/// The MCAP with its first message record declaring a length past the end of its chunk.
+fn message_past_its_chunk(mcap: &[u8]) -> Vec<u8> {
+    let u64_at = |at: usize| u64::from_le_bytes(mcap[at..at + 8].try_into().unwrap()) as usize;
+    let mut at = 8; // after the magic
+    while mcap[at] != 0x06 {
+        at += 9 + u64_at(at + 1);
+    }
+    // Chunk body: start, end, uncompressed size (u64), CRC (u32), compression (u32 length + name), records length (u64).
+    let compression_len = u32::from_le_bytes(mcap[at + 37..at + 41].try_into().unwrap()) as usize;
+    assert_eq!(compression_len, 0, "the test patches an uncompressed chunk");
+    let mut record = at + 9 + 28 + 4 + 8;
+    while mcap[record] != 0x05 {
+        record += 9 + u64_at(record + 1);
+    }
+    let mut out = mcap.to_vec();
+    out[record + 1..record + 9].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    out
+}
+
 /// The first occurrence of `pattern` in `bytes`.
 fn find(bytes: &[u8], pattern: &[u8]) -> usize {
     bytes.windows(pattern.len()).position(|w| w == pattern).expect("pattern not in the recording")
@@ -170,10 +247,7 @@ fn hostile_recordings_fail_with_one_line_naming_the_file() {
     // Truncated: the bag's index (and its last chunk) cut off; the MCAP cut inside a chunk.
     hostile("cut.bag", &bag[..bag.len() * 2 / 3], "truncated ROS 1 bag");
     hostile("cut.mcap", &mcap[..mcap.len() * 2 / 3], "malformed MCAP");
-    let mut flipped = mcap.clone();
-    let at = find(&mcap, b"intensity") + 20;
-    flipped[at] ^= 0x55;
-    hostile("crc.mcap", &flipped, "malformed MCAP");
+    hostile("record.mcap", &message_past_its_chunk(&mcap), "malformed MCAP");
 
     // The first cloud of the ROS 1 bag (uncompressed chunks, packed): 1 x N points, fields x, y, z, intensity.
     let n = std::fs::metadata(sim.join("velodyne/000000.bin")).unwrap().len() as u32 / 16;

@@ -15,9 +15,11 @@ Layouts of the cloud (the point values, and so the odometry, are the same):
           an odd scan's last cell is a NaN point, and is_dense is false.
   f64be   x, y, z float64 big-endian (exact for float32 values), point_step 32.
 
-Usage: write_recording.py KIND SIM_DIR OUT [--topic /points] [--layout plain]
+Usage: write_recording.py KIND SIM_DIR OUT [--topic /points] [--layout plain] [--compression none]
   KIND: ros1 (OUT.bag), ros2-db3 (OUT folder), ros2-mcap (OUT folder),
   mcap (OUT.mcap: the MCAP storage file alone, without the bag's metadata.yaml).
+  --compression: ros1 chunks bz2 or lz4; ROS 2 (zstd) message (each message),
+  storage (MCAP chunks), file (whole storage files).
 """
 
 import argparse
@@ -29,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 from rosbags.rosbag1 import Writer as Ros1Writer
-from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2 import Writer as Ros2Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -94,10 +96,13 @@ def status(typestore, k):
     return typestore.types["std_msgs/msg/String"](data=f"scan {k}")
 
 
-def write_ros1(out, scans, topic, layout):
+def write_ros1(out, scans, topic, layout, compression):
     typestore = get_typestore(Stores.ROS1_NOETIC)
     cloud_type, string_type = "sensor_msgs/msg/PointCloud2", "std_msgs/msg/String"
-    with Ros1Writer(out) as writer:
+    writer = Ros1Writer(out)
+    if compression != "none":
+        writer.set_compression(Ros1Writer.CompressionFormat[compression.upper()])
+    with writer:
         points = writer.add_connection(topic, cloud_type, typestore=typestore)
         other = writer.add_connection("/status", string_type, typestore=typestore)
         for k, (t, msg) in enumerate(messages(typestore, scans, layout, ros1=True)):
@@ -106,10 +111,13 @@ def write_ros1(out, scans, topic, layout):
             writer.write(other, t + 1, typestore.serialize_ros1(status(typestore, k), string_type))
 
 
-def write_ros2(out, scans, topic, layout, plugin):
+def write_ros2(out, scans, topic, layout, plugin, compression):
     typestore = get_typestore(Stores.ROS2_HUMBLE)
     cloud_type, string_type = "sensor_msgs/msg/PointCloud2", "std_msgs/msg/String"
-    with Ros2Writer(out, version=9, storage_plugin=plugin) as writer:
+    writer = Ros2Writer(out, version=9, storage_plugin=plugin)
+    if compression != "none":
+        writer.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
+    with writer:
         points = writer.add_connection(topic, cloud_type, typestore=typestore)
         other = writer.add_connection("/status", string_type, typestore=typestore)
         for k, (t, msg) in enumerate(messages(typestore, scans, layout, ros1=False)):
@@ -125,20 +133,23 @@ def main():
     ap.add_argument("out", type=Path)
     ap.add_argument("--topic", default="/points")
     ap.add_argument("--layout", choices=["plain", "padded", "f64be"], default="plain")
+    ap.add_argument("--compression", choices=["none", "bz2", "lz4", "message", "storage", "file"], default="none")
     a = ap.parse_args()
+    if (a.compression in ("bz2", "lz4")) != (a.kind == "ros1") and a.compression != "none":
+        sys.exit(f"--compression {a.compression} does not apply to {a.kind}")
     scans = sorted((a.sim_dir / "velodyne").glob("*.bin"))
     if not scans:
         sys.exit(f"{a.sim_dir}: no velodyne/*.bin scans")
     if a.kind == "ros1":
-        write_ros1(a.out, scans, a.topic, a.layout)
+        write_ros1(a.out, scans, a.topic, a.layout, a.compression)
     elif a.kind == "ros2-db3":
-        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.SQLITE3)
+        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.SQLITE3, a.compression)
     elif a.kind == "ros2-mcap":
-        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.MCAP)
+        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.MCAP, a.compression)
     else:
         with tempfile.TemporaryDirectory() as tmp:
             bag = Path(tmp) / "bag"
-            write_ros2(bag, scans, a.topic, a.layout, StoragePlugin.MCAP)
+            write_ros2(bag, scans, a.topic, a.layout, StoragePlugin.MCAP, a.compression)
             (storage,) = bag.glob("*.mcap")
             shutil.copyfile(storage, a.out)
 

@@ -17,8 +17,13 @@ pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Res
     // SAFETY: the map is read only; like any reader of a file, one that another
     // process truncates while we read it gives wrong bytes (here possibly SIGBUS).
     let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+    visit_bytes(path, &map, only, f)
+}
+
+/// [`visit`] on the file's bytes (`path` names it in errors).
+pub(super) fn visit_bytes(path: &Path, map: &[u8], only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
     let bad = |e: mcap::McapError| Error::file(path, format!("malformed MCAP: {}", one_line(&e)));
-    let mut stream = RawMessageStream::new_with_options(&map, Options::ValidateChunkCrcs.into()).map_err(bad)?;
+    let mut stream = RawMessageStream::new_with_options(map, Options::ValidateChunkCrcs.into()).map_err(bad)?;
     let mut topics: Vec<(u16, Topic)> = Vec::new();
     while let Some(message) = stream.next() {
         let message = message.map_err(bad)?;

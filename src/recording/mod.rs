@@ -68,6 +68,9 @@ enum Storage {
     Ros1(PathBuf),
     Mcap(PathBuf),
     Db3(PathBuf),
+    /// A ROS 2 bag's `compression_mode: file` storage files.
+    McapZstd(PathBuf),
+    Db3Zstd(PathBuf),
 }
 
 /// An opened recording: its path and its storage file(s).
@@ -81,6 +84,15 @@ fn ext_of(path: &Path) -> String {
     path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase()
 }
 
+/// `mcap`, `db3`, `bag`, or with a ROS 2 bag's file compression `mcap.zstd`, `db3.zstd`.
+fn storage_ext(path: &Path) -> String {
+    let ext = ext_of(path);
+    if ext == "zstd" {
+        return format!("{}.zstd", ext_of(&path.with_extension("")));
+    }
+    ext
+}
+
 /// `name_10.db3` after `name_9.db3`: the split index compared as a number.
 fn split_key(path: &Path) -> (String, u64, String) {
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -91,29 +103,32 @@ fn split_key(path: &Path) -> (String, u64, String) {
 
 impl Recording {
     /// Whether `path` looks like a recording: a `.bag`, `.mcap` or `.db3`
-    /// file, or a folder with a ROS 2 bag's `metadata.yaml`.
+    /// file (or a ROS 2 bag's `.mcap.zstd`, `.db3.zstd`), or a folder with a ROS 2 bag's `metadata.yaml`.
     pub fn is_recording(path: &Path) -> bool {
         if path.is_dir() {
             return path.join("metadata.yaml").is_file();
         }
-        matches!(ext_of(path).as_str(), "bag" | "mcap" | "db3")
+        matches!(storage_ext(path).as_str(), "bag" | "mcap" | "db3" | "mcap.zstd" | "db3.zstd")
     }
 
     pub fn open(path: &Path) -> Result<Recording> {
-        let storage = |p: &Path| match ext_of(p).as_str() {
+        let storage = |p: &Path| match storage_ext(p).as_str() {
             "bag" => Some(Storage::Ros1(p.to_path_buf())),
             "mcap" => Some(Storage::Mcap(p.to_path_buf())),
             "db3" => Some(Storage::Db3(p.to_path_buf())),
+            "mcap.zstd" => Some(Storage::McapZstd(p.to_path_buf())),
+            "db3.zstd" => Some(Storage::Db3Zstd(p.to_path_buf())),
             _ => None,
         };
         let files = if path.is_dir() {
             let mut found: Vec<PathBuf> = std::fs::read_dir(path)
                 .map_err(|e| Error::io(path, e))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| matches!(ext_of(p).as_str(), "mcap" | "db3"))
+                .filter(|p| storage(p).is_some() && ext_of(p) != "bag")
                 .collect();
             found.sort_by_key(|p| split_key(p));
-            let kinds: std::collections::BTreeSet<String> = found.iter().map(|p| ext_of(p)).collect();
+            let kinds: std::collections::BTreeSet<String> =
+                found.iter().map(|p| storage_ext(p).trim_end_matches(".zstd").to_owned()).collect();
             if kinds.len() > 1 {
                 return Err(Error::file(path, "ROS 2 bag folder holds both .db3 and .mcap files"));
             }
@@ -147,6 +162,13 @@ impl Recording {
                 Storage::Ros1(p) => ros1_bag::visit(p, only, &mut g)?,
                 Storage::Mcap(p) => mcap::visit(p, only, &mut g)?,
                 Storage::Db3(p) => ros2_db3::visit(p, only, &mut g)?,
+                Storage::McapZstd(p) => mcap::visit_bytes(p, &unzstd(p)?, only, &mut g)?,
+                Storage::Db3Zstd(p) => {
+                    // SQLite reads files only: decompress to a temporary one (removed when dropped).
+                    let tmp = tempfile::Builder::new().prefix(".halflow-db3-").tempfile().map_err(|e| Error::io(p, e))?;
+                    std::fs::write(tmp.path(), unzstd(p)?).map_err(|e| Error::io(tmp.path(), e))?;
+                    ros2_db3::visit_as(tmp.path(), p, only, &mut g)?
+                }
             }
             if done {
                 break;
@@ -176,7 +198,8 @@ impl Recording {
         self.visit(Some(topic), &mut |t, time, data| {
             seen = true;
             let encoding = message_encoding(t).map_err(|m| Error::file(&self.path, m))?;
-            let cloud = pointcloud2::decode(data, encoding)
+            let cloud = message_bytes(data, encoding)
+                .and_then(|data| pointcloud2::decode(&data, encoding))
                 .map_err(|m| Error::file(&self.path, format!("{} message {k} (time {time} ns): {m}", t.name)))?;
             k += 1;
             f(k - 1, cloud)
@@ -229,6 +252,34 @@ fn message_encoding(t: &Topic) -> std::result::Result<Encoding, String> {
         "cdr" => Ok(Encoding::Cdr),
         e => Err(format!("topic {}: unsupported message encoding {e:?} (supported: ros1, cdr)", t.name)),
     }
+}
+
+/// A `compression_mode: file` storage file, decompressed.
+fn unzstd(path: &Path) -> Result<Vec<u8>> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    zstd::stream::decode_all(file).map_err(|e| Error::file(path, format!("zstd: {}", one_line(&e))))
+}
+
+/// Frame magic of zstd, as ROS 2 bags' `compression_mode: message` stores each message.
+const ZSTD_MAGIC: [u8; 4] = [0x28, 0xB5, 0x2F, 0xFD];
+/// A serialized PointCloud2's length is a u32: no message decompresses to more.
+const MAX_MESSAGE_BYTES: u64 = u32::MAX as u64 + 1024;
+
+/// The message's serialized bytes: as stored, or decompressed when a ROS 2 bag
+/// compressed each message (CDR starts with 0x00, so the zstd magic is unambiguous).
+fn message_bytes(data: &[u8], encoding: Encoding) -> std::result::Result<std::borrow::Cow<'_, [u8]>, String> {
+    if encoding != Encoding::Cdr || !data.starts_with(&ZSTD_MAGIC) {
+        return Ok(data.into());
+    }
+    use std::io::Read;
+    let bad = |e: std::io::Error| format!("zstd-compressed message: {}", one_line(&e));
+    let mut out = Vec::new();
+    // Read through `take`: a decompression bomb stops at the cap instead of filling memory.
+    zstd::stream::Decoder::new(data).map_err(bad)?.take(MAX_MESSAGE_BYTES + 1).read_to_end(&mut out).map_err(bad)?;
+    if out.len() as u64 > MAX_MESSAGE_BYTES {
+        return Err(format!("zstd-compressed message decompresses to more than {MAX_MESSAGE_BYTES} bytes"));
+    }
+    Ok(out.into())
 }
 
 /// Decoded clouds in order; see [`Recording::stream`].

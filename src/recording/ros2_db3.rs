@@ -13,11 +13,16 @@ use crate::{Error, Result};
 
 /// Every message (`only`: of that topic), by timestamp, with its topic and receive time.
 pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
+    visit_as(path, path, only, f)
+}
+
+/// [`visit`] on the database at `db_path`, named `path` in errors (a decompressed copy).
+pub(super) fn visit_as(db_path: &Path, path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
     // SQLite opens a missing file read-only with a vague message: name the cause first.
-    std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    std::fs::metadata(db_path).map_err(|e| Error::io(path, e))?;
     let bad = |e: rusqlite::Error| Error::file(path, format!("not a readable ROS 2 sqlite3 bag: {}", one_line(&e)));
     let db =
-        Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX).map_err(bad)?;
+        Connection::open_with_flags(db_path, OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX).map_err(bad)?;
     let mut topics: Vec<(i64, Topic)> = Vec::new();
     {
         let mut q = db.prepare("SELECT id, name, type, serialization_format FROM topics ORDER BY id").map_err(bad)?;
