@@ -1,7 +1,9 @@
 //! Recordings as scan sequences: `sensor_msgs/PointCloud2` messages of one
 //! topic from a ROS 1 bag (`.bag`), a ROS 2 bag (its folder, or one `.db3` or
 //! `.mcap` storage file) or a plain MCAP file. Pure Rust plus the bundled
-//! SQLite, no GPU.
+//! SQLite, no GPU. Compression: ROS 1 chunks (bz2, lz4, by the `rosbag`
+//! crate), MCAP chunks (zstd, lz4, by `mcap`), ROS 2 bags' zstd per message
+//! (recognised by the zstd magic) or per storage file (`.db3.zstd`, `.mcap.zstd`).
 //!
 //! Messages come in the order stored (ROS 1 chunks and MCAP in file order;
 //! `.db3`, which has no order of its own, by receive timestamp then row, as
