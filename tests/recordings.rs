@@ -82,6 +82,14 @@ fn odometry_from_each_recording_kind_equals_the_folder_run() {
         let times = std::fs::read_to_string(d.join(out.replace(".txt", ".times.txt"))).unwrap();
         assert_eq!(times, expected_times(), "{kind}: pose times");
     }
+    // An interrupted run on a recording resumes from its prefix to the same poses and times.
+    let prefix: String = String::from_utf8_lossy(&folder).lines().take(2).map(|l| format!("{l}\n")).collect();
+    std::fs::write(d.join("resumed.txt"), prefix).unwrap();
+    let o = halflow(&["odometry", "rec.bag", "--topic", "/points", "-o", "resumed.txt", "--resume"], d);
+    assert_ok(&o, "odometry --resume on a bag");
+    assert!(stderr(&o).contains("resuming after 2 poses"), "{}", stderr(&o));
+    assert!(std::fs::read(d.join("resumed.txt")).unwrap() == folder, "resumed poses differ");
+    assert_eq!(std::fs::read_to_string(d.join("resumed.times.txt")).unwrap(), expected_times());
 }
 
 /// x, y, z and intensity of a KITTI .bin, as bits.
