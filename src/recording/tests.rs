@@ -219,3 +219,33 @@ fn split_storage_files_sort_by_number() {
     v.sort_by_key(|p| split_key(p));
     assert_eq!(v, [PathBuf::from("b_0.db3"), PathBuf::from("b_9.db3"), PathBuf::from("b_10.db3")]);
 }
+
+#[test]
+fn mcap_with_ros1_encoded_clouds_reads_through_the_recording() {
+    // A plain MCAP as ROS 1's `mcap convert` writes it: message encoding ros1, schema sensor_msgs/PointCloud2.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ros1.mcap");
+    let mut w = ::mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
+    let schema = w.add_schema("sensor_msgs/PointCloud2", "ros1msg", b"Header header\n...").unwrap();
+    let points = w.add_channel(schema, "/points", "ros1", &Default::default()).unwrap();
+    let (data, fields) = plain(3);
+    let spec = Spec { height: 1, width: 3, fields: &fields, big: false, point_step: 16, row_step: 48, data: &data };
+    for k in 0..3u32 {
+        let header = ::mcap::records::MessageHeader { channel_id: points, sequence: k, log_time: k as u64, publish_time: 0 };
+        w.write_to_known_channel(&header, &serialize(&spec, Encoding::Ros1, false)).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+    let rec = Recording::open(&path).unwrap();
+    assert_eq!(
+        rec.topics().unwrap(),
+        [TopicInfo { name: "/points".into(), msg_type: "sensor_msgs/PointCloud2".into(), count: 3 }]
+    );
+    let stamps = rec.clouds("/points").unwrap();
+    assert_eq!(stamps, [Stamp { sec: 1_700_000_000, nanosec: 5 }; 3]);
+    let clouds: Vec<PointCloud2> = rec.stream("/points", 1).collect::<Result<_>>().unwrap();
+    assert_eq!(clouds.len(), 2);
+    assert_eq!(clouds[1].points, vec![[0.0, 0.5, 1.0], [2.0, 2.5, 3.0], [4.0, 4.5, 5.0]]);
+    let e = rec.clouds("/nope").unwrap_err().to_string();
+    assert!(e.contains("no messages on topic /nope; topics: /points (sensor_msgs/PointCloud2, 3 messages)"), "{e}");
+}
