@@ -12,6 +12,7 @@ pub mod default_weights;
 pub mod engine;
 pub mod prepare;
 pub mod scan_flow;
+pub mod scan_pipeline;
 
 pub mod gpu;
 pub mod graph;

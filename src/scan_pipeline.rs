@@ -1,0 +1,317 @@
+//! Whole-scan work on in-memory clouds, with the rules `halflow flow` and
+//! `halflow odometry` apply to files: non-finite rows, frames, the region
+//! options and their defaults, NaN for rows outside the region, and a pose
+//! chain fed scan by scan. For callers that hold arrays instead of files
+//! (the Python binding, applications); the results equal the CLI's.
+//!
+//! ```no_run
+//! use halflow::scan_pipeline::{scan_flow, ScanFlowOptions};
+//! # fn main() -> halflow::Result<()> {
+//! let engine = halflow::Engine::new(&halflow::default_weights(), &Default::default())?;
+//! let pc1 = halflow::io::read_cloud("data/kitti-00/000000.bin".as_ref())?.points;
+//! let pc2 = halflow::io::read_cloud("data/kitti-00/000001.bin".as_ref())?.points;
+//! // Velodyne frame in and out, one flow row per PC1 row (NaN outside the region).
+//! let flow = scan_flow(&engine, &pc1, &pc2, &ScanFlowOptions::default())?.flow;
+//! assert_eq!(flow.len(), pc1.len());
+//! # Ok(()) }
+//! ```
+
+use crate::io::Frame;
+use crate::odometry::{Rigid, Solver};
+use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, Region};
+use crate::{Engine, Error, Result};
+
+/// The region options of `halflow flow`, with its names and defaults.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegionRules {
+    /// Keep points with depth (net z) below this (metres).
+    pub max_depth: f32,
+    /// Keep points behind the sensor too (default: only depth > 0, as the paper).
+    pub keep_behind: bool,
+    /// Drop points lower than this (net y, metres); applied to Velodyne-frame input only.
+    pub ground_height: f32,
+    /// Keep ground points.
+    pub keep_ground: bool,
+    /// Keep points within this horizontal radius (metres).
+    pub max_radius: Option<f32>,
+    /// Use every point (`--no-region`): the other fields are ignored.
+    pub everything: bool,
+}
+
+impl Default for RegionRules {
+    fn default() -> Self {
+        Self {
+            max_depth: 35.0,
+            keep_behind: false,
+            ground_height: -1.35,
+            keep_ground: false,
+            max_radius: None,
+            everything: false,
+        }
+    }
+}
+
+impl RegionRules {
+    /// Every point, as `--no-region`.
+    pub const EVERYTHING: RegionRules = RegionRules {
+        max_depth: 35.0,
+        keep_behind: false,
+        ground_height: -1.35,
+        keep_ground: false,
+        max_radius: None,
+        everything: true,
+    };
+
+    /// The network-frame region for input given in `frame`: the paper removes
+    /// ground on LiDAR (Velodyne-frame) input only, as `halflow flow` does.
+    pub fn region(&self, frame: Frame) -> Region {
+        if self.everything {
+            return Region::ALL;
+        }
+        Region {
+            min_depth: (!self.keep_behind).then_some(0.0),
+            max_depth: Some(self.max_depth),
+            ground_y: (!self.keep_ground && frame == Frame::Velodyne).then_some(self.ground_height),
+            max_radius: self.max_radius,
+        }
+    }
+}
+
+/// How [`scan_flow`] reads its inputs; the defaults are `halflow flow`'s for `.bin` scans.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScanFlowOptions {
+    /// Frame of both inputs and of the returned flow.
+    pub frame: Frame,
+    pub region: RegionRules,
+    /// Network passes over disjoint random samples.
+    pub passes: usize,
+    pub seed: u64,
+}
+
+impl Default for ScanFlowOptions {
+    fn default() -> Self {
+        Self { frame: Frame::Velodyne, region: RegionRules::default(), passes: 1, seed: 0 }
+    }
+}
+
+/// Flow for every row of PC1, as `halflow flow -o x.npy` writes it.
+#[derive(Clone, Debug)]
+pub struct ScanFlow {
+    /// One row per PC1 row, in the input frame: network flow, interpolated
+    /// flow, or NaN (outside the region, or a non-finite input row).
+    pub flow: Vec<[f32; 3]>,
+    /// Finite PC1 rows inside the region.
+    pub kept: usize,
+    /// Kept rows with the network's own flow.
+    pub from_network: usize,
+    /// Kept rows with 3-NN interpolated flow.
+    pub interpolated: usize,
+    /// PC1 and PC2 rows dropped for a non-finite coordinate.
+    pub non_finite: [usize; 2],
+    /// PC1 and PC2 points inside the region (below the network's N, the sample repeats points).
+    pub in_region: [usize; 2],
+}
+
+/// `points`' finite rows (their index in `points`), or `None` when all are finite.
+fn finite_rows(points: &[[f32; 3]]) -> Option<Vec<usize>> {
+    let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
+    if points.iter().all(finite) {
+        return None;
+    }
+    Some((0..points.len()).filter(|&i| finite(&points[i])).collect())
+}
+
+/// A cloud's finite points in the network frame.
+#[derive(Debug, PartialEq)]
+struct Prepared {
+    net: Vec<[f32; 3]>,
+    /// The input row of each point, when some rows were dropped.
+    rows: Option<Vec<usize>>,
+}
+
+fn prepared(name: &str, points: &[[f32; 3]], frame: Frame) -> Result<Prepared> {
+    if points.is_empty() {
+        return Err(Error::invalid(format!("{name} has no points")));
+    }
+    let rows = finite_rows(points);
+    let mut net: Vec<[f32; 3]> = match &rows {
+        None => points.to_vec(),
+        Some(rows) if rows.is_empty() => {
+            return Err(Error::invalid(format!(
+                "{name}: all {} points have non-finite (NaN or infinite) coordinates",
+                points.len()
+            )))
+        }
+        Some(rows) => rows.iter().map(|&i| points[i]).collect(),
+    };
+    frame.convert_all(Frame::Net, &mut net);
+    Ok(Prepared { net, rows })
+}
+
+/// Scene flow for every row of `pc1` towards `pc2` (both in `opts.frame`),
+/// as `halflow flow PC1 PC2 -o x.npy` computes it: non-finite rows dropped
+/// (and given NaN), the region, `opts.passes` network passes, 3-NN
+/// interpolation for the other kept rows, NaN outside the region.
+pub fn scan_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], opts: &ScanFlowOptions) -> Result<ScanFlow> {
+    let Prepared { net: net1, rows: rows1 } = prepared("PC1", pc1, opts.frame)?;
+    let net2 = prepared("PC2", pc2, opts.frame)?.net;
+    let region = opts.region.region(opts.frame);
+    let dense = dense_flow(engine, &net1, &net2, region, opts.passes, opts.seed)?;
+    let mut flow = dense.flow;
+    Frame::Net.convert_all(opts.frame, &mut flow);
+    let non_finite = [pc1.len() - net1.len(), pc2.len() - net2.len()];
+    if let Some(rows) = rows1 {
+        // Rows dropped as non-finite get NaN, so row i is still the input's row i.
+        let mut full = vec![[f32::NAN; 3]; pc1.len()];
+        for (&row, f) in rows.iter().zip(&flow) {
+            full[row] = *f;
+        }
+        flow = full;
+    }
+    let in_region = [dense.kept, net2.iter().filter(|p| region.keeps(**p)).count()];
+    Ok(ScanFlow {
+        flow,
+        kept: dense.kept,
+        from_network: dense.from_network,
+        interpolated: dense.interpolated,
+        non_finite,
+        in_region,
+    })
+}
+
+/// A rigid-fit solver by its `halflow odometry --solver` name (`plain`, `cauchy`).
+pub fn solver_by_name(name: &str) -> Result<Solver> {
+    match name {
+        "plain" => Ok(Solver::Plain),
+        "cauchy" => Ok(Solver::cauchy_default()),
+        _ => Err(Error::invalid(format!("solver {name:?}: expected plain or cauchy"))),
+    }
+}
+
+/// How [`ScanOdometry`] fits and reports poses; the defaults are `halflow odometry`'s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OdometryOptions {
+    pub solver: Solver,
+    /// Network-frame region of both scans of a pair (`--no-region`: [`Region::ALL`]).
+    pub region: Region,
+    /// Sampling seed of every pair.
+    pub seed: u64,
+    /// Velodyne → camera-0 calibration (`--calib`): poses in the camera-0 frame.
+    pub calib_tr: Option<Rigid>,
+}
+
+impl Default for OdometryOptions {
+    fn default() -> Self {
+        Self { solver: Solver::cauchy_default(), region: Region::LIDAR, seed: 0, calib_tr: None }
+    }
+}
+
+/// `halflow odometry` fed one Velodyne-frame scan at a time: pose k is
+/// the one line k of its pose file holds.
+#[derive(Clone, Debug)]
+pub struct ScanOdometry {
+    opts: OdometryOptions,
+    /// The last scan (network frame, non-finite points dropped).
+    previous: Option<Vec<[f32; 3]>>,
+    /// Pose of each scan after the first in the previous scan's Velodyne frame.
+    increments: Vec<Rigid>,
+    /// The chained Velodyne-frame pose of the last scan.
+    last_pose: Rigid,
+}
+
+impl ScanOdometry {
+    pub fn new(opts: OdometryOptions) -> Self {
+        Self { opts, previous: None, increments: Vec::new(), last_pose: Rigid::identity() }
+    }
+
+    pub fn options(&self) -> &OdometryOptions {
+        &self.opts
+    }
+
+    /// Scans taken so far.
+    pub fn len(&self) -> usize {
+        self.previous.as_ref().map_or(0, |_| self.increments.len() + 1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.previous.is_none()
+    }
+
+    /// Takes the next scan (KITTI Velodyne frame, any number of points) and
+    /// returns its pose; the first scan's pose is the identity. A failed
+    /// pair leaves the state as it was.
+    pub fn push(&mut self, engine: &Engine, scan: &[[f32; 3]]) -> Result<Rigid> {
+        if scan.is_empty() {
+            return Err(Error::invalid("scan has no points"));
+        }
+        let mut points: Vec<[f32; 3]> = scan.iter().copied().filter(|p| p.iter().all(|v| v.is_finite())).collect();
+        Frame::Velodyne.convert_all(Frame::Net, &mut points);
+        let Some(previous) = &self.previous else {
+            self.previous = Some(points);
+            return Ok(Rigid::identity());
+        };
+        let inc = pair_increments(engine, previous, &points, self.opts.region, &[self.opts.solver], self.opts.seed)?;
+        let inc = net_to_velodyne(&inc[0]);
+        // As odometry::chain_increments composes, so the poses equal the CLI's bit for bit.
+        self.last_pose = self.last_pose.compose(&inc);
+        self.increments.push(inc);
+        self.previous = Some(points);
+        Ok(self.output_frame(&self.last_pose))
+    }
+
+    /// Every pose so far, in the output frame (what the CLI's pose file holds).
+    pub fn poses(&self) -> Vec<Rigid> {
+        if self.previous.is_none() {
+            return Vec::new();
+        }
+        let mut poses: Vec<Rigid> =
+            crate::odometry::chain_increments(&self.increments).iter().map(|p| self.output_frame(p)).collect();
+        poses[0] = Rigid::identity();
+        poses
+    }
+
+    /// A Velodyne-frame pose in the output frame (camera 0 with a calibration).
+    fn output_frame(&self, pose: &Rigid) -> Rigid {
+        self.opts.calib_tr.as_ref().map_or(*pose, |tr| pose.conjugate(tr))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn region_rules_follow_the_cli() {
+        let r = RegionRules::default();
+        assert_eq!(r.region(Frame::Velodyne), Region::LIDAR);
+        assert_eq!(r.region(Frame::Net).ground_y, None, "network-frame input keeps its ground");
+        assert_eq!(RegionRules::EVERYTHING.region(Frame::Velodyne), Region::ALL);
+        let wide = RegionRules { keep_behind: true, max_radius: Some(20.0), ..Default::default() };
+        assert_eq!(wide.region(Frame::Velodyne).min_depth, None);
+        assert_eq!(wide.region(Frame::Velodyne).max_radius, Some(20.0));
+    }
+
+    #[test]
+    fn non_finite_rows_are_found_and_all_non_finite_is_refused() {
+        assert_eq!(finite_rows(&[[0.0; 3], [1.0; 3]]), None);
+        assert_eq!(finite_rows(&[[0.0; 3], [f32::NAN, 0.0, 0.0], [1.0, f32::INFINITY, 0.0], [2.0; 3]]), Some(vec![0, 3]));
+        let err = prepared("PC1", &[[f32::NAN; 3]], Frame::Net).unwrap_err().to_string();
+        assert_eq!(err, "PC1: all 1 points have non-finite (NaN or infinite) coordinates");
+        assert_eq!(prepared("PC2", &[], Frame::Net).unwrap_err().to_string(), "PC2 has no points");
+        let p = prepared("PC1", &[[1.0, 2.0, 3.0], [f32::NAN; 3]], Frame::Velodyne).unwrap();
+        assert_eq!(p, Prepared { net: vec![[2.0, 3.0, 1.0]], rows: Some(vec![0]) });
+    }
+
+    #[test]
+    fn solvers_by_cli_name() {
+        assert_eq!(solver_by_name("plain").unwrap(), Solver::Plain);
+        assert_eq!(solver_by_name("cauchy").unwrap(), Solver::cauchy_default());
+        assert!(solver_by_name("icp").unwrap_err().to_string().contains("plain or cauchy"));
+    }
+
+    #[test]
+    fn odometry_starts_at_the_identity() {
+        let odo = ScanOdometry::new(OdometryOptions::default());
+        assert!(odo.is_empty() && odo.poses().is_empty());
+    }
+}
