@@ -15,3 +15,9 @@ cargo test --release
 python3 -m pip install -q -e 'python[test,train]' ruff
 ruff check python
 python3 -m pytest -q python/tests
+# The Python binding: builds its wheel (bindings/python, its own cargo target dir), then its tests,
+# which compare it with target/release/halflow and run the Dask example on a local two-worker cluster.
+(cd bindings/python && cargo fmt --check)
+python3 -m pip install -q './bindings/python[test]'
+ruff check --config bindings/python/pyproject.toml bindings/python examples/python
+python3 -m pytest -q bindings/python/tests
