@@ -17,14 +17,16 @@ mod kitti_bin;
 mod npy;
 mod pcd;
 mod ply;
-mod poses;
+pub mod poses;
 mod scalar;
 
 pub use frame::{net_to_velo, velo_to_net, Frame};
 pub use kitti_bin::write_bin_f32;
 pub use npy::{write_npy_f32, write_npy_f32_matrix};
 pub use ply::{write_ply, PlyLayer};
-pub use poses::{read_calib_matrix, read_calib_tr, read_poses, write_poses, Pose};
+pub use poses::{
+    parse_calib_matrix, parse_calib_tr, parse_poses, read_calib_matrix, read_calib_tr, read_poses, write_poses, Pose,
+};
 
 /// Largest cloud any reader accepts. A 64-beam scan has ~120k points, so this
 /// only stops corrupt headers (or the wrong file) from allocating gigabytes:

@@ -9,9 +9,42 @@ use crate::{Error, Result};
 /// A rigid transform as a row-major 4x4 matrix (last row 0 0 0 1).
 pub type Pose = [[f64; 4]; 4];
 
-/// Parses `words` as numbers; errors name what they came from.
-fn parse_numbers(path: &Path, where_: &str, words: &[&str]) -> Result<Vec<f64>> {
-    words.iter().map(|w| w.parse::<f64>().map_err(|_| Error::file(path, format!("{where_}: bad number {w:?}")))).collect()
+/// Largest pose file read: KITTI's longest sequence is 0.7 MB, so this only
+/// stops the wrong file (or a runaway writer's) from being read whole.
+pub const MAX_POSES_BYTES: u64 = 256 << 20;
+
+/// Largest calibration file read (KITTI's are under 1 KB).
+pub const MAX_CALIB_BYTES: u64 = 1 << 20;
+
+/// How far a pose's rotation may be from orthonormal: max |R^T R - I| and
+/// |det R - 1|. KITTI's ground truth is written with 7 significant digits
+/// (errors near 1e-6); a pose off by more than 1e-4 is not a rigid motion.
+pub const ROTATION_TOLERANCE: f64 = 1e-4;
+
+/// Most numbers read from one calibration line (KITTI's have 9 or 12).
+const MAX_CALIB_VALUES: usize = 64;
+
+/// Reads a text file of at most `limit` bytes, checking the size first.
+fn read_text_capped(path: &Path, limit: u64, what: &str) -> Result<String> {
+    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    if len > limit {
+        return Err(Error::file(path, format!("{len} bytes is too large for {what} (limit {limit} bytes)")));
+    }
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    String::from_utf8(bytes)
+        .map_err(|e| Error::file(path, format!("not a text file (invalid UTF-8 at byte {})", e.utf8_error().valid_up_to())))
+}
+
+/// Parses `words` as finite numbers; errors name `name` and `where_`.
+fn parse_numbers(name: &str, where_: &str, words: &[&str]) -> Result<Vec<f64>> {
+    words
+        .iter()
+        .map(|w| match w.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(_) => Err(Error::file(name, format!("{where_}: {w:?} is not a finite number"))),
+            Err(_) => Err(Error::file(name, format!("{where_}: bad number {w:?}"))),
+        })
+        .collect()
 }
 
 /// 12 numbers (3x4 row-major) to a 4x4 matrix.
@@ -24,24 +57,53 @@ fn to_pose(v: &[f64]) -> Pose {
     m
 }
 
-/// Reads a KITTI pose file: one pose per non-empty line, 12 numbers each.
-/// Errors name the line number (1-based).
+/// Checks that the top-left 3x3 of `m` is a rotation within
+/// [`ROTATION_TOLERANCE`]: orthonormal (max |R^T R - I|) with det R = +1.
+pub fn check_rotation(m: &Pose) -> std::result::Result<(), String> {
+    let mut off = 0f64;
+    for i in 0..3 {
+        for j in 0..3 {
+            let dot: f64 = (0..3).map(|k| m[k][i] * m[k][j]).sum();
+            off = off.max((dot - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    if off > ROTATION_TOLERANCE || (det - 1.0).abs() > ROTATION_TOLERANCE {
+        return Err(format!(
+            "not a rigid transform: max |R^T R - I| = {off:.3e}, det R = {det:.6} (tolerance {ROTATION_TOLERANCE:e})"
+        ));
+    }
+    Ok(())
+}
+
+/// Reads a KITTI pose file: one pose per non-empty line, 12 finite numbers
+/// each, whose rotation passes [`check_rotation`]. Errors name the line
+/// number (1-based).
 pub fn read_poses(path: &Path) -> Result<Vec<Pose>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = read_text_capped(path, MAX_POSES_BYTES, "a pose file")?;
+    parse_poses(&text, &path.display().to_string())
+}
+
+/// [`read_poses`] on text held in memory; `name` (a file name) prefixes errors.
+pub fn parse_poses(text: &str, name: &str) -> Result<Vec<Pose>> {
     let mut poses = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        let words: Vec<&str> = line.split_ascii_whitespace().collect();
-        if words.is_empty() {
+        let count = line.split_ascii_whitespace().count();
+        if count == 0 {
             continue;
         }
         let where_ = format!("line {}", i + 1);
-        if words.len() != 12 {
-            return Err(Error::file(path, format!("{where_}: expected 12 numbers, found {}", words.len())));
+        if count != 12 {
+            return Err(Error::file(name, format!("{where_}: expected 12 numbers, found {count}")));
         }
-        poses.push(to_pose(&parse_numbers(path, &where_, &words)?));
+        let words: Vec<&str> = line.split_ascii_whitespace().collect();
+        let pose = to_pose(&parse_numbers(name, &where_, &words)?);
+        check_rotation(&pose).map_err(|e| Error::file(name, format!("{where_}: {e}")))?;
+        poses.push(pose);
     }
     if poses.is_empty() {
-        return Err(Error::file(path, "no poses (empty file)"));
+        return Err(Error::file(name, "no poses (empty file)"));
     }
     Ok(poses)
 }
@@ -75,39 +137,55 @@ pub fn write_poses(path: &Path, poses: &[Pose]) -> Result<()> {
 
 /// Reads the numbers after `KEY:` in a KITTI calibration file (e.g. `P0`,
 /// `Tr`, `R0_rect`, `Tr_velo_to_cam`); the key is given without the colon.
+/// Every number must be finite.
 pub fn read_calib_matrix(path: &Path, key: &str) -> Result<Vec<f64>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    calib_values(path, &text, key)?.ok_or_else(|| Error::file(path, format!("no {key}: line")))
+    let text = read_text_capped(path, MAX_CALIB_BYTES, "a calibration file")?;
+    parse_calib_matrix(&text, &path.display().to_string(), key)
 }
 
-/// The values of the first `key:` line, or `None` when there is none.
-fn calib_values(path: &Path, text: &str, key: &str) -> Result<Option<Vec<f64>>> {
+/// [`read_calib_matrix`] on text held in memory; `name` prefixes errors.
+pub fn parse_calib_matrix(text: &str, name: &str, key: &str) -> Result<Vec<f64>> {
+    Ok(calib_values(name, text, key)?.ok_or_else(|| Error::file(name, format!("no {key}: line")))?.1)
+}
+
+/// The line number and values of the first `key:` line, or `None` when there is none.
+fn calib_values(name: &str, text: &str, key: &str) -> Result<Option<(usize, Vec<f64>)>> {
     for (i, line) in text.lines().enumerate() {
         let Some((k, rest)) = line.split_once(':') else {
             continue;
         };
         if k.trim() == key {
-            let words: Vec<&str> = rest.split_ascii_whitespace().collect();
-            return parse_numbers(path, &format!("line {} ({key})", i + 1), &words).map(Some);
+            let where_ = format!("line {} ({key})", i + 1);
+            let words: Vec<&str> = rest.split_ascii_whitespace().take(MAX_CALIB_VALUES + 1).collect();
+            if words.len() > MAX_CALIB_VALUES {
+                return Err(Error::file(name, format!("{where_}: more than {MAX_CALIB_VALUES} numbers")));
+            }
+            return parse_numbers(name, &where_, &words).map(|v| Some((i + 1, v)));
         }
     }
     Ok(None)
 }
 
 /// The Velodyne-to-camera-0 transform: the `Tr:` line (odometry calib.txt) or
-/// `Tr_velo_to_cam:` (raw / object calib files), 12 numbers, as a 4x4 matrix.
+/// `Tr_velo_to_cam:` (raw / object calib files), 12 finite numbers whose
+/// rotation passes [`check_rotation`], as a 4x4 matrix.
 pub fn read_calib_tr(path: &Path) -> Result<Pose> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let values = match calib_values(path, &text, "Tr")? {
+    let text = read_text_capped(path, MAX_CALIB_BYTES, "a calibration file")?;
+    parse_calib_tr(&text, &path.display().to_string())
+}
+
+/// [`read_calib_tr`] on text held in memory; `name` prefixes errors.
+pub fn parse_calib_tr(text: &str, name: &str) -> Result<Pose> {
+    let (line, values) = match calib_values(name, text, "Tr")? {
         Some(v) => v,
-        None => {
-            calib_values(path, &text, "Tr_velo_to_cam")?.ok_or_else(|| Error::file(path, "no Tr: or Tr_velo_to_cam: line"))?
-        }
+        None => calib_values(name, text, "Tr_velo_to_cam")?.ok_or_else(|| Error::file(name, "no Tr: or Tr_velo_to_cam: line"))?,
     };
     if values.len() != 12 {
-        return Err(Error::file(path, format!("Tr has {} numbers, expected 12", values.len())));
+        return Err(Error::file(name, format!("line {line}: Tr has {} numbers, expected 12", values.len())));
     }
-    Ok(to_pose(&values))
+    let tr = to_pose(&values);
+    check_rotation(&tr).map_err(|e| Error::file(name, format!("line {line}: Tr is {e}")))?;
+    Ok(tr)
 }
 
 #[cfg(test)]
@@ -121,5 +199,39 @@ mod tests {
         for x in [0.1, 1.0 / 3.0, -7.2e-310, 123456.789e200] {
             assert_eq!(format_e(x).parse::<f64>().unwrap(), x);
         }
+    }
+
+    const IDENTITY: &str = "1 0 0 0 0 1 0 0 0 0 1 0";
+
+    #[test]
+    fn poses_must_be_finite_rotations() {
+        assert_eq!(parse_poses(&format!("{IDENTITY}\n\n{IDENTITY}\n"), "p.txt").unwrap().len(), 2);
+        let e = parse_poses(&format!("{IDENTITY}\n1 0 0 NaN 0 1 0 0 0 0 1 0\n"), "p.txt").unwrap_err().to_string();
+        assert_eq!(e, r#"p.txt: line 2: "NaN" is not a finite number"#);
+        let e = parse_poses("1 0 0 0 0 1 0 0 0 0 inf 0", "p.txt").unwrap_err().to_string();
+        assert!(e.starts_with("p.txt: line 1: \"inf\" is not a finite number"), "{e}");
+        // A scaled rotation, a shear and a reflection are not rigid motions.
+        for bad in ["2 0 0 0 0 2 0 0 0 0 2 0", "1 0.1 0 0 0 1 0 0 0 0 1 0", "-1 0 0 0 0 1 0 0 0 0 1 0"] {
+            let e = parse_poses(bad, "p.txt").unwrap_err().to_string();
+            assert!(e.starts_with("p.txt: line 1: not a rigid transform"), "{bad}: {e}");
+        }
+        // 7 significant digits (KITTI's layout) of a real rotation pass.
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let line = format!("{c:.6e} 0 {s:.6e} 1 0 1 0 2 {:.6e} 0 {c:.6e} 3", -s);
+        assert!(parse_poses(&line, "p.txt").is_ok());
+        assert!(parse_poses("1 2 3", "p.txt").unwrap_err().to_string().contains("line 1: expected 12 numbers, found 3"));
+    }
+
+    #[test]
+    fn calib_tr_must_be_finite_and_rigid() {
+        let tr = parse_calib_tr(&format!("P0: 1 2 3\nTr: {IDENTITY}\n"), "c.txt").unwrap();
+        assert_eq!(tr[3], [0.0, 0.0, 0.0, 1.0]);
+        let e = parse_calib_tr("P0: 1\nTr: 2 0 0 0 0 2 0 0 0 0 2 0\n", "c.txt").unwrap_err().to_string();
+        assert!(e.starts_with("c.txt: line 2: Tr is not a rigid transform"), "{e}");
+        let e = parse_calib_tr("Tr_velo_to_cam: 1 0 0 0 0 1 0 0 0 0 1 nan\n", "c.txt").unwrap_err().to_string();
+        assert_eq!(e, r#"c.txt: line 1 (Tr_velo_to_cam): "nan" is not a finite number"#);
+        let e = parse_calib_matrix("P2: 1 2 -inf\n", "c.txt", "P2").unwrap_err().to_string();
+        assert!(e.contains("\"-inf\" is not a finite number"), "{e}");
+        assert!(parse_calib_tr("Tr: 1 0 0\n", "c.txt").unwrap_err().to_string().contains("line 1: Tr has 3 numbers"));
     }
 }

@@ -74,11 +74,45 @@ fn shape_error(tf_name: &str, shape: &[i64], expected: &[usize]) -> String {
 }
 
 fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tensor>> {
-    let bad = |msg: String| Error::file(index_path, msg);
     let index = tf_bundle::read_index(index_path)?;
+    let mut shards: HashMap<u32, (PathBuf, std::fs::File)> = HashMap::new();
+    map_bundle(&index, &index_path.display().to_string(), |entry| {
+        let (path, file) = match shards.entry(entry.shard_id) {
+            Entry::Occupied(open) => open.into_mut(),
+            Entry::Vacant(slot) => {
+                let path = tf_bundle::data_path(prefix, entry.shard_id, index.num_shards);
+                let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
+                slot.insert((path, file))
+            }
+        };
+        tf_bundle::read_tensor(path, file, entry)
+    })
+}
+
+/// Converts a bundle held in memory: the bytes of its `.index` and of its one
+/// data shard, named `{name}.index` and `{name}.data-00000-of-00001` in errors.
+/// The from-bytes twin of [`convert_checkpoint`] (fuzzing, tests).
+pub fn convert_bundle_bytes(index: &[u8], data: &[u8], name: &str) -> Result<Weights> {
+    let index_name = format!("{name}.index");
+    let data_name = format!("{name}.data-00000-of-00001");
+    let index = tf_bundle::parse_index(index, &index_name)?;
+    if index.num_shards != 1 {
+        return Err(Error::file(&index_name, format!("{} shards, only one given", index.num_shards)));
+    }
+    let tensors = map_bundle(&index, &index_name, |entry| tf_bundle::parse_tensor(&data_name, data, entry))?;
+    Weights::from_tensors(tensors, standard_metadata(&format!("{name} (converted)")), &index_name)
+}
+
+/// Maps every manifest tensor to its bundle entry (checking names, shapes and
+/// shard ids against the index, named `index_name`) and reads it with `read`.
+fn map_bundle(
+    index: &tf_bundle::BundleIndex,
+    index_name: &str,
+    mut read: impl FnMut(&tf_bundle::BundleEntry) -> Result<Vec<f32>>,
+) -> Result<BTreeMap<String, Tensor>> {
+    let bad = |msg: String| Error::file(index_name, msg);
     check_names(index.entries.iter().map(|e| e.name.as_str())).map_err(bad)?;
     let by_name: HashMap<&str, &tf_bundle::BundleEntry> = index.entries.iter().map(|e| (e.name.as_str(), e)).collect();
-    let mut shards: HashMap<u32, (PathBuf, std::fs::File)> = HashMap::new();
     let mut tensors = BTreeMap::new();
     for t in &manifest().tensors {
         let entry = by_name
@@ -93,24 +127,27 @@ fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tens
         if entry.shard_id >= index.num_shards {
             return Err(bad(format!("variable {} is in shard {} of {}", entry.name, entry.shard_id, index.num_shards)));
         }
-        let (path, file) = match shards.entry(entry.shard_id) {
-            Entry::Occupied(open) => open.into_mut(),
-            Entry::Vacant(slot) => {
-                let path = tf_bundle::data_path(prefix, entry.shard_id, index.num_shards);
-                let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
-                slot.insert((path, file))
-            }
-        };
-        let data = tf_bundle::read_tensor(path, file, entry)?;
+        let data = read(entry)?;
         tensors.insert(t.name.clone(), Tensor { shape: t.shape.clone(), data });
     }
     Ok(tensors)
 }
 
 fn read_tf_safetensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let bad = |msg: String| Error::file(path, msg);
-    let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+    let bytes = super::read_weights_file(path)?;
+    tf_safetensors_tensors(&bytes, &path.display().to_string())
+}
+
+/// Converts a TF-named (or already converted) safetensors file held in
+/// memory; `name` prefixes errors. The from-bytes twin of [`convert_checkpoint`].
+pub fn convert_tf_safetensors_bytes(bytes: &[u8], name: &str) -> Result<Weights> {
+    let tensors = tf_safetensors_tensors(bytes, name)?;
+    Weights::from_tensors(tensors, standard_metadata(&format!("{name} (converted)")), name)
+}
+
+fn tf_safetensors_tensors(bytes: &[u8], name: &str) -> Result<BTreeMap<String, Tensor>> {
+    let bad = |msg: String| Error::file(name, msg);
+    let st = super::parse_safetensors_checked(bytes).map_err(bad)?;
     let views: HashMap<String, safetensors::tensor::TensorView> = st.tensors().into_iter().collect();
     check_names(views.keys().map(|s| s.as_str())).map_err(bad)?;
     let mut tensors = BTreeMap::new();
@@ -126,7 +163,8 @@ fn read_tf_safetensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
         if view.dtype() != safetensors::Dtype::F32 {
             return Err(bad(format!("variable {name} has dtype {:?}, expected F32", view.dtype())));
         }
-        let data = view.data().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+        let data: Vec<f32> = view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+        super::check_finite(&data).map_err(|e| bad(format!("variable {name}: {e}")))?;
         tensors.insert(t.name.clone(), Tensor { shape: t.shape.clone(), data });
     }
     Ok(tensors)

@@ -18,7 +18,7 @@ mod random;
 mod sstable;
 pub mod tf_bundle;
 
-pub use convert::{convert_checkpoint, resolve_checkpoint, CheckpointInput};
+pub use convert::{convert_bundle_bytes, convert_checkpoint, convert_tf_safetensors_bytes, resolve_checkpoint, CheckpointInput};
 pub use manifest::{manifest, Manifest, ManifestEntry};
 
 /// The BatchNorm epsilon of the released model (tf_util batch_norm, 1e-3).
@@ -26,6 +26,71 @@ pub const BN_EPSILON: f64 = 0.001;
 
 /// Value of the `format_version` metadata key this code writes and reads.
 pub const FORMAT_VERSION: &str = "1";
+
+/// Largest weights file read: the format is 19 MB of values plus a 50 KB
+/// header, so anything far larger is the wrong file.
+pub const MAX_WEIGHTS_BYTES: u64 = 256 << 20;
+
+/// Largest safetensors JSON header accepted (ours is about 50 KB).
+pub const MAX_HEADER_BYTES: usize = 16 << 20;
+
+/// Refuses NaN and infinities: such weights give NaN flow that nothing
+/// downstream can tell from a result. The message gives the first one.
+pub(crate) fn check_finite(values: &[f32]) -> std::result::Result<(), String> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(format!("value {} at index {i} is not finite (NaN/inf weights are refused)", values[i])),
+        None => Ok(()),
+    }
+}
+
+/// Reads a whole file of at most [`MAX_WEIGHTS_BYTES`], checking the size first.
+pub(crate) fn read_weights_file(path: &Path) -> Result<Vec<u8>> {
+    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    if len > MAX_WEIGHTS_BYTES {
+        return Err(Error::file(path, format!("{len} bytes is too large for a weights file (limit {MAX_WEIGHTS_BYTES} bytes)")));
+    }
+    std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
+/// One tensor's entry in a safetensors header, as far as the guard reads it.
+#[derive(serde::Deserialize)]
+struct HeaderEntry {
+    data_offsets: (u64, u64),
+}
+
+/// Checks what the safetensors crate takes on trust before it parses: the
+/// header length (capped at [`MAX_HEADER_BYTES`], inside the file) and every
+/// tensor's end offset inside the data (its own end-of-buffer sum can
+/// overflow on offsets near 2^64). Then parses.
+pub(crate) fn parse_safetensors_checked(bytes: &[u8]) -> std::result::Result<safetensors::SafeTensors<'_>, String> {
+    let not = |why: String| format!("not a safetensors file ({why})");
+    let Some(len_bytes) = bytes.get(..8) else {
+        return Err(not(format!("{} bytes is shorter than the 8-byte header length", bytes.len())));
+    };
+    let header_len = u64::from_le_bytes(len_bytes.try_into().expect("8 bytes"));
+    let data_len = (bytes.len() as u64 - 8)
+        .checked_sub(header_len)
+        .ok_or_else(|| not(format!("header length {header_len} runs past the end of the {}-byte file", bytes.len())))?;
+    if header_len > MAX_HEADER_BYTES as u64 {
+        return Err(not(format!("header length {header_len} exceeds the limit of {MAX_HEADER_BYTES} bytes")));
+    }
+    let header = &bytes[8..8 + header_len as usize];
+    let entries: HashMap<String, serde_json::Value> =
+        serde_json::from_slice(header).map_err(|e| not(format!("bad header: {e}")))?;
+    for (name, value) in entries.iter().filter(|(k, _)| k.as_str() != "__metadata__") {
+        let entry: HeaderEntry = serde::Deserialize::deserialize(value).map_err(|e| not(format!("tensor {name}: {e}")))?;
+        if entry.data_offsets.1 > data_len {
+            return Err(not(format!("tensor {name} ends at byte {} of {data_len} data bytes", entry.data_offsets.1)));
+        }
+    }
+    safetensors::SafeTensors::deserialize(bytes).map_err(|e| not(e.to_string()))
+}
+
+/// Parses and checks a halflow weights file held in memory (see
+/// [`Weights::from_bytes`]); `name` (a file name) prefixes every error.
+pub fn parse_safetensors(bytes: &[u8], name: &str) -> Result<Weights> {
+    Weights::from_bytes(bytes, name)
+}
 
 /// A dense row-major f32 tensor.
 #[derive(Clone, Debug, PartialEq)]
@@ -83,17 +148,17 @@ fn check_against_manifest<'a>(
 impl Weights {
     /// Reads and checks a weights file (see [`Weights::from_bytes`]).
     pub fn load(path: &Path) -> Result<Weights> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = read_weights_file(path)?;
         Weights::from_bytes(&bytes, &path.display().to_string())
     }
 
     /// Parses safetensors bytes and checks the metadata (`format_version`
     /// "1", `network` "halflow"), then that every manifest tensor is present
     /// with its exact shape and dtype F32, and nothing else is; the error
-    /// names the first mismatch, prefixed by `origin` (a file name).
+    /// names the first mismatch, prefixed by `origin` (a file name). Every
+    /// value must be finite (the error names the tensor).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Weights> {
-        let st = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| Error::Weights(format!("{origin}: not a safetensors file ({e})")))?;
+        let st = parse_safetensors_checked(bytes).map_err(|e| Error::Weights(format!("{origin}: {e}")))?;
         let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
             .map_err(|e| Error::Weights(format!("{origin}: not a safetensors file ({e})")))?;
         let metadata: BTreeMap<String, String> = header.metadata().clone().unwrap_or_default().into_iter().collect();
@@ -104,22 +169,22 @@ impl Weights {
                 None => return Err(Error::Weights(format!("{origin}: metadata has no {key} (expected {want:?})"))),
             }
         }
-        let views: HashMap<String, safetensors::tensor::TensorView> = st.tensors().into_iter().collect();
+        // Sorted, so the first bad tensor named is the same on every run.
+        let views: BTreeMap<String, safetensors::tensor::TensorView> = st.tensors().into_iter().collect();
         check_against_manifest(origin, views.keys().map(|s| s.as_str()), |name| {
             views.get(name).map(|v| (format!("{:?}", v.dtype()), v.shape().to_vec()))
         })?;
-        let tensors = views
-            .iter()
-            .map(|(name, v)| {
-                let data = v.data().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
-                (name.clone(), Tensor { shape: v.shape().to_vec(), data })
-            })
-            .collect();
+        let mut tensors = BTreeMap::new();
+        for (name, v) in &views {
+            let data: Vec<f32> = v.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+            check_finite(&data).map_err(|e| Error::Weights(format!("{origin}: tensor {name}: {e}")))?;
+            tensors.insert(name.clone(), Tensor { shape: v.shape().to_vec(), data });
+        }
         Ok(Weights { tensors, metadata })
     }
 
     /// Builds weights from tensors already in our names, with the same checks
-    /// as [`Weights::from_bytes`] (shape and data length included).
+    /// as [`Weights::from_bytes`] (shape, data length and finiteness included).
     pub fn from_tensors(tensors: BTreeMap<String, Tensor>, metadata: BTreeMap<String, String>, origin: &str) -> Result<Weights> {
         check_against_manifest(origin, tensors.keys().map(|s| s.as_str()), |name| {
             tensors.get(name).map(|t| ("F32".to_string(), t.shape.clone()))
@@ -129,6 +194,7 @@ impl Weights {
             if t.data.len() != n {
                 return Err(Error::Weights(format!("{origin}: {name} has {} values for shape {:?}", t.data.len(), t.shape)));
             }
+            check_finite(&t.data).map_err(|e| Error::Weights(format!("{origin}: tensor {name}: {e}")))?;
         }
         Ok(Weights { tensors, metadata })
     }

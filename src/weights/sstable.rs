@@ -14,24 +14,46 @@ const FOOTER_LEN: usize = 48;
 const MAGIC: u64 = 0xdb47_7524_8b80_fb57;
 const TRAILER_LEN: usize = 5;
 
+/// Longest key accepted: TF keys are variable names (tens of bytes), so a
+/// longer one is a corrupt length, not a name.
+pub const MAX_KEY_LEN: usize = 4096;
+
+/// Most entries a table may hold (the released index has 1126).
+pub const MAX_ENTRIES: usize = 1_000_000;
+
+/// Most bytes of keys and values a table may decode to. Prefix compression and
+/// an index block naming one data block many times make a small file decode
+/// to far more than its size, so the decoded total is capped, not the file.
+pub const MAX_DECODED_BYTES: usize = 256 << 20;
+
 /// LevelDB/TF mask of a crc32c: stored CRCs are rotated and offset so that a
 /// CRC of data that itself contains CRCs does not degenerate.
 pub fn mask_crc(crc: u32) -> u32 {
     crc.rotate_right(15).wrapping_add(0xa282_ead8)
 }
 
-/// Decodes a base-128 varint at `*pos`, advancing it.
+/// Decodes a base-128 varint at `*pos`, advancing it. A 10th byte may only
+/// carry the top bit of a u64: anything more does not fit and is an error.
 pub fn varint(buf: &[u8], pos: &mut usize) -> Result<u64, String> {
     let mut value = 0u64;
     for shift in (0..64).step_by(7) {
         let byte = *buf.get(*pos).ok_or("truncated varint")?;
         *pos += 1;
+        if shift == 63 && byte > 1 {
+            return Err("varint does not fit in 64 bits".into());
+        }
         value |= ((byte & 0x7f) as u64) << shift;
         if byte & 0x80 == 0 {
             return Ok(value);
         }
     }
     Err("varint longer than 10 bytes".into())
+}
+
+/// A varint that must fit a `usize` no larger than `limit` (`what` names it).
+fn varint_len(buf: &[u8], pos: &mut usize, limit: usize, what: &str) -> Result<usize, String> {
+    let v = varint(buf, pos)?;
+    usize::try_from(v).ok().filter(|&n| n <= limit).ok_or_else(|| format!("{what} {v} exceeds {limit}"))
 }
 
 /// A key (rebuilt from its shared prefix) and its value inside a block.
@@ -48,8 +70,8 @@ struct BlockHandle {
 }
 
 fn block_handle(buf: &[u8], pos: &mut usize) -> Result<BlockHandle, String> {
-    let offset = varint(buf, pos)? as usize;
-    let size = varint(buf, pos)? as usize;
+    let offset = varint_len(buf, pos, usize::MAX, "block offset")?;
+    let size = varint_len(buf, pos, usize::MAX, "block size")?;
     Ok(BlockHandle { offset, size })
 }
 
@@ -58,7 +80,7 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
     let end = h
         .offset
         .checked_add(h.size)
-        .filter(|&e| e + TRAILER_LEN <= table.len())
+        .filter(|&e| e.checked_add(TRAILER_LEN).is_some_and(|t| t <= table.len()))
         .ok_or_else(|| format!("block at offset {} (size {}) runs past the end of the file", h.offset, h.size))?;
     let contents = &table[h.offset..end];
     let kind = table[end];
@@ -68,7 +90,7 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
             h.offset
         ));
     }
-    let stored = u32::from_le_bytes(table[end + 1..end + 5].try_into().unwrap());
+    let stored = u32::from_le_bytes([table[end + 1], table[end + 2], table[end + 3], table[end + 4]]);
     let actual = mask_crc(crc32c::crc32c_append(crc32c::crc32c(contents), &[kind]));
     if stored != actual {
         return Err(format!("block at offset {} has a bad checksum (file corrupt?)", h.offset));
@@ -76,50 +98,69 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
     Ok(contents)
 }
 
-/// All `(key, value)` entries of a block, in order.
-fn entries(block: &[u8]) -> Result<Vec<BlockEntry<'_>>, String> {
-    let bad = || "malformed block".to_string();
-    if block.len() < 4 {
-        return Err(bad());
+/// What is left of the table-wide caps while its blocks are decoded.
+struct Budget {
+    entries: usize,
+    bytes: usize,
+}
+
+impl Budget {
+    fn take(&mut self, bytes: usize) -> Result<(), String> {
+        self.entries = self.entries.checked_sub(1).ok_or_else(|| format!("more than {MAX_ENTRIES} entries"))?;
+        self.bytes =
+            self.bytes.checked_sub(bytes).ok_or_else(|| format!("entries decode to more than {MAX_DECODED_BYTES} bytes"))?;
+        Ok(())
     }
-    let num_restarts = u32::from_le_bytes(block[block.len() - 4..].try_into().unwrap()) as usize;
-    let data_end = block.len().checked_sub(4 + 4 * num_restarts).ok_or_else(bad)?;
+}
+
+/// All `(key, value)` entries of a block, in order. Every entry consumes at
+/// least 3 bytes, so the loop ends within the block.
+fn entries<'a>(block: &'a [u8], budget: &mut Budget) -> Result<Vec<BlockEntry<'a>>, String> {
+    let bad = |why: &str| format!("malformed block ({why})");
+    let Some(count_at) = block.len().checked_sub(4) else {
+        return Err(bad("shorter than its restart count"));
+    };
+    let num_restarts = u32::from_le_bytes([block[count_at], block[count_at + 1], block[count_at + 2], block[count_at + 3]]);
+    let data_end = (num_restarts as usize)
+        .checked_mul(4)
+        .and_then(|r| count_at.checked_sub(r))
+        .ok_or_else(|| bad("restart array larger than the block"))?;
     let mut out = Vec::new();
     let mut key: Vec<u8> = Vec::new();
     let mut pos = 0;
     while pos < data_end {
-        let shared = varint(block, &mut pos)? as usize;
-        let non_shared = varint(block, &mut pos)? as usize;
-        let value_len = varint(block, &mut pos)? as usize;
-        if shared > key.len() || pos + non_shared + value_len > data_end {
-            return Err(bad());
-        }
+        let shared = varint_len(block, &mut pos, key.len(), "shared key length")?;
+        let non_shared = varint_len(block, &mut pos, MAX_KEY_LEN - shared, "key length")?;
+        let value_len = varint_len(block, &mut pos, data_end, "value length")?;
+        let value_at = pos + non_shared; // both <= data_end, no overflow
+        let end = value_at.checked_add(value_len).filter(|&e| e <= data_end).ok_or_else(|| bad("entry runs past the block"))?;
+        budget.take(shared + non_shared + value_len)?;
         key.truncate(shared);
-        key.extend_from_slice(&block[pos..pos + non_shared]);
-        pos += non_shared;
-        out.push((key.clone(), &block[pos..pos + value_len]));
-        pos += value_len;
+        key.extend_from_slice(&block[pos..value_at]);
+        out.push((key.clone(), &block[value_at..end]));
+        pos = end;
     }
     Ok(out)
 }
 
 /// Every `(key, value)` of the table, in key order.
 pub fn read_table(table: &[u8]) -> Result<Vec<KeyValue>, String> {
-    if table.len() < FOOTER_LEN {
+    let Some(footer_at) = table.len().checked_sub(FOOTER_LEN) else {
         return Err(format!("{} bytes is too short for a table (footer is {FOOTER_LEN})", table.len()));
-    }
-    let footer = &table[table.len() - FOOTER_LEN..];
-    let magic = u64::from_le_bytes(footer[40..].try_into().unwrap());
+    };
+    let footer = &table[footer_at..];
+    let magic = u64::from_le_bytes(footer[40..48].try_into().expect("footer is 48 bytes"));
     if magic != MAGIC {
         return Err("not a TF checkpoint index (bad table magic)".into());
     }
     let mut pos = 0;
-    let _metaindex = block_handle(footer, &mut pos)?;
-    let index = block_handle(footer, &mut pos)?;
+    let _metaindex = block_handle(&footer[..40], &mut pos)?;
+    let index = block_handle(&footer[..40], &mut pos)?;
+    let mut budget = Budget { entries: MAX_ENTRIES, bytes: MAX_DECODED_BYTES };
     let mut out = Vec::new();
-    for (_, handle) in entries(block(table, index)?)? {
+    for (_, handle) in entries(block(table, index)?, &mut budget)? {
         let h = block_handle(handle, &mut 0)?;
-        for (k, v) in entries(block(table, h)?)? {
+        for (k, v) in entries(block(table, h)?, &mut budget)? {
             out.push((k, v.to_vec()));
         }
     }
