@@ -259,7 +259,7 @@ fn poses_round_trip_and_errors() {
     let p = d.path().join("poses.txt");
     let a = [[1.0, 0.0, 0.0, 0.1], [0.0, 1.0, 0.0, -2.0 / 3.0], [0.0, 0.0, 1.0, 1e-17], [0.0, 0.0, 0.0, 1.0]];
     let mut b = a;
-    b[0][1] = std::f64::consts::PI;
+    b[0][3] = std::f64::consts::PI; // a translation: the rotation must stay one
     io::write_poses(&p, &[a, b]).unwrap();
     assert_eq!(io::read_poses(&p).unwrap(), vec![a, b]);
     let text = std::fs::read_to_string(&p).unwrap();
