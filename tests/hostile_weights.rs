@@ -85,8 +85,14 @@ fn flow_with_all_inf_weights_is_refused() {
     }
     std::fs::write(&w, bytes).unwrap();
     let args = ["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "inf.safetensors"];
-    let line =
-        fails_cleanly(dir.path(), &args, "out.npy", "inf.safetensors", &["value inf at index 0", "not finite"], &[w.clone()]);
+    let line = fails_cleanly(
+        dir.path(),
+        &args,
+        "out.npy",
+        "inf.safetensors",
+        &["value inf at index 0", "not finite"],
+        std::slice::from_ref(&w),
+    );
     // The first tensor in name order is named, the same on every run.
     assert!(line.contains("tensor fa_layer4.conv_0.bias:"), "{line}");
 }
@@ -106,7 +112,7 @@ fn convert_tf_safetensors_with_a_nan_names_the_variable() {
         "out.safetensors",
         "tf.safetensors",
         &["variable fc1/weights", "-inf at index 7"],
-        &[w.clone()],
+        std::slice::from_ref(&w),
     );
 }
 
