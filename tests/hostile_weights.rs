@@ -5,7 +5,6 @@
 
 use std::path::{Path, PathBuf};
 
-use halflow::rng::fnv1a64;
 use halflow::weights::{standard_metadata, Weights};
 
 mod cli_support;
@@ -16,8 +15,8 @@ fn kitti(n: u32) -> String {
     format!("{}/data/kitti-00/{n:06}.bin", env!("CARGO_MANIFEST_DIR"))
 }
 
-fn checksums(files: &[PathBuf]) -> Vec<u64> {
-    files.iter().map(|f| fnv1a64(&String::from_utf8_lossy(&std::fs::read(f).unwrap()))).collect()
+fn checksums(files: &[PathBuf]) -> Vec<(u64, u32)> {
+    files.iter().map(|f| std::fs::read(f).unwrap()).map(|b| (b.len() as u64, crc32c::crc32c(&b))).collect()
 }
 
 /// Runs `halflow ARGS` in `dir`: exit code 1, one `error:` line naming
@@ -289,4 +288,33 @@ fn real_kitti_and_simulated_poses_and_calibration_pass_the_checks() {
     let sim = dir.path().join("sim");
     assert_eq!(halflow::io::read_poses(&sim.join("poses.txt")).unwrap().len(), 60);
     halflow::io::read_calib_tr(&sim.join("calib.txt")).unwrap();
+}
+
+#[test]
+fn flow_with_an_oversized_weights_file_or_header_is_refused_before_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = dir.path().join("big.safetensors");
+    let limit = halflow::weights::MAX_WEIGHTS_BYTES;
+    std::fs::File::create(&w).unwrap().set_len(limit + 1).unwrap(); // sparse: costs no disk
+    let args = ["flow", &kitti(0), &kitti(1), "-o", "out.npy", "--weights", "big.safetensors"];
+    let cause = format!("{} bytes is too large for a weights file (limit {limit} bytes)", limit + 1);
+    fails_cleanly(dir.path(), &args, "out.npy", "big.safetensors", &[&cause], std::slice::from_ref(&w));
+    // A header claiming more than the file holds, and one over the header cap.
+    let header_cap = halflow::weights::MAX_HEADER_BYTES as u64;
+    for (claimed, file_len, cause) in
+        [(1u64 << 40, 4096, "runs past the end"), (header_cap + 1, header_cap + 64, "exceeds the limit")]
+    {
+        let mut f = std::fs::File::create(&w).unwrap();
+        std::io::Write::write_all(&mut f, &claimed.to_le_bytes()).unwrap();
+        f.set_len(file_len).unwrap();
+        drop(f);
+        fails_cleanly(
+            dir.path(),
+            &args,
+            "out.npy",
+            "big.safetensors",
+            &["not a safetensors file", cause],
+            std::slice::from_ref(&w),
+        );
+    }
 }

@@ -24,14 +24,29 @@ pub const ROTATION_TOLERANCE: f64 = 1e-4;
 /// Most numbers read from one calibration line (KITTI's have 9 or 12).
 const MAX_CALIB_VALUES: usize = 64;
 
-/// Reads a text file of at most `limit` bytes, checking the size first.
-fn read_text_capped(path: &Path, limit: u64, what: &str) -> Result<String> {
-    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+/// Reads a whole file of at most `limit` bytes (`what` names the kind in the
+/// error). The size is checked before reading, and the read itself stops
+/// past the limit, so a FIFO or a device such as /dev/zero cannot run it away.
+/// (Used by the weights readers too; a candidate for io/mod.rs.)
+pub(crate) fn read_capped(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let too_large = |len: u64| Error::file(path, format!("{len} bytes is too large for {what} (limit {limit} bytes)"));
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
     if len > limit {
-        return Err(Error::file(path, format!("{len} bytes is too large for {what} (limit {limit} bytes)")));
+        return Err(too_large(len));
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    String::from_utf8(bytes)
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// Reads a UTF-8 text file of at most `limit` bytes.
+fn read_text_capped(path: &Path, limit: u64, what: &str) -> Result<String> {
+    String::from_utf8(read_capped(path, limit, what)?)
         .map_err(|e| Error::file(path, format!("not a text file (invalid UTF-8 at byte {})", e.utf8_error().valid_up_to())))
 }
 
@@ -220,6 +235,23 @@ mod tests {
         let line = format!("{c:.6e} 0 {s:.6e} 1 0 1 0 2 {:.6e} 0 {c:.6e} 3", -s);
         assert!(parse_poses(&line, "p.txt").is_ok());
         assert!(parse_poses("1 2 3", "p.txt").unwrap_err().to_string().contains("line 1: expected 12 numbers, found 3"));
+    }
+
+    #[test]
+    fn reads_stop_at_the_cap_even_when_the_size_lies() {
+        let dev = Path::new("/dev/zero"); // size 0, endless
+        if dev.exists() {
+            let e = read_capped(dev, 1000, "a test file").unwrap_err().to_string();
+            assert_eq!(e, "/dev/zero: 1001 bytes is too large for a test file (limit 1000 bytes)");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let big = dir.path().join("big.txt");
+        std::fs::File::create(&big).unwrap().set_len(MAX_POSES_BYTES + 1).unwrap(); // sparse
+        let e = read_poses(&big).unwrap_err().to_string();
+        assert!(
+            e.ends_with(&format!("{} bytes is too large for a pose file (limit {MAX_POSES_BYTES} bytes)", MAX_POSES_BYTES + 1)),
+            "{e}"
+        );
     }
 
     #[test]

@@ -43,13 +43,9 @@ pub(crate) fn check_finite(values: &[f32]) -> std::result::Result<(), String> {
     }
 }
 
-/// Reads a whole file of at most [`MAX_WEIGHTS_BYTES`], checking the size first.
+/// Reads a whole file of at most [`MAX_WEIGHTS_BYTES`].
 pub(crate) fn read_weights_file(path: &Path) -> Result<Vec<u8>> {
-    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
-    if len > MAX_WEIGHTS_BYTES {
-        return Err(Error::file(path, format!("{len} bytes is too large for a weights file (limit {MAX_WEIGHTS_BYTES} bytes)")));
-    }
-    std::fs::read(path).map_err(|e| Error::io(path, e))
+    crate::io::poses::read_capped(path, MAX_WEIGHTS_BYTES, "a weights file")
 }
 
 /// One tensor's entry in a safetensors header, as far as the guard reads it.

@@ -161,17 +161,8 @@ fn decode_entry(name: String, buf: &[u8]) -> std::result::Result<BundleEntry, St
 
 /// Reads and decodes a checkpoint `.index` file (at most [`MAX_INDEX_BYTES`]).
 pub fn read_index(path: &Path) -> Result<BundleIndex> {
-    let bytes = read_capped(path, MAX_INDEX_BYTES, "a checkpoint index")?;
+    let bytes = crate::io::poses::read_capped(path, MAX_INDEX_BYTES, "a checkpoint index")?;
     parse_index(&bytes, &path.display().to_string())
-}
-
-/// Reads a whole file of at most `limit` bytes, checking the size first.
-fn read_capped(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>> {
-    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
-    if len > limit {
-        return Err(Error::file(path, format!("{len} bytes is too large for {what} (limit {limit} bytes)")));
-    }
-    std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
 /// Decodes the bytes of a `.index` file; errors are prefixed by `name`.
