@@ -84,7 +84,8 @@ pub fn check_rotation(m: &Pose) -> std::result::Result<(), String> {
     }
     let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    if off > ROTATION_TOLERANCE || (det - 1.0).abs() > ROTATION_TOLERANCE {
+    // Written so that a NaN (huge entries overflowing) fails too.
+    if !(off <= ROTATION_TOLERANCE && (det - 1.0).abs() <= ROTATION_TOLERANCE) {
         return Err(format!(
             "not a rigid transform: max |R^T R - I| = {off:.3e}, det R = {det:.6} (tolerance {ROTATION_TOLERANCE:e})"
         ));
@@ -226,7 +227,12 @@ mod tests {
         let e = parse_poses("1 0 0 0 0 1 0 0 0 0 inf 0", "p.txt").unwrap_err().to_string();
         assert!(e.starts_with("p.txt: line 1: \"inf\" is not a finite number"), "{e}");
         // A scaled rotation, a shear and a reflection are not rigid motions.
-        for bad in ["2 0 0 0 0 2 0 0 0 0 2 0", "1 0.1 0 0 0 1 0 0 0 0 1 0", "-1 0 0 0 0 1 0 0 0 0 1 0"] {
+        for bad in [
+            "2 0 0 0 0 2 0 0 0 0 2 0",
+            "1 0.1 0 0 0 1 0 0 0 0 1 0",
+            "-1 0 0 0 0 1 0 0 0 0 1 0",
+            "1e300 0 1e300 0 0 1 0 0 1e300 0 1e300 0",
+        ] {
             let e = parse_poses(bad, "p.txt").unwrap_err().to_string();
             assert!(e.starts_with("p.txt: line 1: not a rigid transform"), "{bad}: {e}");
         }
