@@ -26,6 +26,12 @@ pub const MAX_ENTRIES: usize = 1_000_000;
 /// to far more than its size, so the decoded total is capped, not the file.
 pub const MAX_DECODED_BYTES: usize = 256 << 20;
 
+/// Whether checksums are enforced: always, except in `cargo fuzz` builds
+/// (`cfg(fuzzing)`), where a mutated byte would otherwise stop every input
+/// at the checksum and the parsers behind it would never be reached.
+#[allow(unexpected_cfgs)]
+pub(crate) const CHECK_CRC: bool = !cfg!(fuzzing);
+
 /// LevelDB/TF mask of a crc32c: stored CRCs are rotated and offset so that a
 /// CRC of data that itself contains CRCs does not degenerate.
 pub fn mask_crc(crc: u32) -> u32 {
@@ -92,7 +98,7 @@ fn block(table: &[u8], h: BlockHandle) -> Result<&[u8], String> {
     }
     let stored = u32::from_le_bytes([table[end + 1], table[end + 2], table[end + 3], table[end + 4]]);
     let actual = mask_crc(crc32c::crc32c_append(crc32c::crc32c(contents), &[kind]));
-    if stored != actual {
+    if CHECK_CRC && stored != actual {
         return Err(format!("block at offset {} has a bad checksum (file corrupt?)", h.offset));
     }
     Ok(contents)

@@ -11,7 +11,7 @@
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-use super::sstable::{mask_crc, read_table, varint};
+use super::sstable::{mask_crc, read_table, varint, CHECK_CRC};
 use crate::{Error, Result};
 
 /// `DataType::DT_FLOAT` in tensorflow/core/framework/types.proto.
@@ -231,7 +231,7 @@ fn decode_tensor(data_file: &str, bytes: &[u8], entry: &BundleEntry) -> Result<V
     let bad = |msg: String| Error::file(data_file, format!("tensor {}: {msg}", entry.name));
     if let Some(stored) = entry.crc32c {
         let actual = mask_crc(crc32c::crc32c(bytes));
-        if actual != stored {
+        if CHECK_CRC && actual != stored {
             return Err(bad(format!("crc32c mismatch (index {stored:#010x}, data {actual:#010x})")));
         }
     }
