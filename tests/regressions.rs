@@ -114,3 +114,18 @@ fn fuzz_seeds_parse_as_far_as_expected() {
     let e = convert_tf_safetensors_bytes(&read("read_safetensors/tf-names.safetensors"), "w").unwrap_err().to_string();
     assert!(e.contains("missing variable"), "{e}");
 }
+
+#[test]
+fn hand_made_regressions_reach_the_check_that_fixed_them() {
+    let dir = regressions_dir();
+    // A key of 2^64 - 1 bytes: the old reader's length sum wrapped and sliced backwards.
+    let index = std::fs::read(dir.join("read_tf_index/key-length-wraps.index")).unwrap();
+    let e = parse_index(&index, "k.index").unwrap_err().to_string();
+    assert_eq!(e, format!("k.index: key length {} exceeds 4096", u64::MAX));
+    // A shape of 2^40 x 2^40 floats: the old element count wrapped.
+    let bundle = std::fs::read(dir.join("read_tf_bundle/shape-product-wraps")).unwrap();
+    let (index, shard) = bundle[4..].split_at(u32::from_le_bytes(bundle[..4].try_into().unwrap()) as usize);
+    let entry = &parse_index(index, "s.index").unwrap().entries[0];
+    let e = parse_tensor("s.data", shard, entry).unwrap_err().to_string();
+    assert_eq!(e, "s.data: tensor fc1/weights: shape [1099511627776, 1099511627776] is too large");
+}
