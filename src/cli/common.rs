@@ -5,8 +5,12 @@ use std::path::Path;
 use halflow::io::{self, Frame};
 use std::path::PathBuf;
 
+use halflow::kernels::fps::FPS_MAX_POINTS;
 use halflow::weights::Weights;
 use halflow::{Engine, EngineOptions, Error, Preset, Result};
+
+/// Largest N of `--preset N`: its N/4 layer-0 points go through farthest point sampling.
+pub const MAX_PRESET_POINTS: usize = 4 * FPS_MAX_POINTS as usize;
 
 /// Frame names on the command line.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -43,7 +47,7 @@ pub struct EngineArgs {
     /// trained on simulated LiDAR and flying-objects data (weights/README.md).
     #[arg(long)]
     pub weights: Option<PathBuf>,
-    /// ft3d (8192 points), kitti (16384) or a point count N (N/4 >= 1024).
+    /// ft3d (8192 points), kitti (16384) or a point count N (a multiple of 4, 4096..=32768).
     #[arg(long, default_value = "ft3d")]
     pub preset: String,
     /// Adapter name substring (default: HALFLOW_ADAPTER, else the best adapter).
@@ -52,8 +56,17 @@ pub struct EngineArgs {
 }
 
 impl EngineArgs {
+    /// The preset, refused here (with the limit) when the GPU kernels cannot take it.
     pub fn preset(&self) -> Result<Preset> {
-        Preset::parse(&self.preset)
+        let preset = Preset::parse(&self.preset)?;
+        if preset.n > MAX_PRESET_POINTS {
+            return Err(Error::invalid(format!(
+                "--preset {}: at most {MAX_PRESET_POINTS} points per cloud (N/4 = {} layer-0 points, but the GPU's farthest \
+                 point sampling takes at most {FPS_MAX_POINTS})",
+                self.preset, preset.n0
+            )));
+        }
+        Ok(preset)
     }
 
     /// Loads the weights and builds the engine.
@@ -65,18 +78,6 @@ impl EngineArgs {
         };
         Engine::new(&weights, &EngineOptions { preset, adapter: self.adapter.clone(), ..Default::default() })
     }
-}
-
-/// Fails early (before any work) when `path` cannot be created.
-pub fn check_writable(path: &Path) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::file(path, "cannot write: the folder does not exist"));
-    }
-    tempfile::NamedTempFile::new_in(dir).map(drop).map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
 
 /// Bird's-eye PNG of PC1 (blue), PC2 (green) and PC1 + flow (red), network

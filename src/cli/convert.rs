@@ -1,9 +1,11 @@
 //! `halflow convert`: TF checkpoint (or TF-named safetensors) to the halflow
 //! weights format.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use halflow::weights::{convert_checkpoint, Weights};
+use halflow::weights::{convert_checkpoint, resolve_checkpoint, CheckpointInput, Weights};
+
+use super::outputs::check_outputs;
 
 #[derive(clap::Args)]
 #[command(after_help = "\
@@ -30,7 +32,22 @@ pub struct Args {
     pub meta: Vec<String>,
 }
 
+/// The files a conversion reads: the input, and for a tensor bundle its index and data shards.
+fn checkpoint_files(input: &Path) -> Vec<PathBuf> {
+    let mut files = vec![input.to_path_buf()];
+    if let Ok(CheckpointInput::Bundle { prefix, index }) = resolve_checkpoint(input) {
+        let shard_start = format!("{}.data-", prefix.file_name().unwrap_or_default().to_string_lossy());
+        let folder = prefix.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let shards = std::fs::read_dir(folder).into_iter().flatten().flatten().map(|e| e.path());
+        files.extend(shards.filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with(&shard_start))));
+        files.push(index);
+    }
+    files
+}
+
 pub fn run(args: Args) -> halflow::Result<()> {
+    let inputs = checkpoint_files(&args.input);
+    check_outputs(&[&args.output], &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>())?;
     let mut weights: Weights = convert_checkpoint(&args.input)?;
     for kv in &args.meta {
         let (k, v) = kv.split_once('=').ok_or_else(|| halflow::Error::invalid(format!("--meta {kv:?}: expected KEY=VALUE")))?;

@@ -1,15 +1,16 @@
 //! `halflow eval`: the paper's scene flow metrics on pairs with ground truth.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use halflow::eval::{
     discover_pairs, format_report, format_table, to_json, Baseline, Camera, EvalReport, EvalSummary, GroundTruth, PairResult,
-    Protocol,
+    PairSource, Protocol,
 };
 use halflow::{Error, FlowOptions, Result, Sampling};
 
-use super::common::{check_writable, EngineArgs};
+use super::common::EngineArgs;
+use super::outputs::check_outputs;
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum ProtocolArg {
@@ -68,13 +69,31 @@ pub struct Args {
     seed: u64,
 }
 
-pub fn run(a: Args) -> Result<()> {
-    if let Some(j) = &a.json {
-        check_writable(j)?;
+/// Every file a pair is read from (KITTI odometry sequences also read poses.txt and calib.txt).
+fn pair_files(pair: &PairSource, dir: &Path) -> Vec<PathBuf> {
+    match pair {
+        PairSource::Hpl { pc1, pc2, .. } => vec![pc1.clone(), pc2.clone()],
+        PairSource::Npz { path, .. } => vec![path.clone()],
+        PairSource::Simulated { scan1, scan2, flow, .. } => vec![scan1.clone(), scan2.clone(), flow.clone()],
+        PairSource::Odometry { scan1, scan2, .. } => {
+            vec![scan1.clone(), scan2.clone(), dir.join("poses.txt"), dir.join("calib.txt")]
+        }
     }
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if a.limit == Some(0) {
+        return Err(Error::invalid("--limit 0: evaluates no pairs; give at least 1"));
+    }
+    a.engine.preset()?;
     let mut pairs = discover_pairs(&a.dir)?;
     if pairs.is_empty() {
         return Err(Error::file(&a.dir, "no scene flow pairs found (see --help for the layouts)"));
+    }
+    if let Some(j) = &a.json {
+        let mut inputs: Vec<PathBuf> = pairs.iter().flat_map(|p| pair_files(p, &a.dir)).collect();
+        inputs.extend([&a.camera_calib, &a.engine.weights].into_iter().flatten().cloned());
+        check_outputs(&[j], &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>())?;
     }
     if let Some(n) = a.limit {
         pairs.truncate(n);

@@ -7,7 +7,8 @@ use halflow::io::{self, Frame};
 use halflow::scan_flow::{dense_flow, Region};
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
-use super::common::{check_writable, EngineArgs, FrameArg};
+use super::common::{EngineArgs, FrameArg};
+use super::outputs::check_outputs;
 
 #[derive(clap::Args)]
 #[command(after_help = "\
@@ -122,11 +123,12 @@ fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
 
 pub fn run(a: Args) -> Result<()> {
     check_extension(&a.output, &["npy", "bin", "ply"])?;
-    check_writable(&a.output)?;
     if let Some(v) = &a.viz {
         check_extension(v, &["png"])?;
-        check_writable(v)?;
     }
+    let outputs: Vec<&Path> = std::iter::once(a.output.as_path()).chain(a.viz.as_deref()).collect();
+    let inputs: Vec<&Path> = [a.pc1.as_path(), a.pc2.as_path()].into_iter().chain(a.engine.weights.as_deref()).collect();
+    check_outputs(&outputs, &inputs)?;
     let preset: Preset = a.engine.preset()?;
     let frame_of = |p: &Path| a.frame.map(Frame::from).unwrap_or_else(|| FrameArg::default_for(p));
     let (frame1, frame2) = (frame_of(&a.pc1), frame_of(&a.pc2));

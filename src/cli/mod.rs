@@ -9,6 +9,8 @@ mod eval;
 mod flow;
 mod info;
 mod odometry;
+mod outputs;
+mod resume;
 mod score_poses;
 mod simulate;
 

@@ -7,7 +7,9 @@ use halflow::odometry::{self, Rigid, Solver};
 use halflow::scan_flow::{net_to_velodyne, pair_increments, read_velodyne_scan, Region};
 use halflow::{Error, Result};
 
-use super::common::{check_writable, EngineArgs};
+use super::common::EngineArgs;
+use super::outputs::check_outputs;
+use super::resume;
 
 #[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
 pub enum SolverArg {
@@ -117,19 +119,16 @@ fn output_paths(output: &Path, solvers: &[SolverArg]) -> Result<Vec<PathBuf>> {
 pub fn run(a: Args) -> Result<()> {
     let files = scans(&a.dir)?;
     let outputs = output_paths(&a.output, &a.solver)?;
-    for o in &outputs {
-        check_writable(o)?;
-    }
+    let mut written: Vec<&Path> = outputs.iter().map(PathBuf::as_path).collect();
+    written.extend(a.plot.as_deref());
+    let mut inputs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+    inputs.extend([&a.calib, &a.gt, &a.engine.weights].into_iter().flatten().map(PathBuf::as_path));
+    check_outputs(&written, &inputs)?;
+    a.engine.preset()?;
     let tr = a.calib.as_deref().map(io::read_calib_tr).transpose()?.map(|m| Rigid::from_matrix(&m));
-    let to_out = |p: &[Rigid]| -> Vec<Rigid> {
-        let mut out = tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_camera_frame(p, tr));
-        // The first pose is the identity in any frame; conjugating it leaves ~1e-8 round-off.
-        if let Some(first) = out.first_mut() {
-            *first = Rigid::identity();
-        }
-        out
-    };
-    let from_out = |p: &[Rigid]| -> Vec<Rigid> { tr.as_ref().map_or(p.to_vec(), |tr| odometry::to_sensor_frame(p, tr)) };
+    // Increments go to the output frame one by one and are chained there, so a
+    // resumed run continues from the file's own numbers and writes the same bytes.
+    let to_out = |inc: &Rigid| tr.as_ref().map_or(*inc, |tr| inc.conjugate(tr));
     // Read before the (long) run so a bad GT file fails at once.
     let gt: Option<Vec<Rigid>> = a.gt.as_deref().map(odometry::read_rigid_poses).transpose()?;
     if let (Some(gt), Some(path)) = (&gt, &a.gt) {
@@ -138,30 +137,15 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     let solvers: Vec<Solver> = a.solver.iter().map(|s| s.solver()).collect();
-    let mut increments: Vec<Vec<Rigid>> = vec![Vec::new(); solvers.len()];
-    if a.resume {
-        // Outputs are rewritten one after another, so an interruption can leave
-        // them one pose apart: all continue from the shortest (a missing one: 0).
-        for (inc, path) in increments.iter_mut().zip(&outputs) {
-            if path.exists() {
-                let done = odometry::read_rigid_poses(path)?;
-                *inc = odometry::increments_of(&from_out(&done));
-            }
-        }
-        let shortest = increments.iter().map(Vec::len).min().unwrap_or(0);
-        let common = if outputs.iter().all(|p| p.exists()) { shortest.min(files.len() - 1) } else { 0 };
-        increments.iter_mut().for_each(|inc| inc.truncate(common));
-        if outputs.iter().any(|p| p.exists()) {
-            eprintln!("resuming after {} poses", common + 1);
-        }
-    }
+    let mut all_poses: Vec<Vec<Rigid>> =
+        if a.resume { resume::poses_done(&outputs, files.len(), &a.dir)? } else { vec![vec![Rigid::identity()]; solvers.len()] };
     let engine = a.engine.engine()?;
     let frame_name = if tr.is_some() { "camera 0" } else { "Velodyne" };
     eprintln!("{} scans, engine on {}; poses in the {frame_name} frame", files.len(), engine.gpu().describe());
     let region = if a.no_region { Region::ALL } else { Region::LIDAR };
     let bar = indicatif::ProgressBar::new((files.len() - 1) as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs, {elapsed} elapsed, ETA {eta}").unwrap());
-    let start = increments[0].len();
+    let start = all_poses[0].len() - 1;
     bar.set_position(start as u64);
     let mut prev: Option<Vec<[f32; 3]>> = None;
     for k in start..files.len() - 1 {
@@ -172,16 +156,15 @@ pub fn run(a: Args) -> Result<()> {
         let pc2 = read_velodyne_scan(&files[k + 1])?;
         // One network pass, one fit per solver.
         let incs = pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed)?;
-        for ((inc, all), path) in incs.iter().zip(&mut increments).zip(&outputs) {
-            all.push(net_to_velodyne(inc));
-            let poses = to_out(&odometry::chain_increments(all));
+        for ((inc, poses), path) in incs.iter().zip(&mut all_poses).zip(&outputs) {
+            let next = poses[poses.len() - 1].compose(&to_out(&net_to_velodyne(inc)));
+            poses.push(next);
             io::write_poses(path, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;
         }
         prev = Some(pc2);
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let all_poses: Vec<Vec<Rigid>> = increments.iter().map(|inc| to_out(&odometry::chain_increments(inc))).collect();
     for (poses, path) in all_poses.iter().zip(&outputs) {
         // Again at the end: a resumed run with nothing left to do still leaves equal lengths.
         io::write_poses(path, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;

@@ -7,7 +7,7 @@ use halflow::io;
 use halflow::odometry::{self, MetricResult};
 use halflow::{Error, Result};
 
-use super::common::check_writable;
+use super::outputs::check_outputs;
 
 #[derive(clap::Args)]
 #[command(after_help = "\
@@ -43,14 +43,20 @@ fn per_length_table(m: &MetricResult) -> String {
 
 pub fn run(a: Args) -> Result<()> {
     if let Some(j) = &a.json {
-        check_writable(j)?;
+        check_outputs(&[j], &[&a.est, &a.gt])?;
     }
     let est = odometry::read_rigid_poses(&a.est)?;
     let gt = odometry::read_rigid_poses(&a.gt)?;
     if est.len() != gt.len() {
         return Err(Error::file(&a.est, format!("{} poses but the ground truth {} has {}", est.len(), a.gt.display(), gt.len())));
     }
-    let m = odometry::kitti_or_short_metric(&gt, &est)?;
+    for (path, poses) in [(&a.est, &est), (&a.gt, &gt)] {
+        if let Some(k) = odometry::first_non_finite(poses) {
+            return Err(Error::file(path, format!("pose {} holds a NaN or infinite number", k + 1)));
+        }
+    }
+    let m = odometry::kitti_or_short_metric(&gt, &est)
+        .map_err(|e| Error::file(&a.est, format!("against {}: {e}", a.gt.display())))?;
     println!("{}: {} poses against {}", a.est.display(), est.len(), a.gt.display());
     println!("{}", m.summary());
     print!("{}", per_length_table(&m));

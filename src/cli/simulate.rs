@@ -71,6 +71,7 @@ pub fn run(args: Args) -> halflow::Result<()> {
         ..SimConfig::default()
     };
     cfg.validate()?;
+    super::outputs::check_output_folder(&args.out)?;
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {

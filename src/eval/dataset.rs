@@ -14,6 +14,7 @@ use super::ego_motion;
 use crate::odometry::Rigid;
 use crate::{Error, Result};
 use npyz::NpyFile;
+use std::collections::HashSet;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -241,7 +242,18 @@ pub(super) fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(v)
 }
 
-fn find_hpl(dir: &Path, root: &Path, out: &mut Vec<PairSource>) -> Result<()> {
+/// Deepest folder the pair search descends to below the dataset root.
+const MAX_SEARCH_DEPTH: usize = 32;
+
+/// Pair folders below `dir`, depth first in name order. Symlinked folders are
+/// followed, but each real folder (its canonical path) is searched once: a link
+/// loop or a lattice of links to one folder cannot make the search endless or
+/// exponential (walkdir's loop check sees ancestors only, so not the lattice).
+fn find_hpl(dir: &Path, root: &Path, depth: usize, seen: &mut HashSet<PathBuf>, out: &mut Vec<PairSource>) -> Result<()> {
+    let real = std::fs::canonicalize(dir).map_err(io_err(dir))?;
+    if depth > MAX_SEARCH_DEPTH || !seen.insert(real) {
+        return Ok(());
+    }
     let (pc1, pc2) = (dir.join("pc1.npy"), dir.join("pc2.npy"));
     if pc1.is_file() && pc2.is_file() {
         let name = dir.strip_prefix(root).unwrap_or(dir).display().to_string();
@@ -251,7 +263,7 @@ fn find_hpl(dir: &Path, root: &Path, out: &mut Vec<PairSource>) -> Result<()> {
     }
     for p in sorted_entries(dir)? {
         if p.is_dir() {
-            find_hpl(&p, root, out)?;
+            find_hpl(&p, root, depth + 1, seen, out)?;
         }
     }
     Ok(())
@@ -307,7 +319,7 @@ pub fn discover_pairs(dir: &Path) -> Result<Vec<PairSource>> {
         }
     }
     if out.is_empty() {
-        find_hpl(dir, dir, &mut out)?;
+        find_hpl(dir, dir, 0, &mut HashSet::new(), &mut out)?;
     }
     if out.is_empty() {
         return Err(Error::file(

@@ -71,6 +71,11 @@ impl MetricResult {
     }
 }
 
+/// Index of the first pose with a NaN or infinite entry.
+pub fn first_non_finite(poses: &[Rigid]) -> Option<usize> {
+    poses.iter().position(|p| p.to_kitti_row().iter().any(|v| !v.is_finite()))
+}
+
 /// Cumulative GT path length per frame (devkit trajectoryDistances).
 pub fn trajectory_distances(poses: &[Rigid]) -> Vec<f64> {
     let mut dist = Vec::with_capacity(poses.len());
@@ -100,6 +105,11 @@ pub fn kitti_metric(gt: &[Rigid], est: &[Rigid], lengths: &[f64], step: usize) -
     if step == 0 || lengths.iter().any(|l| l.is_nan() || *l <= 0.0) {
         return Err(Error::invalid("odometry metric: step and lengths must be positive"));
     }
+    for (which, poses) in [("ground-truth", gt), ("estimated", est)] {
+        if let Some(k) = first_non_finite(poses) {
+            return Err(Error::invalid(format!("odometry metric: {which} pose {} is not finite", k + 1)));
+        }
+    }
     let dist = trajectory_distances(gt);
     let mut per_length: Vec<LengthError> =
         lengths.iter().map(|&l| LengthError { length_m: l, t_err_pct: 0.0, r_err_deg_per_100m: 0.0, n_segments: 0 }).collect();
@@ -107,9 +117,11 @@ pub fn kitti_metric(gt: &[Rigid], est: &[Rigid], lengths: &[f64], step: usize) -
     for first in (0..gt.len()).step_by(step) {
         for (li, &len) in lengths.iter().enumerate() {
             // First frame whose distance exceeds dist[first] + len; none: skip the pair.
-            let Some(last) = (first..gt.len()).find(|&i| dist[i] > dist[first] + len) else {
+            // The distances never decrease, so a binary search finds it: O(n log n) in all.
+            let last = first + dist[first..].partition_point(|&d| d <= dist[first] + len);
+            if last == gt.len() {
                 continue;
-            };
+            }
             let delta_gt = gt[first].inverse().compose(&gt[last]);
             let delta_est = est[first].inverse().compose(&est[last]);
             let e = delta_est.inverse().compose(&delta_gt);
@@ -129,6 +141,9 @@ pub fn kitti_metric(gt: &[Rigid], est: &[Rigid], lengths: &[f64], step: usize) -
     for pl in &mut per_length {
         pl.t_err_pct = to_pct(pl.t_err_pct, pl.n_segments);
         pl.r_err_deg_per_100m = to_deg100(pl.r_err_deg_per_100m, pl.n_segments);
+    }
+    if n > 0 && !(t_sum.is_finite() && r_sum.is_finite()) {
+        return Err(Error::invalid("odometry metric: the errors are not finite (poses that are not rigid transforms?)"));
     }
     let kind = if lengths == KITTI_LENGTHS && step == KITTI_STEP { MetricKind::Kitti } else { MetricKind::Custom };
     Ok(MetricResult {

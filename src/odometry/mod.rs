@@ -8,8 +8,8 @@ mod rigid;
 
 pub use kabsch::{kabsch, residuals, solve, solve_weighted, Solver};
 pub use metric::{
-    kitti_metric, kitti_or_short_metric, short_length_metric, short_lengths, trajectory_distances, LengthError, MetricKind,
-    MetricResult, KITTI_LENGTHS, KITTI_STEP,
+    first_non_finite, kitti_metric, kitti_or_short_metric, short_length_metric, short_lengths, trajectory_distances, LengthError,
+    MetricKind, MetricResult, KITTI_LENGTHS, KITTI_STEP,
 };
 pub use poses::{
     chain_increments, increment_from_fit, increment_from_flow, increments_of, positions, read_rigid_poses, relative_to_first,

@@ -102,3 +102,36 @@ fn kitti_or_short_metric_falls_back_only_for_short_paths() {
     assert!(short.n_segments > 0 && (short.t_err_pct - 3.0).abs() < 1.0, "{short:?}");
     assert!(kitti_or_short_metric(&straight(50, 1.0), &straight(49, 1.0)).is_err());
 }
+
+#[test]
+fn metric_on_200000_poses_matches_the_formula() {
+    // The segment search is a binary search; a linear scan per segment made this quadratic.
+    let n = 200_000;
+    let gt = straight(n, 1.0);
+    let est = straight(n, 0.97);
+    let r = kitti_metric(&gt, &est, &KITTI_LENGTHS, KITTI_STEP).unwrap();
+    let (want, count) = expected_mean(n, &KITTI_LENGTHS, 10, |len| 100.0 * 0.03 * (len + 1.0) / len);
+    assert_eq!(r.n_segments, count);
+    assert!((r.t_err_pct - want).abs() < 1e-9, "{} vs {want}", r.t_err_pct);
+    let short = short_length_metric(&gt[..20_000], &est[..20_000], 1).unwrap();
+    let (want, count) = expected_mean(20_000, &short.lengths_m, 1, |len| 100.0 * 0.03 * (len + 1.0) / len);
+    assert_eq!(short.n_segments, count);
+    assert!((short.t_err_pct - want).abs() < 1e-9);
+}
+
+#[test]
+fn metric_refuses_non_finite_poses_and_results() {
+    let gt = straight(200, 1.0);
+    let mut est = straight(200, 1.0);
+    est[150].translation[1] = f64::NAN;
+    let err = kitti_metric(&gt, &est, &KITTI_LENGTHS, KITTI_STEP).unwrap_err().to_string();
+    assert!(err.contains("estimated pose 151"), "{err}");
+    assert_eq!(first_non_finite(&est), Some(150));
+    let mut gt_inf = gt.clone();
+    gt_inf[3].rotation[0][0] = f64::INFINITY;
+    assert!(kitti_or_short_metric(&gt_inf, &gt).is_err());
+    // Finite but enormous: the error of the segment 0..101 overflows to infinity.
+    let mut huge = straight(200, 1.0);
+    huge[101].translation = [f64::MAX, f64::MAX, 0.0];
+    assert!(kitti_metric(&gt, &huge, &KITTI_LENGTHS, KITTI_STEP).is_err());
+}
