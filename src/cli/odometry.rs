@@ -170,9 +170,10 @@ pub fn run(a: Args) -> Result<()> {
         io::write_poses(path, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;
         println!("wrote {}: {} poses ({frame_name} frame)", path.display(), poses.len());
     }
-    if let Some(gt) = &gt {
-        for (poses, s) in all_poses.iter().zip(&a.solver) {
-            let m = odometry::kitti_or_short_metric(&gt[..poses.len()], poses)?;
+    if let (Some(gt), Some(gt_path)) = (&gt, &a.gt) {
+        for ((poses, s), path) in all_poses.iter().zip(&a.solver).zip(&outputs) {
+            let m = odometry::kitti_or_short_metric(&gt[..poses.len()], poses)
+                .map_err(|e| Error::file(path, format!("against {}: {e}", gt_path.display())))?;
             println!("{}: {}", s.name(), m.summary());
         }
     }
