@@ -3,6 +3,8 @@
 //! 1,000 pairs through one `Engine` with resident memory flat within 5 %, and
 //! `halflow odometry` over a 1,000-scan simulated sequence killed part way and
 //! resumed into the same bytes. A 12-scan version of the second runs in the suite.
+//! `HALFLOW_SOAK_PAIRS` / `HALFLOW_SOAK_SCANS` shorten the measurements where
+//! the machine is too slow for 1,000 (say so when quoting the figures).
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -20,6 +22,11 @@ fn rss_kb() -> u64 {
     line.split_whitespace().nth(1).and_then(|v| v.parse().ok()).expect("bad VmRSS line")
 }
 
+/// `var` from the environment, else `default`.
+fn count_from_env(var: &str, default: usize) -> usize {
+    std::env::var(var).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
 fn cloud(seed: u64, n: usize) -> Vec<[f32; 3]> {
     let mut rng = halflow::rng::SplitMix64::new(seed);
     let mut u = |a: f32, b: f32| a + (b - a) * rng.next_f64() as f32;
@@ -31,8 +38,9 @@ fn cloud(seed: u64, n: usize) -> Vec<[f32; 3]> {
 fn one_engine_runs_1000_pairs_in_flat_memory() {
     let preset = Preset::custom(4096).unwrap(); // the smallest preset
     let engine = Engine::new(&halflow::default_weights(), &EngineOptions { preset, ..Default::default() }).unwrap();
+    let pairs = count_from_env("HALFLOW_SOAK_PAIRS", 1000).max(11) as u64;
     let (mut rss_at_10, mut last) = (0, 0);
-    for pair in 1..=1000u64 {
+    for pair in 1..=pairs {
         let pc1 = cloud(2 * pair, 5000);
         let pc2: Vec<[f32; 3]> = pc1.iter().map(|p| [p[0] + 0.1, p[1], p[2] + 0.4]).collect();
         let r = engine.flow(&pc1, &pc2, &FlowOptions { sampling: Sampling::Random { seed: pair }, all_levels: false }).unwrap();
@@ -41,13 +49,13 @@ fn one_engine_runs_1000_pairs_in_flat_memory() {
         if pair == 10 {
             rss_at_10 = last;
         }
-        if pair % 100 == 0 {
+        if pair % 50 == 0 {
             eprintln!("pair {pair}: VmRSS {last} kB");
         }
     }
     let growth = (last as f64 - rss_at_10 as f64) / rss_at_10 as f64;
-    eprintln!("VmRSS at pair 10: {rss_at_10} kB, at pair 1000: {last} kB ({:+.2} %)", 100.0 * growth);
-    assert!(growth.abs() <= 0.05, "resident memory not flat: {rss_at_10} kB at pair 10, {last} kB at pair 1000");
+    eprintln!("VmRSS at pair 10: {rss_at_10} kB, at pair {pairs}: {last} kB ({:+.2} %)", 100.0 * growth);
+    assert!(growth.abs() <= 0.05, "resident memory not flat: {rss_at_10} kB at pair 10, {last} kB at pair {pairs}");
 }
 
 fn simulate(out: &Path, frames: usize) {
@@ -113,5 +121,6 @@ fn odometry_killed_and_resumed_gives_the_same_bytes() {
 #[test]
 #[ignore = "soak: two odometry runs over 1,000 simulated scans (tens of minutes on lavapipe); run by hand"]
 fn odometry_over_1000_scans_killed_and_resumed_gives_the_same_bytes() {
-    killed_and_resumed_matches_an_uninterrupted_run(1000, 400);
+    let scans = count_from_env("HALFLOW_SOAK_SCANS", 1000).max(12);
+    killed_and_resumed_matches_an_uninterrupted_run(scans, scans * 2 / 5);
 }
