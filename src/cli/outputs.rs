@@ -68,6 +68,10 @@ pub fn check_writable(path: &Path) -> Result<()> {
 /// One output file: not a folder, not a device or pipe (an atomic rename would
 /// replace it), writable.
 fn check_one(output: &Path) -> Result<()> {
+    // `-o ""`, `-o dir/..` or `-o name/` would pass the folder probe and fail at the rename.
+    if output.file_name().is_none() || output.as_os_str().to_string_lossy().ends_with('/') {
+        return Err(Error::file(output, "is not a file name; give a file name for the output"));
+    }
     if let Ok(meta) = std::fs::metadata(output) {
         let kind = meta.file_type();
         if kind.is_dir() {
@@ -138,6 +142,10 @@ mod tests {
         assert!(err.contains("also the output"), "{err}");
         let err = check_outputs(&[&d.join("sub")], &[]).unwrap_err().to_string();
         assert!(err.contains("is a folder"), "{err}");
+        for bad in ["", "sub/..", "new.json/"] {
+            let err = check_outputs(&[Path::new(bad)], &[]).unwrap_err().to_string();
+            assert!(err.contains("not a file name"), "{bad:?}: {err}");
+        }
         let err = check_outputs(&[&d.join("nodir/x.txt")], &[]).unwrap_err().to_string();
         assert!(err.contains("does not exist"), "{err}");
         assert!(check_output_folder(&d.join("new/deeper")).is_ok());
