@@ -7,7 +7,8 @@ use halflow::io::{self, Frame};
 use halflow::scan_flow::{dense_flow, Region, GROUND_Y, MAX_DEPTH};
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
-use super::common::{check_writable, EngineArgs, FrameArg};
+use super::common::{EngineArgs, FrameArg};
+use super::outputs::check_outputs;
 
 #[derive(clap::Args)]
 #[command(after_help = "\
@@ -131,11 +132,13 @@ fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
 
 pub fn run(a: Args) -> Result<()> {
     check_extension(&a.output, &["npy", "bin", "ply"])?;
-    check_writable(&a.output)?;
     if let Some(v) = &a.viz {
         check_extension(v, &["png"])?;
-        check_writable(v)?;
     }
+    let outputs: Vec<&Path> = std::iter::once(a.output.as_path()).chain(a.viz.as_deref()).collect();
+    let inputs: Vec<&Path> =
+        std::iter::once(a.pc1.as_path()).chain(a.pc2.as_deref()).chain(a.engine.weights.as_deref()).collect();
+    check_outputs(&outputs, &inputs)?;
     let preset: Preset = a.engine.preset()?;
     let [in1, in2] = super::recording_args::flow_inputs(&a.pc1, a.pc2.as_deref(), &a.recording)?;
     let (frame1, frame2) =

@@ -9,7 +9,9 @@ mod eval;
 mod flow;
 mod info;
 mod odometry;
+mod outputs;
 mod recording_args;
+mod resume;
 mod score_poses;
 mod simulate;
 

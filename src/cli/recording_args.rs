@@ -82,6 +82,19 @@ impl Scans {
         }
     }
 
+    /// The files (or the recording) the scans are read from: outputs must not be one of them.
+    pub fn input_paths(&self) -> Vec<&Path> {
+        match self {
+            Scans::Folder(files) => files.iter().map(PathBuf::as_path).collect(),
+            Scans::Recording { rec, .. } => vec![rec.path()],
+        }
+    }
+
+    /// For a recording, the times file written beside the poses `poses`.
+    pub fn times_path(&self, poses: &Path) -> Option<PathBuf> {
+        matches!(self, Scans::Recording { .. }).then(|| times_path(poses))
+    }
+
     /// For a recording: `<stem>.times.txt` beside `poses` with the header
     /// stamp of each of the first `n` scans (seconds, 9 decimals), line k for pose k.
     pub fn write_times(&self, poses: &Path, n: usize) -> Result<Option<PathBuf>> {
