@@ -73,7 +73,10 @@ fn bin_errors() {
     let unknown = d.path().join("a.xyz");
     assert_eq!(
         err(&unknown),
-        format!("{}: unknown point cloud extension \"xyz\" (supported: .bin, .npy, .ply, .pcd)", unknown.display())
+        format!(
+            "{}: unknown point cloud extension \"xyz\" (supported: .bin, .npy, .npz, .ply, .pcd, .las, .laz)",
+            unknown.display()
+        )
     );
 }
 
@@ -148,10 +151,14 @@ fn ply_ascii_and_binary() {
         bin.extend(i.to_le_bytes());
         bin.extend(70000i32.to_le_bytes());
     }
+    bin.push(3);
+    for k in 0..3i32 {
+        bin.extend(k.to_le_bytes());
+    }
     std::fs::write(&p, &bin).unwrap();
     assert_cloud(&io::read_cloud(&p).unwrap(), true);
 
-    bin.truncate(bin.len() - 5);
+    bin.truncate(bin.len() - 13 - 5);
     std::fs::write(&p, &bin).unwrap();
     assert!(err(&p).contains("binary vertex data is truncated"), "{}", err(&p));
 }
@@ -171,8 +178,8 @@ fn ply_writer_round_trips_and_errors() {
     assert_eq!(&bytes[bytes.len() - 3..], &[9, 9, 9]);
     assert!(io::write_ply(&p, &[PlyLayer { points: &PTS, colors: &colors[..1] }]).is_err());
 
-    std::fs::write(&p, "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n").unwrap();
-    assert!(err(&p).ends_with("PLY format binary_big_endian is not supported (use ascii or binary_little_endian)"));
+    std::fs::write(&p, "ply\nformat binary_middle_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n").unwrap();
+    assert!(err(&p).ends_with("PLY format binary_middle_endian is not supported"));
     std::fs::write(
         &p,
         "ply\nformat ascii 1.0\nelement vertex 60000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n",
@@ -212,7 +219,7 @@ fn pcd_ascii_and_binary() {
     std::fs::write(&p, &bin[..bin.len() - 1]).unwrap();
     assert!(err(&p).contains("binary data is truncated"));
     std::fs::write(&p, format!("{PCD_HEAD}DATA binary_compressed\n")).unwrap();
-    assert_eq!(err(&p), format!("{}: DATA binary_compressed is not supported (save as binary or ascii)", p.display()));
+    assert_eq!(err(&p), format!("{}: binary_compressed data is truncated (no size words)", p.display()));
     std::fs::write(&p, PCD_HEAD.replace("POINTS 3", "POINTS 0") + "DATA ascii\n").unwrap();
     assert_eq!(err(&p), format!("{}: no points (POINTS 0)", p.display()));
     std::fs::write(&p, PCD_HEAD.replace("x y z", "a b c") + "DATA ascii\n").unwrap();

@@ -13,8 +13,6 @@
 use super::ego_motion;
 use crate::odometry::Rigid;
 use crate::{Error, Result};
-use npyz::NpyFile;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 pub use crate::io::Frame;
@@ -151,37 +149,9 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     move |e| Error::io(path, e)
 }
 
-/// Rows of an (N, ≥3) float32/float64 array, C or Fortran order; first 3 columns.
-fn points_from_npy<R: Read>(npy: NpyFile<R>, path: &Path) -> Result<Vec<[f32; 3]>> {
-    let shape = npy.shape().to_vec();
-    if shape.len() != 2 || shape[1] < 3 {
-        return Err(Error::file(path, format!("array shape {shape:?} is not (N, >=3)")));
-    }
-    let (rows, cols) = (shape[0] as usize, shape[1] as usize);
-    let fortran = npy.order() == npyz::Order::Fortran;
-    let flat: Vec<f64> = match npy.try_data::<f32>() {
-        Ok(r) => r.into_iter().map(|v| v.map(|x| x as f64)).collect::<std::io::Result<_>>(),
-        Err(npy) => match npy.try_data::<f64>() {
-            Ok(r) => r.into_iter().collect::<std::io::Result<_>>(),
-            Err(npy) => return Err(Error::file(path, format!("dtype {} is not float32 or float64", npy.dtype().descr()))),
-        },
-    }
-    .map_err(io_err(path))?;
-    let at = |i: usize, j: usize| if fortran { flat[j * rows + i] } else { flat[i * cols + j] };
-    Ok((0..rows).map(|i| [at(i, 0) as f32, at(i, 1) as f32, at(i, 2) as f32]).collect())
-}
-
 /// Points of an `.npy` file of shape (N, ≥3), float32 or float64 (via [`crate::io::read_cloud`]).
 pub fn read_npy_points(path: &Path) -> Result<Vec<[f32; 3]>> {
     Ok(crate::io::read_cloud(path)?.points)
-}
-
-fn read_f32s(path: &Path, record: usize) -> Result<Vec<f32>> {
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
-    if bytes.len() % record != 0 {
-        return Err(Error::file(path, format!("size {} is not a multiple of {record} bytes", bytes.len())));
-    }
-    Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
 }
 
 /// KITTI Velodyne `.bin` (float32 LE x, y, z, reflectance): the xyz of each point.
@@ -189,20 +159,19 @@ pub fn read_bin_points(path: &Path) -> Result<Vec<[f32; 3]>> {
     Ok(crate::io::read_cloud(path)?.points)
 }
 
-/// Raw float32 LE N×3 (the simulator's `flow/%06d.bin`).
+/// Raw float32 LE N×3 (the simulator's `flow/%06d.bin`), via [`crate::io::read_raw_xyz`].
 pub fn read_raw_xyz(path: &Path) -> Result<Vec<[f32; 3]>> {
-    Ok(read_f32s(path, 12)?.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+    crate::io::read_raw_xyz(path)
 }
 
+/// FlowNet3D `.npz` through [`crate::io::Npz`] (inflated sizes bounded; float64 kept until here).
 fn load_npz(name: &str, path: &Path) -> Result<PairData> {
-    let mut npz = npyz::npz::NpzArchive::open(path).map_err(|e| Error::file(path, format!("not an .npz file: {e}")))?;
+    let mut npz = crate::io::Npz::open(path)?;
     let mut points = |names: &[&str]| -> Result<Vec<[f32; 3]>> {
-        for n in names {
-            if let Some(npy) = npz.by_name(n).map_err(io_err(path))? {
-                return points_from_npy(npy, &path.join(n));
-            }
+        match npz.points(names)? {
+            Some(c) => Ok(c.points.iter().map(|p| p.map(|v| v as f32)).collect()),
+            None => Err(Error::file(path, format!("no array named {}", names.join(" or ")))),
         }
-        Err(Error::file(path, format!("no array named {}", names.join(" or "))))
     };
     let pc1 = points(&["pos1", "points1"])?;
     let pc2 = points(&["pos2", "points2"])?;
@@ -210,24 +179,12 @@ fn load_npz(name: &str, path: &Path) -> Result<PairData> {
     if flow.len() != pc1.len() {
         return Err(Error::file(path, format!("{} flow rows for {} points", flow.len(), pc1.len())));
     }
-    let valid = match npz.by_name("valid_mask1").map_err(io_err(path))? {
-        None => None,
-        Some(npy) => {
-            let v: Vec<bool> = match npy.try_data::<bool>() {
-                Ok(r) => r.into_iter().collect::<std::io::Result<_>>(),
-                Err(npy) => npy
-                    .try_data::<f64>()
-                    .map_err(|_| Error::file(path, "valid_mask1 is not bool or float"))?
-                    .map(|x| x.map(|x| x != 0.0))
-                    .collect(),
-            }
-            .map_err(io_err(path))?;
-            if v.len() != pc1.len() {
-                return Err(Error::file(path, format!("valid_mask1 has {} entries for {} points", v.len(), pc1.len())));
-            }
-            Some(v)
+    let valid = npz.flags("valid_mask1")?;
+    if let Some(v) = &valid {
+        if v.len() != pc1.len() {
+            return Err(Error::file(path, format!("valid_mask1 has {} entries for {} points", v.len(), pc1.len())));
         }
-    };
+    }
     Ok(PairData { name: name.to_string(), pc1, pc2, flow, valid, pc2_corresponds: false, frame: Frame::Net })
 }
 

@@ -1,89 +1,104 @@
 //! Point cloud, pose and calibration formats (pure Rust, no GPU).
 //!
-//! Readers: [`read_cloud`] dispatches on the extension (`.bin` KITTI Velodyne,
-//! `.npy`, `.ply`, `.pcd`); [`read_poses`], [`read_calib_tr`],
+//! Readers: [`read_cloud`] dispatches on the extension through the format
+//! table in [`registry`] (`.bin` KITTI Velodyne, `.npy`, `.npz`, `.ply`,
+//! `.pcd`, `.las`, `.laz`); [`read_pair_local`] reads two clouds at full
+//! precision and moves large (georeferenced) coordinates to a common local
+//! origin before they become float32; [`read_poses`], [`read_calib_tr`],
 //! [`read_calib_matrix`] read KITTI text files.
 //! Writers ([`write_npy_f32`], [`write_bin_f32`], [`write_ply`],
 //! [`write_poses`]) all go through [`atomic_write`], so a failed write never
 //! leaves a partial file behind.
+//!
+//! Every reader is total: caps in [`limits`], checked sizes, one-line errors
+//! naming the file ([`parse_cloud`] is the from-bytes entry the fuzz targets use).
 
 use std::io::Write;
 use std::path::Path;
 
 use crate::{Error, Result};
 
+mod cloud;
 mod frame;
 mod kitti_bin;
+mod las;
+pub mod limits;
+mod local;
 mod npy;
+mod npy_header;
+mod npz;
 mod pcd;
 mod ply;
 mod poses;
+pub mod registry;
 mod scalar;
 
+pub use cloud::{Cloud, Cloud64};
 pub use frame::{net_to_velo, velo_to_net, Frame};
-pub use kitti_bin::write_bin_f32;
+pub use kitti_bin::{read_raw_xyz, write_bin_f32};
+pub use limits::{MAX_COORDINATE, MAX_POINTS};
+pub use local::{read_pair_local, LocalPair, LOCAL_ORIGIN_BEYOND};
 pub use npy::{write_npy_f32, write_npy_f32_matrix};
+pub use npz::Npz;
 pub use ply::{write_ply, PlyLayer};
 pub use poses::{read_calib_matrix, read_calib_tr, read_poses, write_poses, Pose};
-
-/// Largest cloud any reader accepts. A 64-beam scan has ~120k points, so this
-/// only stops corrupt headers (or the wrong file) from allocating gigabytes:
-/// 50 M points are 600 MB of coordinates.
-pub const MAX_POINTS: usize = 50_000_000;
+pub use registry::{default_frame, format_of, input_format, output_format, Format, FORMATS};
 
 /// Extensions [`read_cloud`] understands (listed in its error message).
-pub const CLOUD_EXTENSIONS: &[&str] = &["bin", "npy", "ply", "pcd"];
-
-/// A point cloud: coordinates in the frame of the file, plus a per-point
-/// intensity/reflectance when the file has one.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Cloud {
-    pub points: Vec<[f32; 3]>,
-    /// Same length as `points` when present.
-    pub intensity: Option<Vec<f32>>,
-}
-
-impl Cloud {
-    pub fn len(&self) -> usize {
-        self.points.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
-    }
-}
+pub const CLOUD_EXTENSIONS: &[&str] = &["bin", "npy", "npz", "ply", "pcd", "las", "laz"];
 
 /// Reads a point cloud, choosing the format by extension (case-insensitive):
 /// - `.bin`: KITTI Velodyne, float32 little-endian x, y, z, reflectance;
 /// - `.npy`: float32/float64 `(N, >=3)`; columns 0..3 are x, y, z and, when
-///   there are 4 or more columns, column 3 is the intensity;
-/// - `.ply`: ascii or binary_little_endian, `vertex` element with x, y, z;
-/// - `.pcd`: ascii or binary (binary_compressed is not supported), fields x y z.
+///   there are 4 or more columns, column 3 is the intensity; `.npz`: the
+///   first array named points, pos1, points1, pc1 or xyz;
+/// - `.ply`: ascii, binary_little_endian or binary_big_endian, `vertex`
+///   element with x, y, z (other elements skipped with a notice on stderr);
+/// - `.pcd`: ascii, binary or binary_compressed, fields x y z (any case);
+/// - `.las` / `.laz`: scaled coordinates, point formats 0-10.
+///
+/// Float64 sources are rounded to float32 here: use [`read_cloud_f64`] or
+/// [`read_pair_local`] to keep georeferenced coordinates exact.
 ///
 /// Errors: a missing file is [`Error::Io`] with the path; a file with zero
-/// points, a malformed header or more than [`MAX_POINTS`] points is
-/// [`Error::File`]. Non-finite coordinates are kept: see [`drop_non_finite`].
+/// points, a malformed header, more than [`MAX_POINTS`] points or a
+/// coordinate beyond [`MAX_COORDINATE`] is [`Error::File`]. Non-finite
+/// coordinates are kept: see [`drop_non_finite`].
 pub fn read_cloud(path: &Path) -> Result<Cloud> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    let cloud = match ext.as_str() {
-        "bin" => kitti_bin::read(path)?,
-        "npy" => npy::read(path)?,
-        "ply" => ply::read(path)?,
-        "pcd" => pcd::read(path)?,
-        _ => {
-            return Err(Error::file(
-                path,
-                format!(
-                    "unknown point cloud extension {:?} (supported: {})",
-                    ext,
-                    CLOUD_EXTENSIONS.iter().map(|e| format!(".{e}")).collect::<Vec<_>>().join(", ")
-                ),
-            ))
-        }
-    };
-    if cloud.points.is_empty() {
+    Ok(read_raw(path)?.into_cloud([0.0; 3]))
+}
+
+/// [`read_cloud`] in float64 (float32 sources are widened exactly).
+pub fn read_cloud_f64(path: &Path) -> Result<Cloud64> {
+    Ok(read_raw(path)?.into_cloud64())
+}
+
+/// Parses a cloud held in memory, as [`read_cloud`] would read a file with
+/// extension `ext` (no notices printed); `name` names it in errors.
+pub fn parse_cloud(bytes: &[u8], ext: &str, name: &Path) -> Result<Cloud> {
+    let format = registry::format_by_ext(&ext.to_ascii_lowercase())
+        .ok_or_else(|| Error::file(name, format!("unknown point cloud extension {ext:?}")))?;
+    (format.check_head)(bytes, bytes.len() as u64).map_err(|m| Error::file(name, m))?;
+    Ok(checked(name, (format.parse)(bytes, name)?)?.into_cloud([0.0; 3]))
+}
+
+/// A file's coordinates at their own precision, checked; notices on stderr.
+pub(crate) fn read_raw(path: &Path) -> Result<cloud::RawCloud> {
+    let format = input_format(path)?;
+    let bytes = limits::read_checked(path, format.check_head)?;
+    let raw = checked(path, (format.parse)(&bytes, path)?)?;
+    for notice in &raw.notices {
+        eprintln!("note: {}: {notice}", path.display());
+    }
+    Ok(raw)
+}
+
+fn checked(path: &Path, raw: cloud::RawCloud) -> Result<cloud::RawCloud> {
+    if raw.len() == 0 {
         return Err(Error::file(path, "no points (empty point cloud)"));
     }
-    Ok(cloud)
+    raw.check_magnitude(path)?;
+    Ok(raw)
 }
 
 /// Removes points with a NaN or infinite coordinate (and their intensity);
@@ -107,19 +122,6 @@ pub fn drop_non_finite(cloud: &mut Cloud) -> usize {
         });
     }
     before - cloud.points.len()
-}
-
-/// Fails with a clear message when a header announces more than [`MAX_POINTS`].
-pub(crate) fn check_point_count(path: &Path, n: u64) -> Result<usize> {
-    if n > MAX_POINTS as u64 {
-        return Err(Error::file(path, format!("{n} points is more than the supported maximum of {MAX_POINTS}")));
-    }
-    Ok(n as usize)
-}
-
-/// Reads a whole file, mapping failures to [`Error::Io`] with the path.
-pub(crate) fn read_all(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
 /// Writes a file atomically: `write` fills a temporary file in the same

@@ -57,6 +57,20 @@ impl Scalar {
         }
     }
 
+    /// Decodes one value from the start of `b` (`b.len() >= size`) in the
+    /// given byte order.
+    pub fn read(self, b: &[u8], big_endian: bool) -> f64 {
+        if !big_endian {
+            return self.read_le(b);
+        }
+        let mut le = [0u8; 8];
+        let n = self.size();
+        for (k, v) in b[..n].iter().rev().enumerate() {
+            le[k] = *v;
+        }
+        self.read_le(&le)
+    }
+
     /// Decodes one little-endian value from the start of `b` (`b.len() >= size`).
     pub fn read_le(self, b: &[u8]) -> f64 {
         match self {

@@ -1,0 +1,80 @@
+//! LAS / LAZ through the `las` crate (LAZ via its `laz` feature): scaled
+//! coordinates in float64, intensity, point formats 0-10.
+//!
+//! The crate trusts some header sizes (the EVLR length, the point count it
+//! multiplies by the record length), so the raw header is checked here first
+//! against the caps and the file length before the crate sees the file.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use super::cloud::{Coords, RawCloud};
+use super::limits::{add, check_point_count, mul};
+use crate::{Error, Result};
+
+/// Bytes of an EVLR header (the record length is a u64 at offset 20).
+const EVLR_HEADER_BYTES: u64 = 60;
+
+pub(crate) fn check_head(head: &[u8], _size: u64) -> std::result::Result<(), String> {
+    match head.starts_with(b"LASF") {
+        true => Ok(()),
+        false => Err("not a LAS/LAZ file (no LASF signature)".into()),
+    }
+}
+
+pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<RawCloud> {
+    let bad = |msg: String| Error::file(path, msg);
+    check_head(bytes, 0).map_err(bad)?;
+    let n = check_header(bytes, path)?;
+    let mut reader = las::Reader::new(Cursor::new(bytes.to_vec())).map_err(|e| bad(format!("bad LAS header: {e}")))?;
+    let (mut points, mut intensity) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for (i, point) in reader.points().enumerate().take(n) {
+        let p = point.map_err(|e| bad(format!("point {i}: {e}")))?;
+        points.push([p.x, p.y, p.z]);
+        intensity.push(p.intensity as f32);
+    }
+    if points.len() < n {
+        return Err(bad(format!("{} points present, the header says {n}", points.len())));
+    }
+    Ok(RawCloud { coords: Coords::F64(points), intensity: Some(intensity), notices: vec![] })
+}
+
+/// Checks the raw header's sizes; returns the point count.
+fn check_header(bytes: &[u8], path: &Path) -> Result<usize> {
+    let bad = |msg: String| Error::file(path, msg);
+    let raw = las::raw::Header::read_from(bytes).map_err(|e| bad(format!("bad LAS header: {e}")))?;
+    let count = match raw.large_file {
+        Some(lf) if raw.number_of_point_records == 0 => lf.number_of_point_records,
+        _ => raw.number_of_point_records as u64,
+    };
+    let n = check_point_count(path, count)?;
+    let len = bytes.len() as u64;
+    let start = raw.offset_to_point_data as u64;
+    if start > len || start < raw.header_size as u64 {
+        return Err(bad(format!("offset to point data {start} is outside the header and the file ({len} bytes)")));
+    }
+    let compressed = raw.point_data_record_format & 0x80 != 0 || raw.point_data_record_format & 0x40 != 0;
+    if !compressed {
+        let end = add(start, mul(count, raw.point_data_record_length as u64, "point data size").map_err(bad)?, "point data end")
+            .map_err(bad)?;
+        if end > len {
+            return Err(bad(format!(
+                "point data is truncated: {n} points of {} bytes need {end} bytes, the file has {len}",
+                raw.point_data_record_length
+            )));
+        }
+    }
+    if let Some(evlr) = raw.evlr {
+        let at = evlr.start_of_first_evlr;
+        let header_end = add(at, EVLR_HEADER_BYTES, "EVLR offset").map_err(bad)?;
+        let length = bytes
+            .get(at.saturating_add(20) as usize..at.saturating_add(28) as usize)
+            .filter(|_| header_end <= len)
+            .map(|b| u64::from_le_bytes(b.try_into().unwrap()))
+            .ok_or_else(|| bad(format!("extended VLR at {at} is outside the file ({len} bytes)")))?;
+        if add(header_end, length, "EVLR size").map_err(bad)? > len {
+            return Err(bad(format!("extended VLR of {length} bytes at {at} runs past the end of the file")));
+        }
+    }
+    Ok(n)
+}

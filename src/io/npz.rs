@@ -1,0 +1,113 @@
+//! NumPy `.npz` (a zip of `.npy` members), read with every member's inflated
+//! size bounded before it is inflated: the npy header is inflated first, the
+//! shape gives the data size, and that size is checked against
+//! [`MAX_DECODED_BYTES`] and against what the compressed bytes can hold.
+
+use std::io::{Cursor, Read};
+use std::path::{Path, PathBuf};
+
+use super::cloud::{Cloud64, RawCloud};
+use super::limits::{read_checked, MAX_DECODED_BYTES};
+use super::npy;
+use super::npy_header::parse_header;
+use crate::{Error, Result};
+
+/// Deflate expands at most ~1032:1; a member claiming more is corrupt.
+const DEFLATE_MAX_RATIO: u64 = 1032;
+/// What is inflated before the npy header is parsed.
+const HEAD_BYTES: u64 = 64 << 10;
+
+/// An opened `.npz`; arrays are inflated one at a time, on request.
+pub struct Npz {
+    path: PathBuf,
+    archive: zip::ZipArchive<Cursor<Vec<u8>>>,
+}
+
+impl Npz {
+    /// Opens `path` (size-checked like every point file; zip magic first).
+    pub fn open(path: &Path) -> Result<Npz> {
+        let bytes = read_checked(path, |head, _| match head.starts_with(b"PK") {
+            true => Ok(()),
+            false => Err("not an .npz file (no zip magic)".into()),
+        })?;
+        Npz::from_bytes(bytes, path)
+    }
+
+    /// An archive held in memory; `path` names it in errors.
+    pub fn from_bytes(bytes: Vec<u8>, path: &Path) -> Result<Npz> {
+        let archive =
+            zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| Error::file(path, format!("not an .npz file: {e}")))?;
+        Ok(Npz { path: path.to_path_buf(), archive })
+    }
+
+    /// The member's name in errors: `archive.npz/pos1`.
+    fn member_path(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// The whole `.npy` bytes of the member `name` (or `name.npy`), if present.
+    fn member(&mut self, name: &str) -> Result<Option<Vec<u8>>> {
+        let path = self.member_path(name);
+        let bad = |msg: String| Error::file(&path, msg);
+        let file_name = [format!("{name}.npy"), name.to_string()].into_iter().find(|n| self.archive.file_names().any(|f| f == n));
+        let Some(file_name) = file_name else { return Ok(None) };
+        let mut member = self.archive.by_name(&file_name).map_err(|e| bad(format!("cannot read member: {e}")))?;
+        let compressed = member.compressed_size();
+        let mut bytes = Vec::new();
+        (&mut member).take(HEAD_BYTES).read_to_end(&mut bytes).map_err(|e| bad(format!("cannot inflate: {e}")))?;
+        let header = parse_header(&bytes).map_err(bad)?;
+        let need = npy::data_bytes(&header).map_err(bad)?.saturating_add(header.data_start as u64);
+        if need > MAX_DECODED_BYTES {
+            return Err(bad(format!(
+                "array of shape {:?} needs {need} bytes, more than the {MAX_DECODED_BYTES} allowed",
+                header.shape
+            )));
+        }
+        if need > compressed.saturating_mul(DEFLATE_MAX_RATIO).saturating_add(HEAD_BYTES) {
+            return Err(bad(format!(
+                "array of shape {:?} needs {need} bytes, more than its {compressed} compressed bytes can hold",
+                header.shape
+            )));
+        }
+        if (bytes.len() as u64) < need {
+            bytes.reserve_exact(need as usize - bytes.len());
+            let rest = need - bytes.len() as u64;
+            (&mut member).take(rest).read_to_end(&mut bytes).map_err(|e| bad(format!("cannot inflate: {e}")))?;
+        }
+        Ok(Some(bytes))
+    }
+
+    /// Points of the first present member among `names` (shape `(N, >=3)`).
+    pub fn points(&mut self, names: &[&str]) -> Result<Option<Cloud64>> {
+        Ok(self.raw_points(names)?.map(RawCloud::into_cloud64))
+    }
+
+    pub(crate) fn raw_points(&mut self, names: &[&str]) -> Result<Option<RawCloud>> {
+        for name in names {
+            if let Some(bytes) = self.member(name)? {
+                let path = self.member_path(name);
+                let array = npy::split(&bytes).map_err(|m| Error::file(&path, m))?;
+                let raw = array.points(&path)?;
+                raw.check_magnitude(&path)?;
+                return Ok(Some(raw));
+            }
+        }
+        Ok(None)
+    }
+
+    /// Every element of the member `name` as a flag (bool or number != 0).
+    pub fn flags(&mut self, name: &str) -> Result<Option<Vec<bool>>> {
+        let Some(bytes) = self.member(name)? else { return Ok(None) };
+        let path = self.member_path(name);
+        let array = npy::split(&bytes).map_err(|m| Error::file(&path, m))?;
+        array.flags(&path).map(Some)
+    }
+}
+
+/// An `.npz` point cloud: the first member among `points`, `pos1`, `points1`,
+/// `pc1`, `xyz` (the names scene-flow data sets use).
+pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<RawCloud> {
+    let mut npz = Npz::from_bytes(bytes.to_vec(), path)?;
+    npz.raw_points(&["points", "pos1", "points1", "pc1", "xyz"])?
+        .ok_or_else(|| Error::file(path, "no point array (looked for points, pos1, points1, pc1, xyz)"))
+}
