@@ -27,12 +27,10 @@ impl From<FrameArg> for Frame {
 }
 
 impl FrameArg {
-    /// `.bin` scans are KITTI Velodyne; other files are taken as network frame.
+    /// The format registry's default: `.bin` scans and LAS/LAZ are Velodyne-like
+    /// (z up); other files are taken as network frame.
     pub fn default_for(path: &Path) -> Frame {
-        match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
-            Some("bin") => Frame::Velodyne,
-            _ => Frame::Net,
-        }
+        io::default_frame(path)
     }
 }
 
@@ -117,7 +115,7 @@ pub fn write_flow(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32;
     match ext(path).as_str() {
         "npy" => io::write_npy_f32(path, flow),
         "bin" => io::write_bin_f32(path, flow.as_flattened()),
-        _ => {
+        "ply" => {
             let (moved, colors): (Vec<[f32; 3]>, Vec<[u8; 3]>) = pc1
                 .iter()
                 .zip(flow)
@@ -136,6 +134,7 @@ pub fn write_flow(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32;
             }
             io::write_ply(path, &l)
         }
+        _ => io::output_format(path).and_then(|f| Err(Error::file(path, format!("no flow writer for .{}", f.ext)))),
     }
 }
 

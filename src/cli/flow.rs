@@ -28,11 +28,22 @@ network's own points are written: .npy/.bin rows are x, y, z, fx, fy, fz.
 Default weights: built in, trained on `halflow simulate` data (LiDAR streets
 and flying objects); their measured accuracy is in weights/README.md. The
 authors' released checkpoint (trained on FlyingThings3D) converts with
-`halflow convert` and runs with --weights.")]
+`halflow convert` and runs with --weights.
+
+Large coordinates: inputs are read at their own precision (float64 for LAS,
+double PLY/PCD fields, float64 .npy). When a coordinate of either cloud is
+beyond 1e4 m (georeferenced data: UTM northings are ~5e6 m, where float32
+has a 0.5 m step), both clouds are moved to PC1's float64 centroid before
+they become float32, and the shift is added back to the points written to
+.ply and --sampled outputs (float32 files: positions there keep float32's
+precision at that magnitude). Flow vectors do not depend on the shift. The
+region filters (--max-depth, ground) then apply around that centroid: use
+--no-region for such data. Coordinates beyond 1e14 m are refused (float32
+distances would overflow).")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
-    /// First cloud (.bin KITTI Velodyne, .npy, .ply, .pcd).
+    /// First cloud (.bin KITTI Velodyne, .npy, .npz, .ply, .pcd, .las, .laz).
     pc1: PathBuf,
     /// Second cloud.
     pc2: PathBuf,
@@ -90,8 +101,7 @@ struct Points {
     rows: Option<Vec<usize>>,
 }
 
-fn read_points(path: &Path) -> Result<Points> {
-    let cloud = io::read_cloud(path)?;
+fn finite_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
     let file_rows = cloud.len();
     let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
     if cloud.points.iter().all(finite) {
@@ -110,7 +120,7 @@ fn read_points(path: &Path) -> Result<Points> {
     Ok(Points { points, file_rows, rows: Some(rows) })
 }
 
-/// Output extensions; the bird's-eye picture is always PNG.
+/// The bird's-eye picture is always PNG.
 fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if allowed.contains(&ext.as_str()) {
@@ -121,7 +131,7 @@ fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    check_extension(&a.output, &["npy", "bin", "ply"])?;
+    io::output_format(&a.output)?;
     check_writable(&a.output)?;
     if let Some(v) = &a.viz {
         check_extension(v, &["png"])?;
@@ -130,9 +140,20 @@ pub fn run(a: Args) -> Result<()> {
     let preset: Preset = a.engine.preset()?;
     let frame_of = |p: &Path| a.frame.map(Frame::from).unwrap_or_else(|| FrameArg::default_for(p));
     let (frame1, frame2) = (frame_of(&a.pc1), frame_of(&a.pc2));
-    let input1 = read_points(&a.pc1)?;
+    let pair = io::read_pair_local(&a.pc1, &a.pc2)?;
+    let origin = pair.origin;
+    if pair.shifted() {
+        eprintln!(
+            "note: coordinates beyond {} m: both clouds moved to PC1's centroid ({:.3}, {:.3}, {:.3}) before float32",
+            io::LOCAL_ORIGIN_BEYOND,
+            origin[0],
+            origin[1],
+            origin[2]
+        );
+    }
+    let input1 = finite_points(&a.pc1, pair.pc1)?;
     let (mut pc1, file_rows1, rows1) = (input1.points, input1.file_rows, input1.rows);
-    let mut pc2 = read_points(&a.pc2)?.points;
+    let mut pc2 = finite_points(&a.pc2, pair.pc2)?.points;
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
@@ -196,7 +217,7 @@ pub fn run(a: Args) -> Result<()> {
         for r in &passes {
             // PC1's own coordinates of the sampled rows (the engine's are re-centred, off by round-off).
             for (&row, f) in r.pc1_rows.iter().zip(&r.flow) {
-                let (p, f) = (Frame::Net.convert(frame1, pc1[row]), Frame::Net.convert(frame1, *f));
+                let (p, f) = (unshift(Frame::Net.convert(frame1, pc1[row]), origin), Frame::Net.convert(frame1, *f));
                 rows.push([p[0], p[1], p[2], f[0], f[1], f[2]]);
             }
         }
@@ -213,8 +234,16 @@ pub fn run(a: Args) -> Result<()> {
         Frame::Net.convert_all(frame1, &mut pc1_in);
         let mut pc2_in = pc2.clone();
         Frame::Net.convert_all(frame2, &mut pc2_in);
+        for p in pc1_in.iter_mut().chain(pc2_in.iter_mut()) {
+            *p = unshift(*p, origin);
+        }
         super::common::write_flow(&a.output, &pc1_in, &pc2_in, &flow, a.ply_layers)?;
     }
     eprintln!("wrote {}", a.output.display());
     Ok(())
+}
+
+/// A point of the local frame back in the file's coordinates (the output formats are float32).
+fn unshift(p: [f32; 3], origin: [f64; 3]) -> [f32; 3] {
+    [0, 1, 2].map(|k| (p[k] as f64 + origin[k]) as f32)
 }

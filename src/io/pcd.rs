@@ -223,3 +223,45 @@ fn fields(names: &[String], sizes: &[u64], types: &[String], mut counts: Vec<u64
     }
     Ok(fields)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::decompress;
+
+    /// `[compressed size, uncompressed size, data]` as PCD stores it.
+    fn block(declared_out: u32, lzf: &[u8]) -> Vec<u8> {
+        let mut b = (lzf.len() as u32).to_le_bytes().to_vec();
+        b.extend(declared_out.to_le_bytes());
+        b.extend(lzf);
+        b
+    }
+
+    #[test]
+    fn lzf_decodes_literals_and_back_references() {
+        // Literal run of 3 ("abc"), then a back-reference: length 3+2... copies "abcab".
+        let lzf = [2, b'a', b'b', b'c', 0b0110_0000, 2];
+        assert_eq!(decompress(&block(8, &lzf), 8).unwrap(), b"abcabcab");
+    }
+
+    #[test]
+    fn lzf_bad_input_is_an_error() {
+        let err = |b: Vec<u8>, out: u64| decompress(&b, out).unwrap_err();
+        // A back-reference before the start of the output.
+        assert!(err(block(8, &[0, b'a', 0b0010_0000, 5]), 8).contains("corrupt"));
+        // A literal run longer than the input.
+        assert!(err(block(8, &[7, b'a']), 8).contains("corrupt"));
+        // More output than declared.
+        assert!(err(block(2, &[2, b'a', b'b', b'c']), 2).contains("corrupt"));
+        // Less output than declared.
+        assert!(err(block(4, &[1, b'a', b'b']), 4).contains("inflates to 2"));
+        // A back-reference cut off after its control byte.
+        assert!(err(block(8, &[0, b'a', 0b1110_0000]), 8).contains("corrupt"));
+        // Sizes: declared compressed bytes past the body, an impossible ratio, no size words.
+        let mut b = block(8, &[0, b'a']);
+        b[0] = 200;
+        assert!(err(b, 8).contains("truncated"));
+        assert!(err(block(1000, &[0, b'a']), 1000).contains("corrupt"));
+        assert!(err(vec![1, 2, 3], 8).contains("no size words"));
+        assert!(err(block(8, &[]), 8).contains("corrupt"));
+    }
+}

@@ -14,6 +14,7 @@ type Parse = fn(&[u8], &Path) -> Result<RawCloud>;
 type CheckHead = fn(&[u8], u64) -> std::result::Result<(), String>;
 
 /// One file format.
+#[derive(Debug)]
 pub struct Format {
     /// Lower-case extension without the dot.
     pub ext: &'static str,
