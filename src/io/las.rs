@@ -15,6 +15,11 @@ use crate::{Error, Result};
 /// Bytes of an EVLR header (the record length is a u64 at offset 20).
 const EVLR_HEADER_BYTES: u64 = 60;
 
+/// Most points a LAZ file may claim per byte of file (half a bit per point;
+/// real LAZ takes several bytes per point): a tiny file claiming millions of
+/// points is refused instead of being decoded into garbage.
+const LAZ_MAX_POINTS_PER_BYTE: u64 = 16;
+
 pub(crate) fn check_head(head: &[u8], _size: u64) -> std::result::Result<(), String> {
     match head.starts_with(b"LASF") {
         true => Ok(()),
@@ -54,6 +59,9 @@ fn check_header(bytes: &[u8], path: &Path) -> Result<usize> {
         return Err(bad(format!("offset to point data {start} is outside the header and the file ({len} bytes)")));
     }
     let compressed = raw.point_data_record_format & 0x80 != 0 || raw.point_data_record_format & 0x40 != 0;
+    if compressed && count > len.saturating_mul(LAZ_MAX_POINTS_PER_BYTE) {
+        return Err(bad(format!("{count} points claimed by a compressed file of {len} bytes: corrupt")));
+    }
     if !compressed {
         let end = add(start, mul(count, raw.point_data_record_length as u64, "point data size").map_err(bad)?, "point data end")
             .map_err(bad)?;
