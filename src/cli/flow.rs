@@ -45,7 +45,7 @@ pub struct Args {
     engine: EngineArgs,
     /// First cloud (.bin KITTI Velodyne, .npy, .npz, .ply, .pcd, .las, .laz).
     pc1: PathBuf,
-    /// Second cloud.
+    /// Second cloud (same formats).
     pc2: PathBuf,
     /// Output file: .npy, .bin or .ply.
     #[arg(short, long, default_value = "flow.npy")]

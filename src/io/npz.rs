@@ -20,6 +20,8 @@ const HEAD_BYTES: u64 = 64 << 10;
 /// An opened `.npz`; arrays are inflated one at a time, on request.
 pub struct Npz {
     path: PathBuf,
+    /// Bytes of the whole archive: no member holds more compressed bytes.
+    archive_bytes: u64,
     archive: zip::ZipArchive<Cursor<Vec<u8>>>,
 }
 
@@ -35,9 +37,10 @@ impl Npz {
 
     /// An archive held in memory; `path` names it in errors.
     pub fn from_bytes(bytes: Vec<u8>, path: &Path) -> Result<Npz> {
+        let archive_bytes = bytes.len() as u64;
         let archive =
             zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| Error::file(path, format!("not an .npz file: {e}")))?;
-        Ok(Npz { path: path.to_path_buf(), archive })
+        Ok(Npz { path: path.to_path_buf(), archive_bytes, archive })
     }
 
     /// The member's name in errors: `archive.npz/pos1`.
@@ -52,7 +55,8 @@ impl Npz {
         let file_name = [format!("{name}.npy"), name.to_string()].into_iter().find(|n| self.archive.file_names().any(|f| f == n));
         let Some(file_name) = file_name else { return Ok(None) };
         let mut member = self.archive.by_name(&file_name).map_err(|e| bad(format!("cannot read member: {e}")))?;
-        let compressed = member.compressed_size();
+        // The directory's claim, but never more than the archive holds.
+        let compressed = member.compressed_size().min(self.archive_bytes);
         let mut bytes = Vec::new();
         (&mut member).take(HEAD_BYTES).read_to_end(&mut bytes).map_err(|e| bad(format!("cannot inflate: {e}")))?;
         let header = parse_header(&bytes).map_err(bad)?;
