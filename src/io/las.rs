@@ -62,6 +62,9 @@ fn check_header(bytes: &[u8], path: &Path) -> Result<usize> {
     if compressed && count > len.saturating_mul(LAZ_MAX_POINTS_PER_BYTE) {
         return Err(bad(format!("{count} points claimed by a compressed file of {len} bytes: corrupt")));
     }
+    if compressed {
+        check_chunk_table(bytes, start).map_err(bad)?;
+    }
     if !compressed {
         let end = add(start, mul(count, raw.point_data_record_length as u64, "point data size").map_err(bad)?, "point data end")
             .map_err(bad)?;
@@ -85,4 +88,29 @@ fn check_header(bytes: &[u8], path: &Path) -> Result<usize> {
         }
     }
     Ok(n)
+}
+
+/// The LAZ chunk table's entry count, which the `laz` crate allocates from:
+/// found as the crate finds it (an i64 offset at the start of the point data,
+/// else in the last 8 bytes), it must not exceed the file's length (every
+/// chunk takes at least a byte).
+fn check_chunk_table(bytes: &[u8], start: u64) -> std::result::Result<(), String> {
+    let i64_at =
+        |at: u64| bytes.get(at as usize..(at as usize).saturating_add(8)).map(|b| i64::from_le_bytes(b.try_into().unwrap()));
+    let len = bytes.len() as u64;
+    let mut offset = i64_at(start).unwrap_or(0);
+    if offset <= start as i64 {
+        offset = i64_at(len.saturating_sub(8)).unwrap_or(0);
+        if offset <= start as i64 {
+            return Ok(());
+        }
+    }
+    let at = (offset as u64).saturating_add(4) as usize;
+    if let Some(b) = bytes.get(at..at.saturating_add(4)) {
+        let chunks = u32::from_le_bytes(b.try_into().unwrap()) as u64;
+        if chunks > len {
+            return Err(format!("LAZ chunk table claims {chunks} chunks in a file of {len} bytes: corrupt"));
+        }
+    }
+    Ok(())
 }
