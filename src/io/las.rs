@@ -31,17 +31,30 @@ pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<RawCloud> {
     let bad = |msg: String| Error::file(path, msg);
     check_head(bytes, 0).map_err(bad)?;
     let n = check_header(bytes, path)?;
-    let mut reader = las::Reader::new(Cursor::new(bytes.to_vec())).map_err(|e| bad(format!("bad LAS header: {e}")))?;
+    // The LAZ decoder asserts on corrupt arithmetic-coded data (debug builds)
+    // and indexes by decoded values: a panic inside the crate becomes this
+    // file's error instead of ending the program.
+    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| decode(bytes, n)));
+    let (points, intensity) =
+        decoded.unwrap_or_else(|_| Err("LAS/LAZ point data is corrupt (the decoder failed)".into())).map_err(bad)?;
+    Ok(RawCloud { coords: Coords::F64(points), intensity: Some(intensity), notices: vec![] })
+}
+
+type Decoded = (Vec<[f64; 3]>, Vec<f32>);
+
+/// The first `n` points through the `las` crate.
+fn decode(bytes: &[u8], n: usize) -> std::result::Result<Decoded, String> {
+    let mut reader = las::Reader::new(Cursor::new(bytes.to_vec())).map_err(|e| format!("bad LAS header: {e}"))?;
     let (mut points, mut intensity) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for (i, point) in reader.points().enumerate().take(n) {
-        let p = point.map_err(|e| bad(format!("point {i}: {e}")))?;
+        let p = point.map_err(|e| format!("point {i}: {e}"))?;
         points.push([p.x, p.y, p.z]);
         intensity.push(p.intensity as f32);
     }
     if points.len() < n {
-        return Err(bad(format!("{} points present, the header says {n}", points.len())));
+        return Err(format!("{} points present, the header says {n}", points.len()));
     }
-    Ok(RawCloud { coords: Coords::F64(points), intensity: Some(intensity), notices: vec![] })
+    Ok((points, intensity))
 }
 
 /// Checks the raw header's sizes; returns the point count.
