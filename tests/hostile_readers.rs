@@ -211,7 +211,7 @@ fn las_header_sizes_are_checked() {
 #[test]
 fn unknown_output_extension_is_an_error() {
     let e = io::output_format(Path::new("out.xyz")).unwrap_err().to_string();
-    assert_eq!(e, "out.xyz: unknown output extension \"xyz\" (supported: .bin, .npy, .ply)");
+    assert_eq!(e, "out.xyz: unknown output extension \"xyz\" (supported: .npy, .bin, .ply)");
     assert!(io::output_format(Path::new("out.las")).is_err(), "LAS is read-only");
     assert_eq!(io::output_format(Path::new("a.NPY")).unwrap().ext, "npy");
     assert_eq!(io::default_frame(Path::new("a.laz")), io::Frame::Velodyne);

@@ -127,15 +127,19 @@ pub fn input_format(path: &Path) -> Result<&'static Format> {
     })
 }
 
+/// Writable extensions in the order messages list them (the default output first).
+const OUTPUT_ORDER: &[&str] = &["npy", "bin", "ply"];
+
 /// The format `path` is written in; an extension that is unknown or not
 /// writable is an error listing the writable ones.
 pub fn output_format(path: &Path) -> Result<&'static Format> {
     match format_of(path) {
         Some(f) if f.writable => Ok(f),
-        _ => Err(Error::file(
-            path,
-            format!("unknown output extension {:?} (supported: {})", extension(path), list(|f| f.writable)),
-        )),
+        _ => {
+            let writable: Vec<String> =
+                OUTPUT_ORDER.iter().filter(|e| format_by_ext(e).is_some_and(|f| f.writable)).map(|e| format!(".{e}")).collect();
+            Err(Error::file(path, format!("unknown output extension {:?} (supported: {})", extension(path), writable.join(", "))))
+        }
     }
 }
 
@@ -143,4 +147,13 @@ pub fn output_format(path: &Path) -> Result<&'static Format> {
 /// extensions that are not in the table).
 pub fn default_frame(path: &Path) -> Frame {
     format_of(path).map_or(Frame::Net, |f| f.default_frame)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_writable_format_is_listed_in_messages() {
+        let listed = super::FORMATS.iter().filter(|f| f.writable).all(|f| super::OUTPUT_ORDER.contains(&f.ext));
+        assert!(listed);
+    }
 }
