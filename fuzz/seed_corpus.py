@@ -19,7 +19,7 @@ CORPUS = ROOT / "fuzz" / "corpus"
 def npy(rows, dtype="<f4", fortran=False):
     order, code = dtype[0], {"f4": "f", "f8": "d"}[dtype[1:]]
     cols = len(rows[0])
-    header = "{'descr': '%s', 'fortran_order': %s, 'shape': (%d, %d), }" % (dtype, fortran, len(rows), cols)
+    header = f"{{'descr': '{dtype}', 'fortran_order': {fortran}, 'shape': ({len(rows)}, {cols}), }}"
     header += " " * ((64 - (10 + len(header) + 1) % 64) % 64) + "\n"
     values = [r[j] for j in range(cols) for r in rows] if fortran else [v for r in rows for v in r]
     return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header.encode() + struct.pack(order + code * len(values), *values)
