@@ -17,8 +17,8 @@ fn text(data: &[u8]) -> Option<&str> {
     std::str::from_utf8(data).ok()
 }
 
-/// What the fuzz target of the same name does with `data`. Point-cloud
-/// targets go through `read_cloud` on a temp file of their extension.
+/// What the fuzz target of the same name does with `data` (point clouds:
+/// `io::parse_cloud`, the entry point of their targets).
 fn replay(target: &str, data: &[u8]) {
     match target {
         "read_safetensors" => {
@@ -59,10 +59,10 @@ fn replay(target: &str, data: &[u8]) {
         }
         "read_bin" | "read_npy" | "read_npz" | "read_ply" | "read_pcd" | "read_las" => {
             let ext = target.trim_start_matches("read_");
-            let dir = tempfile::tempdir().unwrap();
-            let path = dir.path().join(format!("regression.{ext}"));
-            std::fs::write(&path, data).unwrap();
-            let _ = halflow::io::read_cloud(&path);
+            let name = Path::new("regression").with_extension(ext);
+            if let Err(e) = halflow::io::parse_cloud(data, ext, &name) {
+                assert!(!e.to_string().contains('\n'), "{target}: multi-line error {e}");
+            }
         }
         other => panic!("tests/regressions/{other}: no fuzz target of that name"),
     }

@@ -37,13 +37,24 @@ plain .mcap) as PC1 with --topic T --pair I J: messages I and J (0-based)
 of T's sensor_msgs/PointCloud2 messages, in the frame of the sensor
 (velodyne by default); the output has one row per point of message I
 (height x width, invalid points get NaN). Without --topic the error lists
-the topics.")]
+the topics.
+
+Large coordinates: inputs are read at their own precision (float64 for LAS,
+double PLY/PCD fields, float64 .npy). When a coordinate of either cloud is
+beyond 1e4 m (georeferenced data: UTM northings are ~5e6 m, where float32
+has a 0.5 m step), both clouds are moved to PC1's float64 centroid before
+they become float32, and the shift is added back to the points written to
+.ply and --sampled outputs (float32 files: positions there keep float32's
+precision at that magnitude). Flow vectors do not depend on the shift. The
+region filters (--max-depth, ground) then apply around that centroid: use
+--no-region for such data. Coordinates beyond 1e14 m are refused (float32
+distances would overflow).")]
 pub struct Args {
     #[command(flatten)]
     engine: EngineArgs,
-    /// First cloud (.bin KITTI Velodyne, .npy, .ply, .pcd), or a recording (with --topic, --pair).
+    /// First cloud (.bin KITTI Velodyne, .npy, .npz, .ply, .pcd, .las, .laz), or a recording (with --topic, --pair).
     pc1: PathBuf,
-    /// Second cloud.
+    /// Second cloud (same formats).
     pc2: Option<PathBuf>,
     #[command(flatten)]
     recording: super::recording_args::FlowRecordingArgs,
@@ -101,7 +112,7 @@ struct Points {
     rows: Option<Vec<usize>>,
 }
 
-fn read_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
+fn finite_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
     let file_rows = cloud.len();
     let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
     if cloud.points.iter().all(finite) {
@@ -120,7 +131,7 @@ fn read_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
     Ok(Points { points, file_rows, rows: Some(rows) })
 }
 
-/// Output extensions; the bird's-eye picture is always PNG.
+/// The bird's-eye picture is always PNG.
 fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if allowed.contains(&ext.as_str()) {
@@ -131,7 +142,7 @@ fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    check_extension(&a.output, &["npy", "bin", "ply"])?;
+    io::output_format(&a.output)?;
     if let Some(v) = &a.viz {
         check_extension(v, &["png"])?;
     }
@@ -140,13 +151,22 @@ pub fn run(a: Args) -> Result<()> {
         std::iter::once(a.pc1.as_path()).chain(a.pc2.as_deref()).chain(a.engine.weights.as_deref()).collect();
     check_outputs(&outputs, &inputs)?;
     let preset: Preset = a.engine.preset()?;
-    let [in1, in2] = super::recording_args::flow_inputs(&a.pc1, a.pc2.as_deref(), &a.recording)?;
+    let ([in1, in2], origin) = super::recording_args::flow_inputs(&a.pc1, a.pc2.as_deref(), &a.recording)?;
     let (frame1, frame2) =
         (a.frame.map(Frame::from).unwrap_or(in1.default_frame), a.frame.map(Frame::from).unwrap_or(in2.default_frame));
     let (name1, name2) = (in1.name, in2.name);
-    let input1 = read_points(&name1, in1.cloud)?;
+    if origin != [0.0; 3] {
+        eprintln!(
+            "note: coordinates beyond {} m: both clouds moved to PC1's centroid ({:.3}, {:.3}, {:.3}) before float32",
+            io::LOCAL_ORIGIN_BEYOND,
+            origin[0],
+            origin[1],
+            origin[2]
+        );
+    }
+    let input1 = finite_points(&name1, in1.cloud)?;
     let (mut pc1, file_rows1, rows1) = (input1.points, input1.file_rows, input1.rows);
-    let mut pc2 = read_points(&name2, in2.cloud)?.points;
+    let mut pc2 = finite_points(&name2, in2.cloud)?.points;
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
@@ -210,7 +230,7 @@ pub fn run(a: Args) -> Result<()> {
         for r in &passes {
             // PC1's own coordinates of the sampled rows (the engine's are re-centred, off by round-off).
             for (&row, f) in r.pc1_rows.iter().zip(&r.flow) {
-                let (p, f) = (Frame::Net.convert(frame1, pc1[row]), Frame::Net.convert(frame1, *f));
+                let (p, f) = (unshift(Frame::Net.convert(frame1, pc1[row]), origin), Frame::Net.convert(frame1, *f));
                 rows.push([p[0], p[1], p[2], f[0], f[1], f[2]]);
             }
         }
@@ -227,8 +247,16 @@ pub fn run(a: Args) -> Result<()> {
         Frame::Net.convert_all(frame1, &mut pc1_in);
         let mut pc2_in = pc2.clone();
         Frame::Net.convert_all(frame2, &mut pc2_in);
+        for p in pc1_in.iter_mut().chain(pc2_in.iter_mut()) {
+            *p = unshift(*p, origin);
+        }
         super::common::write_flow(&a.output, &pc1_in, &pc2_in, &flow, a.ply_layers)?;
     }
     eprintln!("wrote {}", a.output.display());
     Ok(())
+}
+
+/// A point of the local frame back in the file's coordinates (the output formats are float32).
+fn unshift(p: [f32; 3], origin: [f64; 3]) -> [f32; 3] {
+    [0, 1, 2].map(|k| (p[k] as f64 + origin[k]) as f32)
 }

@@ -158,15 +158,18 @@ pub struct FlowInput {
 }
 
 /// The two clouds of `halflow flow`: two files, or messages I and J of a recording's topic
-/// (Velodyne frame by default: ROS clouds are x forward, y left, z up).
-pub fn flow_inputs(pc1: &Path, pc2: Option<&Path>, r: &FlowRecordingArgs) -> Result<[FlowInput; 2]> {
-    let file = |p: &Path| -> Result<FlowInput> {
-        Ok(FlowInput { name: p.to_path_buf(), cloud: io::read_cloud(p)?, default_frame: FrameArg::default_for(p) })
+/// (Velodyne frame by default: ROS clouds are x forward, y left, z up), and the
+/// float64 origin both were moved by (files far from the origin: io::read_pair_local).
+pub fn flow_inputs(pc1: &Path, pc2: Option<&Path>, r: &FlowRecordingArgs) -> Result<([FlowInput; 2], [f64; 3])> {
+    let files = |p1: &Path, p2: &Path| -> Result<([FlowInput; 2], [f64; 3])> {
+        let pair = io::read_pair_local(p1, p2)?;
+        let input = |p: &Path, cloud| FlowInput { name: p.to_path_buf(), cloud, default_frame: FrameArg::default_for(p) };
+        Ok(([input(p1, pair.pc1), input(p2, pair.pc2)], pair.origin))
     };
     let is_rec = Recording::is_recording(pc1);
     let (Some(pair), true, None) = (&r.pair, is_rec, pc2) else {
         return match (pc2, is_rec) {
-            (Some(pc2), false) if r.pair.is_none() && r.topic.is_none() => Ok([file(pc1)?, file(pc2)?]),
+            (Some(pc2), false) if r.pair.is_none() && r.topic.is_none() => files(pc1, pc2),
             (_, false) if r.topic.is_some() || r.pair.is_some() => {
                 Err(Error::file(pc1, format!("--topic and --pair are for recordings ({KINDS}), this is not one")))
             }
@@ -197,10 +200,13 @@ pub fn flow_inputs(pc1: &Path, pc2: Option<&Path>, r: &FlowRecordingArgs) -> Res
         }
     }
     match clouds {
-        [Some(a), Some(b)] => Ok([
-            FlowInput { name: name(i), cloud: a, default_frame: Frame::Velodyne },
-            FlowInput { name: name(j), cloud: b, default_frame: Frame::Velodyne },
-        ]),
+        [Some(a), Some(b)] => Ok((
+            [
+                FlowInput { name: name(i), cloud: a, default_frame: Frame::Velodyne },
+                FlowInput { name: name(j), cloud: b, default_frame: Frame::Velodyne },
+            ],
+            [0.0; 3],
+        )),
         _ => Err(Error::file(pc1, format!("--pair {i} {j}: {topic} has {count} messages (indices 0..{count})"))),
     }
 }
