@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The CPU training run of the matching recipe (issue 15), in the background:
+#   nohup bash scripts/train-cpu.sh [MINUTES] [INIT_WEIGHTS] > train.log 2>&1 &
+# Resumes RUN (default runs/sim-seq) when its checkpoint exists; otherwise starts
+# a new run from INIT_WEIGHTS (default: the latest exported in-progress weights,
+# weights/training/, fresh optimiser). Simulates its data under SIM (default
+# sim/, deterministic from the seeds, never committed) when missing. Export and
+# commit at every stopping point:
+#   python -m halflow_train.export runs/sim-seq/checkpoint.npz -o weights/training/halflow-sim-seq-stepN.safetensors
+set -euo pipefail
+cd "$(dirname "$0")/.."
+MIN="${1:-120}"
+INIT="${2:-$(ls -1 weights/training/halflow-sim-seq-step*.safetensors 2>/dev/null | sort -V | tail -1)}"
+SIM="${SIM:-$PWD/sim}"
+RUN="${RUN:-$PWD/runs/sim-seq}"
+H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
+[ -x "$H" ] || cargo build --release -q
+for s in 11 12 13 14 15 16; do
+  [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
+done
+[ -d "$SIM/flying-21" ] || "$H" simulate "$SIM/flying-21" --mode flying --frames 1500 --seed 21 -q
+[ -d "$SIM/street-900" ] || "$H" simulate "$SIM/street-900" --frames 60 --seed 900 -q
+[ -d "$SIM/flying-900" ] || "$H" simulate "$SIM/flying-900" --mode flying --frames 60 --seed 900 -q
+D=()
+for s in 11 12 13 14 15 16; do D+=(--data "sim-seq:$SIM/street-$s"); done
+D+=(--data "sim-flying:$SIM/flying-21")
+cd python
+exec nice -n 10 python3 -m halflow_train.train "$RUN" "${D[@]}" \
+  --val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "sim-flying:$SIM/flying-900" \
+  --data-weights 0.15,0.15,0.15,0.15,0.15,0.15,0.1 \
+  ${INIT:+--init-weights "$PWD/../$INIT"} --freeze-bn-at 0 \
+  --lr 5e-4 --decay-steps 15000 --steps 100000 --val-every 500 --ckpt-every 100 \
+  --ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p 0.15 --time-budget "$MIN"
