@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use halflow::io::poses::{parse_calib_matrix, parse_calib_tr, parse_poses};
+use halflow::recording::{decode_pointcloud2, Encoding};
 use halflow::weights::tf_bundle::{parse_index, parse_tensor};
 use halflow::weights::{convert_bundle_bytes, convert_tf_safetensors_bytes, parse_safetensors};
 
@@ -62,6 +63,13 @@ fn replay(target: &str, data: &[u8]) {
             let name = Path::new("regression").with_extension(ext);
             if let Err(e) = halflow::io::parse_cloud(data, ext, &name) {
                 assert!(!e.to_string().contains('\n'), "{target}: multi-line error {e}");
+            }
+        }
+        "read_pointcloud2" => {
+            for encoding in [Encoding::Ros1, Encoding::Cdr] {
+                if let Err(e) = decode_pointcloud2(data, encoding, Path::new("regression.msg")) {
+                    assert!(!e.to_string().contains('\n'), "{target}: multi-line error {e}");
+                }
             }
         }
         other => panic!("tests/regressions/{other}: no fuzz target of that name"),
