@@ -15,19 +15,10 @@ SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
 H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
 [ -x "$H" ] || cargo build --release -q
-for s in 11 12 13 14 15 16; do
-  [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
-done
-[ -d "$SIM/flying-21" ] || "$H" simulate "$SIM/flying-21" --mode flying --frames 1500 --seed 21 -q
-[ -d "$SIM/street-900" ] || "$H" simulate "$SIM/street-900" --frames 60 --seed 900 -q
-[ -d "$SIM/flying-900" ] || "$H" simulate "$SIM/flying-900" --mode flying --frames 60 --seed 900 -q
-D=()
-for s in 11 12 13 14 15 16; do D+=(--data "sim-seq:$SIM/street-$s"); done
-D+=(--data "sim-flying:$SIM/flying-21")
+source scripts/training-data.sh
 cd python
-exec nice -n 10 python3 -m halflow_train.train "$RUN" "${D[@]}" \
-  --val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "sim-flying:$SIM/flying-900" \
-  --data-weights 0.15,0.15,0.15,0.15,0.15,0.15,0.1 \
+exec nice -n 10 python3 -m halflow_train.train "$RUN" "${DATA[@]}" \
+  "${VAL[@]}" --data-weights "$WEIGHTS" \
   ${INIT:+--init-weights "$PWD/../$INIT"} --freeze-bn-at 0 \
   --lr 5e-4 --decay-steps 15000 --steps 100000 --val-every 500 --ckpt-every 100 \
   --ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p 0.15 --time-budget "$MIN"

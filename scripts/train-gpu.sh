@@ -17,21 +17,11 @@ H="${HALFLOW_BIN:-target/release/halflow}"
 SIM="${SIM:-/tmp/halflow-sim}"
 mkdir -p "$OUT" "$SIM"
 nvidia-smi > "$OUT/nvidia-smi.txt" 2>&1 || true
-# The training data (deterministic from the seeds; never committed).
-for s in 11 12 13 14 15 16; do
-  [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
-done
-[ -d "$SIM/flying-21" ] || "$H" simulate "$SIM/flying-21" --mode flying --frames 1500 --seed 21 -q
-[ -d "$SIM/street-900" ] || "$H" simulate "$SIM/street-900" --frames 60 --seed 900 -q
-[ -d "$SIM/flying-900" ] || "$H" simulate "$SIM/flying-900" --mode flying --frames 60 --seed 900 -q
-D=()
-for s in 11 12 13 14 15 16; do D+=(--data "sim-seq:$SIM/street-$s"); done
-D+=(--data "sim-flying:$SIM/flying-21")
+source scripts/training-data.sh
 export PYTHONPATH="$PWD/python${PYTHONPATH:+:$PYTHONPATH}"
 python3 -c 'import jax; print("jax", jax.__version__, jax.devices())' | tee "$OUT/train.txt"
-python3 -m halflow_train.train "$OUT/run" "${D[@]}" \
-  --val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "sim-flying:$SIM/flying-900" \
-  --data-weights 0.15,0.15,0.15,0.15,0.15,0.15,0.1 \
+python3 -m halflow_train.train "$OUT/run" "${DATA[@]}" \
+  "${VAL[@]}" --data-weights "$WEIGHTS" \
   --init-weights weights/halflow-sim.safetensors --freeze-bn-at 0 \
   --batch "$BATCH" --knn-in-graph --loader-threads 12 \
   --lr 1e-3 --decay-steps 4000 --steps 1000000 --val-every 200 --log-every 10 --ckpt-every 100 \

@@ -1,0 +1,15 @@
+# Sourced by train-cpu.sh and train-gpu.sh with H (the halflow binary) and SIM
+# (a folder) set: simulates the matching recipe's data when missing (deterministic
+# from the seeds; never committed) and sets DATA and VAL, the trainer's
+# --data / --val arguments, and WEIGHTS, its --data-weights.
+for s in 11 12 13 14 15 16; do
+  [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
+done
+[ -d "$SIM/flying-21" ] || "$H" simulate "$SIM/flying-21" --mode flying --frames 1500 --seed 21 -q
+[ -d "$SIM/street-900" ] || "$H" simulate "$SIM/street-900" --frames 60 --seed 900 -q
+[ -d "$SIM/flying-900" ] || "$H" simulate "$SIM/flying-900" --mode flying --frames 60 --seed 900 -q
+DATA=()
+for s in 11 12 13 14 15 16; do DATA+=(--data "sim-seq:$SIM/street-$s"); done
+DATA+=(--data "sim-flying:$SIM/flying-21")
+VAL=(--val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "sim-flying:$SIM/flying-900")
+WEIGHTS=0.15,0.15,0.15,0.15,0.15,0.15,0.1
