@@ -213,15 +213,13 @@ pub struct ScanOdometry {
     opts: OdometryOptions,
     /// The last scan (network frame, non-finite points dropped).
     previous: Option<Vec<[f32; 3]>>,
-    /// Pose of each scan after the first in the previous scan's Velodyne frame.
-    increments: Vec<Rigid>,
-    /// The chained Velodyne-frame pose of the last scan.
-    last_pose: Rigid,
+    /// Pose of every scan so far in the output frame (the CLI's pose file).
+    poses: Vec<Rigid>,
 }
 
 impl ScanOdometry {
     pub fn new(opts: OdometryOptions) -> Self {
-        Self { opts, previous: None, increments: Vec::new(), last_pose: Rigid::identity() }
+        Self { opts, previous: None, poses: Vec::new() }
     }
 
     pub fn options(&self) -> &OdometryOptions {
@@ -230,7 +228,7 @@ impl ScanOdometry {
 
     /// Scans taken so far.
     pub fn len(&self) -> usize {
-        self.previous.as_ref().map_or(0, |_| self.increments.len() + 1)
+        self.poses.len()
     }
 
     pub fn is_empty(&self) -> bool {
@@ -248,31 +246,20 @@ impl ScanOdometry {
         Frame::Velodyne.convert_all(Frame::Net, &mut points);
         let Some(previous) = &self.previous else {
             self.previous = Some(points);
+            self.poses.push(Rigid::identity());
             return Ok(Rigid::identity());
         };
         let inc = pair_increments(engine, previous, &points, self.opts.region, &[self.opts.solver], self.opts.seed)?;
-        let inc = net_to_velodyne(&inc[0]);
-        // As odometry::chain_increments composes, so the poses equal the CLI's bit for bit.
-        self.last_pose = self.last_pose.compose(&inc);
-        self.increments.push(inc);
+        let last = self.poses[self.poses.len() - 1];
+        let pose = crate::odometry::next_output_pose(&last, &net_to_velodyne(&inc[0]), self.opts.calib_tr.as_ref());
+        self.poses.push(pose);
         self.previous = Some(points);
-        Ok(self.output_frame(&self.last_pose))
+        Ok(pose)
     }
 
     /// Every pose so far, in the output frame (what the CLI's pose file holds).
     pub fn poses(&self) -> Vec<Rigid> {
-        if self.previous.is_none() {
-            return Vec::new();
-        }
-        let mut poses: Vec<Rigid> =
-            crate::odometry::chain_increments(&self.increments).iter().map(|p| self.output_frame(p)).collect();
-        poses[0] = Rigid::identity();
-        poses
-    }
-
-    /// A Velodyne-frame pose in the output frame (camera 0 with a calibration).
-    fn output_frame(&self, pose: &Rigid) -> Rigid {
-        self.opts.calib_tr.as_ref().map_or(*pose, |tr| pose.conjugate(tr))
+        self.poses.clone()
     }
 }
 

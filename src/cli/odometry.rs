@@ -141,9 +141,6 @@ pub fn run(a: Args) -> Result<()> {
     check_outputs(&written, &inputs)?;
     a.engine.preset()?;
     let tr = a.calib.as_deref().map(io::read_calib_tr).transpose()?.map(|m| Rigid::from_matrix(&m));
-    // Increments go to the output frame one by one and are chained there, so a
-    // resumed run continues from the file's own numbers and writes the same bytes.
-    let to_out = |inc: &Rigid| tr.as_ref().map_or(*inc, |tr| inc.conjugate(tr));
     // Read before the (long) run so a bad GT file fails at once.
     let gt: Option<Vec<Rigid>> = a.gt.as_deref().map(odometry::read_rigid_poses).transpose()?;
     if let (Some(gt), Some(path)) = (&gt, &a.gt) {
@@ -172,8 +169,10 @@ pub fn run(a: Args) -> Result<()> {
         let pc2 = reader.next_scan()?;
         // One network pass, one fit per solver.
         let incs = pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed)?;
+        // Chained in the output frame (next_output_pose), so a resumed run continues
+        // from the file's own numbers and writes the same bytes.
         for ((inc, poses), path) in incs.iter().zip(&mut all_poses).zip(&outputs) {
-            let next = poses[poses.len() - 1].compose(&to_out(&net_to_velodyne(inc)));
+            let next = odometry::next_output_pose(&poses[poses.len() - 1], &net_to_velodyne(inc), tr.as_ref());
             poses.push(next);
             io::write_poses(path, &poses.iter().map(|p| p.to_matrix()).collect::<Vec<_>>())?;
         }

@@ -36,6 +36,14 @@ pub fn chain_increments(increments: &[Rigid]) -> Vec<Rigid> {
     poses
 }
 
+/// The pose after `last` given a sensor-frame increment, chained in the output
+/// frame (camera 0 when `tr`, the Velodyne → camera calibration, is given):
+/// `halflow odometry`'s rule, so a resumed pose file continues from its own
+/// numbers and every caller (CLI, library, binding) writes the same bits.
+pub fn next_output_pose(last: &Rigid, increment: &Rigid, tr: Option<&Rigid>) -> Rigid {
+    last.compose(&tr.map_or(*increment, |tr| increment.conjugate(tr)))
+}
+
 /// The increments between consecutive absolute poses (inverse of [`chain_increments`]).
 pub fn increments_of(poses: &[Rigid]) -> Vec<Rigid> {
     poses.windows(2).map(|w| w[0].inverse().compose(&w[1])).collect()
