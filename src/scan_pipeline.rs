@@ -18,7 +18,7 @@
 
 use crate::io::Frame;
 use crate::odometry::{Rigid, Solver};
-use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, Region};
+use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, Region, GROUND_Y, MAX_DEPTH};
 use crate::{Engine, Error, Result};
 
 /// The region options of `halflow flow`, with its names and defaults.
@@ -41,9 +41,9 @@ pub struct RegionRules {
 impl Default for RegionRules {
     fn default() -> Self {
         Self {
-            max_depth: 35.0,
+            max_depth: MAX_DEPTH as f32,
             keep_behind: false,
-            ground_height: -1.35,
+            ground_height: GROUND_Y as f32,
             keep_ground: false,
             max_radius: None,
             everything: false,
@@ -54,9 +54,9 @@ impl Default for RegionRules {
 impl RegionRules {
     /// Every point, as `--no-region`.
     pub const EVERYTHING: RegionRules = RegionRules {
-        max_depth: 35.0,
+        max_depth: MAX_DEPTH as f32,
         keep_behind: false,
-        ground_height: -1.35,
+        ground_height: GROUND_Y as f32,
         keep_ground: false,
         max_radius: None,
         everything: true,

@@ -4,7 +4,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use halflow::io::{self, Frame};
-use halflow::scan_flow::{dense_flow, Region, GROUND_Y, MAX_DEPTH};
+use halflow::scan_flow::{dense_flow, GROUND_Y, MAX_DEPTH};
+use halflow::scan_pipeline::RegionRules;
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
 use super::common::{EngineArgs, FrameArg};
@@ -173,17 +174,15 @@ pub fn run(a: Args) -> Result<()> {
     let t = Instant::now();
     let engine = a.engine.engine()?;
     eprintln!("engine on {} ready in {:.2?}", engine.gpu().describe(), t.elapsed());
-    let region = if a.no_region || a.as_given {
-        Region::ALL
-    } else {
-        Region {
-            min_depth: (!a.keep_behind).then_some(0.0),
-            max_depth: Some(a.max_depth),
-            // The paper removes ground on KITTI LiDAR only (not on FlyingThings3D).
-            ground_y: (!a.keep_ground && frame1 == Frame::Velodyne).then_some(a.ground_height),
-            max_radius: a.max_radius,
-        }
-    };
+    let region = RegionRules {
+        max_depth: a.max_depth,
+        keep_behind: a.keep_behind,
+        ground_height: a.ground_height,
+        keep_ground: a.keep_ground,
+        max_radius: a.max_radius,
+        everything: a.no_region || a.as_given,
+    }
+    .region(frame1);
     let t = Instant::now();
     let (mut flow, passes) = if a.as_given {
         let r = engine.flow(&pc1, &pc2, &FlowOptions { sampling: Sampling::AsGiven, all_levels: false })?;
