@@ -45,7 +45,7 @@ fn cpu_matmul(x: &[f32], w: &[f32], b: &[f32], rows: usize, cin: usize, cout: us
     y
 }
 
-fn bench_matmul(gpu: &Gpu) {
+fn bench_matmul(gpu: &Gpu, portable: Option<&Gpu>) {
     let shapes = [
         (65536, 16, 16),
         (65536, 16, 32),
@@ -59,7 +59,10 @@ fn bench_matmul(gpu: &Gpu) {
         (1536, 512, 256),
         (2048, 160, 256),
     ];
-    println!("matmul (relu, bias)        GPU ms  GFLOP/s | CPU rayon ms  GFLOP/s ({} threads)", rayon::current_num_threads());
+    println!(
+        "matmul (relu, bias)        GPU ms  GFLOP/s | portable ms GFLOP/s | CPU rayon ms  GFLOP/s ({} threads)",
+        rayon::current_num_threads()
+    );
     for (i, &(rows, cin, cout)) in shapes.iter().enumerate() {
         let x = random(i as u64, rows * cin);
         let w = random(100 + i as u64, cin * cout);
@@ -69,12 +72,20 @@ fn bench_matmul(gpu: &Gpu) {
         let s = matmul::MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu: true };
         let step = matmul::matmul(gpu, s, &bx, &bw, Some(&bb), &by).unwrap();
         let t_gpu = gpu_secs(gpu, &step);
+        // The portable kernel on the same adapter (when the default one is the subgroup kernel).
+        let t_portable = portable.map(|p| {
+            let (bx, bw, bb) = (p.upload("x", &x), p.upload("w", &matmul::pack_weights(&w, cin, cout)), p.upload("b", &b));
+            let by = p.storage("y", (rows * cout * 4) as u64);
+            gpu_secs(p, &matmul::matmul(p, s, &bx, &bw, Some(&bb), &by).unwrap())
+        });
         let t_cpu = median_secs(|| {
             std::hint::black_box(cpu_matmul(&x, &w, &b, rows, cin, cout));
         });
         let flop = 2.0 * (rows * cin * cout) as f64;
+        let portable =
+            t_portable.map_or("           -        -".to_string(), |t| format!("{:>12.2} {:>8.2}", t * 1e3, flop / t * 1e-9));
         println!(
-            "{rows:>6} x {cin:>4} -> {cout:>4}    {:>8.2} {:>8.2} | {:>12.2} {:>8.2}",
+            "{rows:>6} x {cin:>4} -> {cout:>4}    {:>8.2} {:>8.2} |{portable} | {:>12.2} {:>8.2}",
             t_gpu * 1e3,
             flop / t_gpu * 1e-9,
             t_cpu * 1e3,
@@ -167,7 +178,11 @@ fn bench_fused(gpu: &Gpu) {
 fn main() {
     let gpu = Gpu::new(&GpuOptions::default()).expect("a GPU adapter");
     println!("adapter: {}", gpu.describe());
-    bench_matmul(&gpu);
+    let portable = gpu
+        .subgroup_size
+        .is_some()
+        .then(|| Gpu::new(&GpuOptions { subgroups: false, ..Default::default() }).expect("a GPU adapter"));
+    bench_matmul(&gpu, portable.as_ref());
     bench_others(&gpu);
     bench_fused(&gpu);
 }

@@ -13,6 +13,9 @@ MIN="${1:-120}"
 INIT="${2:-$(ls -1 weights/training/halflow-sim-seq-step*.safetensors 2>/dev/null | sort -V | tail -1)}"
 SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
+# The learning rate halves every DECAY steps: size it to the steps the session allows.
+LR="${LR:-5e-4}"
+DECAY="${DECAY:-15000}"
 H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
 [ -x "$H" ] || cargo build --release -q
 source scripts/training-data.sh
@@ -20,5 +23,5 @@ cd python
 exec nice -n 10 python3 -m halflow_train.train "$RUN" "${DATA[@]}" \
   "${VAL[@]}" --data-weights "$WEIGHTS" \
   ${INIT:+--init-weights "$PWD/../$INIT"} --freeze-bn-at 0 \
-  --lr 5e-4 --decay-steps 15000 --steps 100000 --val-every 500 --ckpt-every 100 \
+  --lr "$LR" --decay-steps "$DECAY" --steps 100000 --val-every 500 --ckpt-every 100 \
   --ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p 0.15 --time-budget "$MIN"

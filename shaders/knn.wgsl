@@ -11,9 +11,16 @@
 //   L * (1 + ceil(K / 8)) + K + [S > 1] K * (1 + (S - 1) * 7),  L = ceil(ns / S),
 // plus L + 2 * 64 for the histogram pass when 24 <= K < 48.
 // The launcher picks S so this stays under 60,000 (ns = 16384, K = 64: S = 4, 38,336).
+//
+// This file is the shared body; the module is it plus one of two tails with the
+// entry point `main` and the source loads: `knn_loads.wgsl` (each invocation
+// loads every source) or `knn_subgroup.wgsl` (subgroups of 8: each lane loads
+// one source of 8 and shuffles hand it to the others). Sources are visited in
+// chunks of 8 in index order either way, so the results are the same.
+// Dispatch is 2-D: x = blocks of Q queries of one cloud, y = the cloud.
 
 struct Params {
-    total_queries: u32, // batch * nq
+    batch: u32,
     nq: u32,
     ns: u32,
     slice: u32,         // L, sources per split
@@ -53,13 +60,20 @@ fn bin_upper_edge(b: u32) -> f32 {
     return bitcast<f32>(u32(i32(b) + BIN_OFFSET + 1) << 22u);
 }
 
-fn dist2_to(qp: vec3<f32>, row: u32) -> f32 {
+fn source_point(row: u32) -> vec3<f32> {
     let o = row * 3u;
-    let dx = source[o] - qp.x;
-    let dy = source[o + 1u] - qp.y;
-    let dz = source[o + 2u] - qp.z;
+    return vec3<f32>(source[o], source[o + 1u], source[o + 2u]);
+}
+
+fn dist2_between(qp: vec3<f32>, sp: vec3<f32>) -> f32 {
+    let dx = sp.x - qp.x;
+    let dy = sp.y - qp.y;
+    let dz = sp.z - qp.z;
     return dx * dx + dy * dy + dz * dz;
 }
+
+// Sources per chunk: the subgroup size of knn_subgroup.wgsl.
+const CHUNK: u32 = 8u;
 
 // Partial lists of the workgroup, K entries per invocation (Q * S * K <= 2048: 16 KiB).
 var<workgroup> sh_d: array<f32, 2048>;
@@ -168,49 +182,58 @@ fn count_before(start: u32, d: f32, i: u32) -> u32 {
     return lo;
 }
 
-@compute @workgroup_size(Q * S)
-fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+// Invocation t of query block `block` of cloud `cloud` (t < Q * S; lane: its
+// subgroup lane in knn_subgroup.wgsl, where the S slices of a subgroup's lanes agree).
+fn knn(t: u32, block: u32, cloud: u32, lane: u32) {
     let ql = t % Q;
     let split = t / Q;
-    let qg = (wid.x + wid.y * nwg.x) * Q + ql;
-    let valid = qg < p.total_queries;
-    let cloud = qg / p.nq;
+    let local_q = block * Q + ql;
+    let valid = local_q < p.nq;
+    let qg = cloud * p.nq + min(local_q, p.nq - 1u);
     for (var r = 0u; r < K; r++) {
         ld[r] = bitcast<f32>(0x7f800000u);
         li[r] = NONE;
     }
-    if (valid) {
-        let qp = vec3<f32>(query[qg * 3u], query[qg * 3u + 1u], query[qg * 3u + 2u]);
-        let first = split * p.slice;
-        let end = min(first + p.slice, p.ns);
-        let sbase = cloud * p.ns;
-        // Pass 1: a histogram of the slice's distances (2 bins per octave)
-        // gives a bound T below which the K nearest must lie. Pass 2 inserts
-        // only sources under T: in random order most early sources would
-        // otherwise enter the list and be pushed out again, and on SIMD
-        // hardware one lane's insertion stalls its neighbours.
-        // Measured on lavapipe: pays off from K = 24 up, costs at K = 16; with the
-        // sweep insertion (K >= SWEEP_MIN_K) it costs again (K = 64: 1.30 -> 1.19 s without).
-        var bound = bitcast<f32>(0x7f800000u);
-        if (K >= HIST_MIN_K && K < SWEEP_MIN_K) {
-            for (var b = 0u; b < HIST_BINS; b++) {
-                hist[b] = 0u;
-            }
-            for (var j = first; j < end; j++) {
-                hist[dist_bin(dist2_to(qp, sbase + j))] += 1u;
-            }
-            var count = 0u;
-            for (var b = 0u; b < HIST_BINS - 1u; b++) {
-                count += hist[b];
-                if (count >= K) {
-                    bound = bin_upper_edge(b);
-                    break;
-                }
+    // Every invocation scans (past-the-end queries repeat the last one) so that
+    // a subgroup's lanes stay together; only valid queries write.
+    let qp = vec3<f32>(query[qg * 3u], query[qg * 3u + 1u], query[qg * 3u + 2u]);
+    let first = split * p.slice;
+    let end = min(first + p.slice, p.ns);
+    let sbase = cloud * p.ns;
+    // Pass 1: a histogram of the slice's distances (2 bins per octave)
+    // gives a bound T below which the K nearest must lie. Pass 2 inserts
+    // only sources under T: in random order most early sources would
+    // otherwise enter the list and be pushed out again, and on SIMD
+    // hardware one lane's insertion stalls its neighbours.
+    // Measured on lavapipe: pays off from K = 24 up, costs at K = 16; with the
+    // sweep insertion (K >= SWEEP_MIN_K) it costs again (K = 64: 1.30 -> 1.19 s without).
+    var bound = bitcast<f32>(0x7f800000u);
+    if (K >= HIST_MIN_K && K < SWEEP_MIN_K) {
+        for (var b = 0u; b < HIST_BINS; b++) {
+            hist[b] = 0u;
+        }
+        for (var j0 = first; j0 < end; j0 += CHUNK) {
+            load_chunk(sbase, j0, end, lane);
+            let n = min(CHUNK, end - j0);
+            for (var c = 0u; c < n; c++) {
+                hist[dist_bin(dist2_between(qp, chunk_point(sbase, j0, c)))] += 1u;
             }
         }
-        var worst = ld[K - 1u];
-        for (var j = first; j < end; j++) {
-            consider(dist2_to(qp, sbase + j), j, bound, &worst);
+        var count = 0u;
+        for (var b = 0u; b < HIST_BINS - 1u; b++) {
+            count += hist[b];
+            if (count >= K) {
+                bound = bin_upper_edge(b);
+                break;
+            }
+        }
+    }
+    var worst = ld[K - 1u];
+    for (var j0 = first; j0 < end; j0 += CHUNK) {
+        load_chunk(sbase, j0, end, lane);
+        let n = min(CHUNK, end - j0);
+        for (var c = 0u; c < n; c++) {
+            consider(dist2_between(qp, chunk_point(sbase, j0, c)), j0 + c, bound, &worst);
         }
     }
     let row = qg * K;
@@ -249,3 +272,4 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
         dist2[row + rank] = d;
     }
 }
+

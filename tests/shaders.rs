@@ -3,24 +3,42 @@
 
 use wgpu::naga;
 
+/// A validator with what the kernels may use: subgroup operations in compute
+/// shaders (only the subgroup kernels, launched where the device offers them).
+fn validator() -> naga::valid::Validator {
+    let mut v = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::default() | naga::valid::Capabilities::SUBGROUP,
+    );
+    v.subgroup_stages(naga::valid::ShaderStages::COMPUTE).subgroup_operations(naga::valid::SubgroupOperationSet::all());
+    v
+}
+
+/// Every module a launcher compiles parses and validates, and every file in
+/// `shaders/` is part of one (a file may be a module or a part of one: a
+/// shared body with one of several tails).
 #[test]
 fn every_shader_parses_and_validates() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders");
-    let mut checked = 0;
+    let mut sources: Vec<&str> = halflow::kernels::ENTRIES.iter().flat_map(|m| m.iter()).map(|e| e.source).collect();
+    sources.sort();
+    sources.dedup();
+    for source in &sources {
+        let first = source.lines().next().unwrap_or_default();
+        let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{first}: {}", e.emit_to_string(source)));
+        validator().validate(&module).unwrap_or_else(|e| panic!("{first}: {e:?}"));
+    }
+    let mut files = 0;
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().and_then(|e| e.to_str()) != Some("wgsl") {
             continue;
         }
-        let source = std::fs::read_to_string(&path).unwrap();
-        let module =
-            naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&source)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
-        checked += 1;
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(sources.iter().any(|s| s.contains(&text)), "{}: not part of any launcher's module", path.display());
+        files += 1;
     }
-    assert!(checked >= 1, "no shaders found in {dir}");
+    assert!(files >= 9, "no shaders found in {dir}");
 }
 
 /// The host↔shader interface has one source of truth: each launcher's
@@ -37,9 +55,7 @@ fn every_launcher_matches_its_shader_interface() {
     for e in halflow::kernels::ENTRIES.iter().flat_map(|m| m.iter()) {
         let at = format!("{}.wgsl:{}", e.shader, e.entry);
         let module = naga::front::wgsl::parse_str(e.source).unwrap_or_else(|err| panic!("{at}: {err}"));
-        let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
-            .validate(&module)
-            .unwrap_or_else(|err| panic!("{at}: {err:?}"));
+        let info = validator().validate(&module).unwrap_or_else(|err| panic!("{at}: {err:?}"));
         let index = module.entry_points.iter().position(|p| p.name == e.entry).unwrap_or_else(|| panic!("{at}: no such entry"));
         let used = info.get_entry_point(index);
         let mut layouter = naga::proc::Layouter::default();

@@ -27,5 +27,9 @@ pub fn run(args: Args) -> halflow::Result<()> {
     println!("  invocations per workgroup   {}", l.max_compute_invocations_per_workgroup);
     println!("  workgroups per dimension    {}", l.max_compute_workgroups_per_dimension);
     println!("  timestamp queries           {}", if gpu.has_timestamps() { "yes" } else { "no" });
+    match gpu.subgroup_size {
+        Some(n) => println!("  subgroups                   {n} invocations (subgroup kernels where written for {n})"),
+        None => println!("  subgroups                   off (portable kernels)"),
+    }
     Ok(())
 }

@@ -34,6 +34,10 @@ pub struct GpuOptions {
     /// Request at most this many bytes per storage binding (tests of the
     /// binding limit; `None`: what the adapter offers, up to 1 GiB).
     pub max_storage_binding: Option<u64>,
+    /// Use subgroup kernels where the adapter offers subgroups of the size
+    /// they are written for (`false`: the portable kernels everywhere; the
+    /// environment variable `HALFLOW_NO_SUBGROUPS=1` also turns them off).
+    pub subgroups: bool,
 }
 
 impl Default for GpuOptions {
@@ -43,6 +47,7 @@ impl Default for GpuOptions {
             timeout: Duration::from_secs(120),
             storage_buffers: crate::kernels::STORAGE_BUFFERS,
             max_storage_binding: None,
+            subgroups: std::env::var_os("HALFLOW_NO_SUBGROUPS").is_none_or(|v| v.is_empty() || v == "0"),
         }
     }
 }
@@ -101,6 +106,9 @@ pub struct Gpu {
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
     pub features: wgpu::Features,
+    /// Invocations per subgroup when the device has subgroup operations
+    /// enabled and a fixed subgroup size; `None` otherwise.
+    pub subgroup_size: Option<u32>,
     pub pool: BufferPool,
     timeout: Duration,
     pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
@@ -162,7 +170,11 @@ impl Gpu {
         limits.max_compute_workgroup_size_x = 256;
         limits.max_compute_workgroup_size_y = 256;
         limits.max_compute_workgroups_per_dimension = alimits.max_compute_workgroups_per_dimension;
-        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
+        let mut wanted_features = wgpu::Features::TIMESTAMP_QUERY;
+        if opts.subgroups {
+            wanted_features |= wgpu::Features::SUBGROUP;
+        }
+        let features = adapter.features() & wanted_features;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("halflow"),
             required_features: features,
@@ -183,6 +195,8 @@ impl Gpu {
         device.set_device_lost_callback(move |reason, msg| {
             sink.lock().unwrap().get_or_insert_with(|| format!("device lost ({reason:?}): {}", super::one_line(&msg)));
         });
+        let subgroup_size = (features.contains(wgpu::Features::SUBGROUP) && info.subgroup_min_size == info.subgroup_max_size)
+            .then_some(info.subgroup_min_size);
         Ok(Gpu {
             fault,
             pool: BufferPool::new(device.clone()),
@@ -190,6 +204,7 @@ impl Gpu {
             queue,
             info,
             limits,
+            subgroup_size,
             features,
             timeout: opts.timeout,
             pipelines: Mutex::new(HashMap::new()),
@@ -209,6 +224,7 @@ impl Gpu {
         &self,
         shader: &'static str,
         source: &'static str,
+        trusted: bool,
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<Arc<wgpu::ComputePipeline>> {
@@ -216,7 +232,7 @@ impl Gpu {
         if let Some(p) = self.pipelines.lock().unwrap().get(&key) {
             return Ok(p.clone());
         }
-        let module = self.module(shader, source)?;
+        let module = self.module(shader, source, trusted)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(&key),
@@ -234,15 +250,24 @@ impl Gpu {
         Ok(pipeline)
     }
 
-    fn module(&self, shader: &'static str, source: &'static str) -> Result<Arc<wgpu::ShaderModule>> {
+    /// The shader module of `shader`; `trusted` modules are compiled without
+    /// naga's runtime checks (index clamping, loop bounding), for shaders
+    /// whose launcher proves every index in range and every loop bounded.
+    fn module(&self, shader: &'static str, source: &'static str, trusted: bool) -> Result<Arc<wgpu::ShaderModule>> {
         if let Some(m) = self.modules.lock().unwrap().get(shader) {
             return Ok(m.clone());
         }
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(shader),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
-        });
+        let desc = wgpu::ShaderModuleDescriptor { label: Some(shader), source: wgpu::ShaderSource::Wgsl(source.into()) };
+        let module = if trusted {
+            // SAFETY: the launchers of trusted shaders check every buffer's
+            // length against the shape (`Launch::bind`) and the shaders clamp
+            // every index to those shapes; their loops are bounded by shape
+            // parameters (see the shader's header comment).
+            unsafe { self.device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
+        } else {
+            self.device.create_shader_module(desc)
+        };
         if let Some(err) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu(format!("shader {shader}: {err}")));
         }

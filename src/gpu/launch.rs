@@ -53,6 +53,10 @@ pub struct ShaderEntry {
     /// Invocations per workgroup when the shader takes it as the override
     /// constant `WG`; `None` where the shader fixes it (`fps`, `knn`).
     pub workgroup: Option<u32>,
+    /// Compile without naga's runtime checks: set only where the shader
+    /// clamps every index to the shape the launcher checked and bounds every
+    /// loop by it (the shader's header comment says how).
+    pub trusted: bool,
 }
 
 impl ShaderEntry {
@@ -191,7 +195,7 @@ impl<'a> Launch<'a> {
             constants.push(("WG", wg as f64));
         }
         let e = self.entry;
-        let pipeline: Arc<wgpu::ComputePipeline> = gpu.pipeline(e.shader, e.source, e.entry, &constants)?;
+        let pipeline: Arc<wgpu::ComputePipeline> = gpu.pipeline(e.shader, e.source, e.trusted, e.entry, &constants)?;
         let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let params = (!e.params.is_empty()).then(|| {
             let mut bytes = self.params;

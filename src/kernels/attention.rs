@@ -23,6 +23,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     bindings: &[Binding::read("logits"), Binding::read("values"), Binding::write("out")],
     params: Params::LAYOUT,
     workgroup: Some(64),
+    trusted: false,
 };
 
 /// GPU launcher: `logits [g][k][c]`, `values [g][k][c]` → `out [g][c]`.

@@ -21,6 +21,7 @@ pub const ADD: ShaderEntry = ShaderEntry {
     bindings: &[Binding::read("a"), Binding::read("b"), Binding::write("out")],
     params: Params::LAYOUT,
     workgroup: Some(256),
+    trusted: false,
 };
 
 pub const COPY_CHANNELS: ShaderEntry = ShaderEntry {
@@ -30,6 +31,7 @@ pub const COPY_CHANNELS: ShaderEntry = ShaderEntry {
     bindings: &[Binding::read("src"), Binding::write("dst")],
     params: Params::LAYOUT,
     workgroup: Some(256),
+    trusted: false,
 };
 
 /// GPU `out[i] = a[i] + b[i]` for `i < n` (`out` may not alias `a` or `b`).

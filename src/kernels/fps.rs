@@ -30,6 +30,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     bindings: &[Binding::read("xyz"), Binding::write("idx")],
     params: Params::LAYOUT,
     workgroup: None,
+    trusted: false,
 };
 
 /// Most points one cloud may have on the GPU: 256 invocations x 32 points each.

@@ -33,6 +33,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     bindings: &[Binding::read("src"), Binding::read("idx"), Binding::write("out")],
     params: Params::LAYOUT,
     workgroup: Some(256),
+    trusted: false,
 };
 
 pub fn gather(gpu: &Gpu, s: GatherShape, src: &Buffer, idx: &Buffer, out: &Buffer) -> Result<Step> {

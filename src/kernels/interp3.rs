@@ -22,6 +22,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     bindings: &[Binding::read("idx"), Binding::read("dist2"), Binding::read("feats"), Binding::write("out")],
     params: Params::LAYOUT,
     workgroup: Some(256),
+    trusted: false,
 };
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -12,23 +12,36 @@
 use wgpu::Buffer;
 
 use super::op::{to_u32, Op, TensorId, Tensors, Value};
-use crate::gpu::{groups_1d, Action, Binding, Gpu, Launch, ShaderEntry, Step};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
-pub const SHADER: &str = include_str!("../../shaders/knn.wgsl");
+/// The shared body, then the tail with the entry point and the source loads.
+pub const SHADER: &str = concat!(include_str!("../../shaders/knn.wgsl"), include_str!("../../shaders/knn_loads.wgsl"));
+/// The same with sources shared by subgroup shuffles ([`SUBGROUP_LANES`] lanes).
+pub const SUBGROUP_SHADER: &str =
+    concat!(include_str!("../../shaders/knn.wgsl"), include_str!("../../shaders/knn_subgroup.wgsl"));
+/// The subgroup size `knn_subgroup.wgsl` is written for (its chunk of sources).
+pub const SUBGROUP_LANES: u32 = 8;
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
-pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY, &SUBGROUP_ENTRY];
+
+const BINDINGS: &[Binding] =
+    &[Binding::read("query"), Binding::read("source"), Binding::write("idx"), Binding::write("dist2")];
 
 /// The workgroup size is the override expression `Q * S` in the shader.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "knn",
     source: SHADER,
     entry: "main",
-    bindings: &[Binding::read("query"), Binding::read("source"), Binding::write("idx"), Binding::write("dist2")],
+    bindings: BINDINGS,
     params: Params::LAYOUT,
     workgroup: None,
+    trusted: false,
 };
+
+pub const SUBGROUP_ENTRY: ShaderEntry =
+    ShaderEntry { shader: "knn_subgroup", source: SUBGROUP_SHADER, entry: "main", bindings: BINDINGS, params: Params::LAYOUT, workgroup: None, trusted: false };
 
 /// Largest K the kernel keeps (its private list length).
 pub const KNN_MAX_K: u32 = 64;
@@ -51,7 +64,7 @@ pub struct KnnShape {
     pub k: u32,
 }
 
-crate::params_struct!(Params { total_queries, nq, ns, slice });
+crate::params_struct!(Params { batch, nq, ns, slice });
 
 /// Worst-case loop iterations of one invocation with `splits` slices (see shaders/knn.wgsl).
 pub fn knn_loop_bound(ns: u32, k: u32, splits: u32) -> u64 {
@@ -85,12 +98,18 @@ pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer
         return Err(Error::invalid(format!("knn: K = {} is above the kernel's maximum of {KNN_MAX_K}", s.k)));
     }
     let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
-    let total = u32::try_from(b * nq).map_err(|_| Error::invalid(format!("knn: {b} x {nq} queries too many")))?;
+    u32::try_from(b * nq).map_err(|_| Error::invalid(format!("knn: {b} x {nq} queries too many")))?;
     let splits = knn_splits(s.ns, s.k)?;
     // Queries per workgroup: as many as the partial lists fit, at most 64 and 256 invocations.
     let fit = (SHARED_ENTRIES / (splits * s.k)).min(64).min(256 / splits).max(1);
     let per_group = 1u32 << fit.ilog2();
-    Launch::new(gpu, &ENTRY, "knn")
+    // The subgroup tail needs whole subgroups per slice: Q a multiple of 8.
+    let entry = if gpu.subgroup_size == Some(SUBGROUP_LANES) && per_group.is_multiple_of(SUBGROUP_LANES) {
+        &SUBGROUP_ENTRY
+    } else {
+        &ENTRY
+    };
+    Launch::new(gpu, entry, "knn")
         .bind(query, b * nq * 3)
         .bind(source, b * ns * 3)
         .bind(idx, b * nq * k)
@@ -98,8 +117,8 @@ pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer
         .constant("K", s.k as f64)
         .constant("S", splits as f64)
         .constant("Q", per_group as f64)
-        .params(&Params { total_queries: total, nq: s.nq, ns: s.ns, slice: s.ns.div_ceil(splits) })
-        .workgroups(groups_1d(total, per_group))
+        .params(&Params { batch: s.batch, nq: s.nq, ns: s.ns, slice: s.ns.div_ceil(splits) })
+        .workgroups([s.nq.div_ceil(per_group), s.batch, 1])
 }
 
 /// CPU reference.

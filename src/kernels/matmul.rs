@@ -14,10 +14,20 @@ use super::op::{to_u32, Op, TensorId, Tensors, Value};
 use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
-pub const SHADER: &str = include_str!("../../shaders/matmul.wgsl");
+/// The shared part, then the portable tail (register blocks).
+pub const SHADER: &str = concat!(include_str!("../../shaders/matmul.wgsl"), include_str!("../../shaders/matmul_blocks.wgsl"));
+/// The same products for subgroups of [`SUBGROUP_LANES`] invocations (x shared by shuffles).
+pub const SUBGROUP_SHADER: &str =
+    concat!(include_str!("../../shaders/matmul.wgsl"), include_str!("../../shaders/matmul_subgroup.wgsl"));
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
-pub const ENTRIES: &[&ShaderEntry] = &[&MATMUL, &MATMUL_MAXPOOL];
+pub const ENTRIES: &[&ShaderEntry] = &[&MATMUL, &MATMUL_MAXPOOL, &MATMUL_SUBGROUP, &MATMUL_MAXPOOL_SUBGROUP];
+
+/// The subgroup size `matmul_subgroup.wgsl` is written for: one lane per
+/// vec4 column of an 8-column tile.
+pub const SUBGROUP_LANES: u32 = 8;
+/// Most rows one subgroup tile holds (the shader's private arrays).
+const SUBGROUP_MAX_ROWS: u32 = 16;
 
 /// Rows and output channels one shader invocation computes (register block).
 const BLOCK_ROWS: u32 = 4;
@@ -43,6 +53,7 @@ pub const MATMUL: ShaderEntry = ShaderEntry {
     bindings: BINDINGS,
     params: Params::LAYOUT,
     workgroup: Some(WORKGROUP),
+    trusted: false,
 };
 
 pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
@@ -52,6 +63,31 @@ pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
     bindings: BINDINGS,
     params: Params::LAYOUT,
     workgroup: Some(WORKGROUP),
+    trusted: false,
+};
+
+// Trusted: every index is clamped to rows / cin / cout4 (checked against the
+// buffers by `Launch::bind`), the private arrays are indexed below ROWS <= 16
+// (set by `launch`), and every loop is bounded by cin, k or ROWS. Without
+// naga's loop bounding LLVM unrolls the k-steps (1.5-1.9x on lavapipe).
+pub const MATMUL_SUBGROUP: ShaderEntry = ShaderEntry {
+    shader: "matmul_subgroup",
+    source: SUBGROUP_SHADER,
+    entry: "main",
+    bindings: BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+    trusted: true,
+};
+
+pub const MATMUL_MAXPOOL_SUBGROUP: ShaderEntry = ShaderEntry {
+    shader: "matmul_subgroup",
+    source: SUBGROUP_SHADER,
+    entry: "matmul_maxpool",
+    bindings: BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+    trusted: true,
 };
 
 /// `cout` rounded up to a multiple of 4: the packed row length.
@@ -79,7 +115,7 @@ pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
 /// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
 /// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`.
 pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
-    launch(gpu, &MATMUL, s, 1, x, w_packed, bias, y)
+    launch(gpu, false, s, 1, x, w_packed, bias, y)
 }
 
 /// The rows of a `matmul` in groups of `k` consecutive rows, max-pooled per
@@ -97,13 +133,19 @@ pub fn matmul_maxpool(
     if k == 0 || !s.rows.is_multiple_of(k) {
         return Err(Error::invalid(format!("matmul_maxpool: {} rows are not whole groups of k = {k}", s.rows)));
     }
-    launch(gpu, &MATMUL_MAXPOOL, s, k, x, w_packed, bias, y)
+    launch(gpu, true, s, k, x, w_packed, bias, y)
+}
+
+/// Rows per subgroup chunk of a `k`-row group: as many as fit in
+/// [`SUBGROUP_MAX_ROWS`], spread evenly over the fewest chunks (k = 24: 2 x 12).
+fn pooled_chunk_rows(k: u32) -> u32 {
+    k.div_ceil(k.div_ceil(SUBGROUP_MAX_ROWS))
 }
 
 #[allow(clippy::too_many_arguments)]
 fn launch(
     gpu: &Gpu,
-    entry: &'static ShaderEntry,
+    pooled: bool,
     s: MatmulShape,
     k: u32,
     x: &Buffer,
@@ -117,7 +159,19 @@ fn launch(
     let (rows, cin, cout) = (s.rows as u64, s.cin as u64, s.cout as u64);
     let groups = s.rows / k;
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
-    let col_blocks = cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32;
+    // Subgroup path: row tiles (or groups) of WORKGROUP / 8 subgroups along x, column tiles along y.
+    let tile_rows = if pooled { pooled_chunk_rows(k) } else { SUBGROUP_MAX_ROWS };
+    let subgroups_per_wg = WORKGROUP / SUBGROUP_LANES;
+    let row_items = if pooled { groups } else { s.rows.div_ceil(tile_rows) };
+    let subgroup_grid = [row_items.div_ceil(subgroups_per_wg), cout4.div_ceil(SUBGROUP_LANES as u64) as u32, 1];
+    let use_subgroups = gpu.subgroup_size == Some(SUBGROUP_LANES)
+        && subgroup_grid.iter().all(|&g| g <= gpu.limits.max_compute_workgroups_per_dimension);
+    let (entry, col_blocks) = match (use_subgroups, pooled) {
+        (true, false) => (&MATMUL_SUBGROUP, subgroup_grid[1]),
+        (true, true) => (&MATMUL_MAXPOOL_SUBGROUP, subgroup_grid[1]),
+        (false, false) => (&MATMUL, cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32),
+        (false, true) => (&MATMUL_MAXPOOL, cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32),
+    };
     let params = Params {
         rows: s.rows,
         cin: s.cin,
@@ -128,9 +182,6 @@ fn launch(
         k,
         groups,
     };
-    let pooled = entry.entry == MATMUL_MAXPOOL.entry;
-    // One invocation per 4 rows (matmul) or per group (matmul_maxpool) and column block.
-    let row_items = if pooled { groups } else { s.rows.div_ceil(BLOCK_ROWS) };
     let launch = Launch::new(gpu, entry, if pooled { "matmul_maxpool" } else { "matmul" })
         .bind(x, rows * cin)
         .bind(w_packed, cin * cout4 * 4);
@@ -139,11 +190,14 @@ fn launch(
         Some(b) => launch.bind(b, cout),
         None => launch.unused(x),
     };
-    launch
-        .bind(y, groups as u64 * cout)
-        .constant("RELU", s.relu as u32 as f64)
-        .params(&params)
-        .invocations(row_items as u64 * col_blocks as u64)
+    let launch = launch.bind(y, groups as u64 * cout).constant("RELU", s.relu as u32 as f64).params(&params);
+    if use_subgroups {
+        launch.constant("ROWS", tile_rows as f64).workgroups(subgroup_grid)
+    } else {
+        // One invocation per 4 rows (matmul) or per group (matmul_maxpool) and column block.
+        let row_items = if pooled { groups } else { s.rows.div_ceil(BLOCK_ROWS) };
+        launch.invocations(row_items as u64 * col_blocks as u64)
+    }
 }
 
 /// CPU reference (f32 accumulation in input-channel order).

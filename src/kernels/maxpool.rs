@@ -19,6 +19,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     bindings: &[Binding::read("x"), Binding::write("out")],
     params: Params::LAYOUT,
     workgroup: Some(64),
+    trusted: false,
 };
 
 /// GPU launcher: `x [g][k][c]` → `out [g][c]`.

@@ -40,6 +40,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     ],
     params: Params::LAYOUT,
     workgroup: Some(64),
+    trusted: false,
 };
 
 /// GPU launcher. `norm` is `(xq [b][nq][3], xs [b][ns][3], wn [c])` and must be

@@ -2,14 +2,25 @@ use halflow::kernels::dist2;
 use halflow::kernels::knn::{knn, knn_cpu, knn_loop_bound, knn_splits, KnnShape};
 use halflow::rng::SplitMix64;
 
-use crate::{gpu, random_f32};
+use halflow::gpu::Gpu;
+
+use crate::{gpu, portable_gpu, random_f32};
 
 /// Relative gap under which a GPU with fused multiply-add may order two sources
 /// differently from the CPU (exact ties must still go to the lower index).
 const NEAR_TIE: f32 = 1e-5;
 
+/// The kernel on the default device, checked bit for bit against the portable variant.
 fn run_knn(s: KnnShape, query: &[f32], source: &[f32]) -> (Vec<u32>, Vec<f32>) {
-    let g = gpu();
+    let got = run_knn_on(gpu(), s, query, source);
+    let portable = run_knn_on(portable_gpu(), s, query, source);
+    assert_eq!(got.0, portable.0, "{s:?}: subgroup and portable kernels pick different sources");
+    let same = got.1.iter().zip(&portable.1).all(|(a, b)| a.to_bits() == b.to_bits());
+    assert!(same, "{s:?}: subgroup and portable kernels give different distances");
+    got
+}
+
+fn run_knn_on(g: &Gpu, s: KnnShape, query: &[f32], source: &[f32]) -> (Vec<u32>, Vec<f32>) {
     let (bq, bs) = (g.upload("query", query), g.upload("source", source));
     let n_out = (s.batch * s.nq * s.k) as usize;
     // Sentinel fills: a slot the kernel never wrote cannot pass.

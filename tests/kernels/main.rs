@@ -27,6 +27,17 @@ pub fn gpu() -> &'static Gpu {
     })
 }
 
+/// A second device on the same adapter with subgroup kernels off: the
+/// portable kernels, which real GPUs of other subgroup sizes run. Kernels
+/// with both variants are checked to agree bit for bit.
+pub fn portable_gpu() -> &'static Gpu {
+    static GPU: OnceLock<Gpu> = OnceLock::new();
+    GPU.get_or_init(|| {
+        let opts = GpuOptions { timeout: std::time::Duration::from_secs(300), subgroups: false, ..Default::default() };
+        Gpu::new(&opts).expect("a GPU adapter (install lavapipe: see README)")
+    })
+}
+
 /// Uniform values in [lo, hi) from a seeded generator.
 pub fn random_f32(seed: u64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
     let mut r = SplitMix64::new(seed);

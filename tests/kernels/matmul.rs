@@ -1,23 +1,39 @@
 use halflow::kernels::matmul::{matmul, matmul_cpu, matmul_maxpool, matmul_maxpool_cpu, pack_weights, MatmulShape};
 
-use crate::{gpu, random_f32};
+use halflow::gpu::Gpu;
+
+use crate::{gpu, portable_gpu, random_f32};
+
+/// `matmul` on `g`: the outputs plus one sentinel row (NaN-filled before).
+fn run_matmul(g: &Gpu, s: MatmulShape, x: &[f32], w: &[f32], b: Option<&[f32]>) -> Vec<f32> {
+    let (cin, cout) = (s.cin as usize, s.cout as usize);
+    let (bx, bw) = (g.upload("x", x), g.upload("w", &pack_weights(w, cin, cout)));
+    let bb = b.map(|b| g.upload("b", b));
+    let n = s.rows as usize * cout;
+    let by = g.upload("y", &vec![f32::NAN; n + cout]);
+    let step = matmul(g, s, &bx, &bw, bb.as_ref(), &by).unwrap();
+    g.run(&[&step]).unwrap();
+    g.read(&by, n + cout).unwrap()
+}
+
+/// Bit-for-bit equality (NaN sentinels included) of the two kernel variants.
+fn assert_same_bits(what: &str, a: &[f32], b: &[f32]) {
+    let first = a.iter().zip(b).position(|(x, y)| x.to_bits() != y.to_bits());
+    assert!(first.is_none(), "{what}: subgroup and portable kernels differ at {first:?}");
+}
 
 /// Runs the GPU matmul and compares every output with the CPU reference. The
 /// output buffer starts as NaN and is one row longer than needed: an output the
 /// kernel skips stays NaN and fails, a write past the end changes the sentinel.
 fn check(rows: usize, cin: usize, cout: usize, relu: bool, with_bias: bool, seed: u64) {
-    let g = gpu();
     let x = random_f32(seed, rows * cin, -1.0, 1.0);
     let w = random_f32(seed + 1, cin * cout, -1.0, 1.0);
     let b = random_f32(seed + 2, cout, -0.5, 0.5);
-    let (bx, bw, bb) = (g.upload("x", &x), g.upload("w", &pack_weights(&w, cin, cout)), g.upload("b", &b));
     let n = rows * cout;
-    let by = g.upload("y", &vec![f32::NAN; n + cout]);
     let s = MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu };
-    let step = matmul(g, s, &bx, &bw, with_bias.then_some(&bb), &by).unwrap();
-    g.run(&[&step]).unwrap();
-    let got: Vec<f32> = g.read(&by, n + cout).unwrap();
     let bias = with_bias.then_some(&b[..]);
+    let got = run_matmul(gpu(), s, &x, &w, bias);
+    assert_same_bits(&format!("matmul {s:?}"), &got, &run_matmul(portable_gpu(), s, &x, &w, bias));
     let want = matmul_cpu(&x, &w, bias, rows, cin, cout, relu);
     // Error scale per output: the sum of |x_i w_i| (+|bias|); accumulation-order
     // (and FMA) differences grow at most like sqrt(cin) ulps of it.
@@ -100,19 +116,28 @@ fn matmul_rejects_short_buffers() {
     assert!(err.to_string().contains("matmul x"), "{err}");
 }
 
+/// `matmul_maxpool` on `g`: the outputs plus one sentinel row.
+fn run_pooled(g: &Gpu, s: MatmulShape, k: usize, x: &[f32], w: &[f32], b: Option<&[f32]>) -> Vec<f32> {
+    let (cin, cout) = (s.cin as usize, s.cout as usize);
+    let (bx, bw) = (g.upload("x", x), g.upload("w", &pack_weights(w, cin, cout)));
+    let bb = b.map(|b| g.upload("b", b));
+    let n = s.rows as usize / k * cout;
+    let by = g.upload("y", &vec![f32::NAN; n + cout]);
+    let step = matmul_maxpool(g, s, k as u32, &bx, &bw, bb.as_ref(), &by).unwrap();
+    g.run(&[&step]).unwrap();
+    g.read(&by, n + cout).unwrap()
+}
+
 fn check_pooled(groups: usize, k: usize, cin: usize, cout: usize, relu: bool, with_bias: bool, seed: u64) {
-    let g = gpu();
     let rows = groups * k;
     let x = random_f32(seed, rows * cin, -1.0, 1.0);
     let w = random_f32(seed + 1, cin * cout, -1.0, 1.0);
     let b = random_f32(seed + 2, cout, -0.5, 0.5);
-    let (bx, bw, bb) = (g.upload("x", &x), g.upload("w", &pack_weights(&w, cin, cout)), g.upload("b", &b));
     let n = groups * cout;
-    let by = g.upload("y", &vec![f32::NAN; n + cout]);
     let s = MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu };
-    let step = matmul_maxpool(g, s, k as u32, &bx, &bw, with_bias.then_some(&bb), &by).unwrap();
-    g.run(&[&step]).unwrap();
-    let got: Vec<f32> = g.read(&by, n + cout).unwrap();
+    let got = run_pooled(gpu(), s, k, &x, &w, with_bias.then_some(&b[..]));
+    let portable = run_pooled(portable_gpu(), s, k, &x, &w, with_bias.then_some(&b[..]));
+    assert_same_bits(&format!("matmul_maxpool {s:?} k={k}"), &got, &portable);
     let want = matmul_maxpool_cpu(&x, &w, with_bias.then_some(&b[..]), rows, k, cin, cout, relu);
     // |max(a) - max(b)| <= max |a - b|: the matmul's bound, with the largest scale.
     let tol = 4e-7 * (cin as f32).sqrt() * (1.0 + cin as f32 + 0.5);
@@ -138,6 +163,8 @@ fn matmul_maxpool_matches_matmul_then_maxpool() {
     check_pooled(2048, 24, 32, 64, true, true, 304); // layer 1
     check_pooled(64, 16, 128, 256, true, true, 305); // layer 3
     check_pooled(16, 8, 256, 512, false, false, 306); // layer 4
+    check_pooled(5, 17, 9, 40, true, true, 307); // k just past one 16-row chunk, cin past a chunk of 8
+    check_pooled(9, 64, 19, 36, false, true, 308); // kitti's K = 64: four chunks
 }
 
 #[test]

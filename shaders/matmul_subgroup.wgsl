@@ -1,0 +1,114 @@
+// matmul_subgroup: the tail of matmul.wgsl (`main`, `matmul_maxpool`) for
+// devices whose subgroups are exactly 8 invocations (lavapipe: one 256-bit
+// vector), with x shared by subgroup shuffles instead of loaded by every lane.
+//
+// A subgroup owns a tile of ROWS rows x 8 vec4 columns: lane l computes vec4
+// column (tile * 8 + l) of every row. Per 8 input channels each lane loads one
+// x value of each row (channel k0 + l), and the k-step kk hands channel k0 + kk
+// of a row to every lane with one shuffle, so each load feeds 8 lanes x 4 FMAs
+// and each W vec4 feeds ROWS rows. Every output is accumulated from the bias in
+// input-channel order, as `matmul.wgsl` and the CPU reference, so the results
+// are bit-identical to them where the device does not contract mul + add.
+//
+// No invocation returns early: a shuffle needs the whole subgroup. Columns past
+// cout4 read column cout4 - 1 and rows past the end read the last row (valid
+// memory); their results are never stored. Dispatch is 2-D, x = row tiles
+// (matmul) or groups (matmul_maxpool) per workgroup of WG / 8 subgroups,
+// y = column tiles, so no index needs a runtime division.
+
+// Rows per tile (matmul) or per chunk of a group (matmul_maxpool), <= 16.
+override ROWS: u32 = 16u;
+const LANES: u32 = 8u;
+
+var<private> acc: array<vec4<f32>, 16>;
+var<private> xl: array<f32, 16>;
+var<private> xrow: array<u32, 16>;
+
+// One k-step: channel `kk` of this lane's chunk of every row, times W row `wi`.
+fn step(kk: u32, wi: u32) {
+    let wv = w[wi];
+    for (var r = 0u; r < ROWS; r++) {
+        acc[r] = acc[r] + subgroupShuffle(xl[r], kk) * wv;
+    }
+}
+
+// acc[r] = act(bias + x[row r] . W[:, col]) for rows r0.. (clamped to `last`).
+fn tile(r0: u32, last: u32, col: u32, lane: u32) {
+    let b = bias4(col);
+    for (var r = 0u; r < ROWS; r++) {
+        acc[r] = b;
+        xrow[r] = min(r0 + r, last) * p.cin + lane;
+    }
+    let full = p.cin & ~(LANES - 1u);
+    var wi = col;
+    for (var k0 = 0u; k0 < full; k0 += LANES) {
+        for (var r = 0u; r < ROWS; r++) {
+            xl[r] = x[xrow[r] + k0];
+        }
+        for (var kk = 0u; kk < LANES; kk++) {
+            step(kk, wi);
+            wi += p.cout4;
+        }
+    }
+    let rem = p.cin - full;
+    if (rem > 0u) {
+        // The last lanes of a short chunk read the chunk's last channel (valid memory); never shuffled from.
+        for (var r = 0u; r < ROWS; r++) {
+            xl[r] = x[xrow[r] + full - lane + min(lane, rem - 1u)];
+        }
+        for (var kk = 0u; kk < rem; kk++) {
+            step(kk, wi);
+            wi += p.cout4;
+        }
+    }
+    for (var r = 0u; r < ROWS; r++) {
+        acc[r] = act(acc[r]);
+    }
+}
+
+@compute @workgroup_size(WG)
+fn main(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(subgroup_id) sg: u32,
+    @builtin(num_subgroups) nsg: u32,
+    @builtin(subgroup_invocation_id) lane: u32,
+) {
+    let r0 = (wid.x * nsg + sg) * ROWS;
+    let c = wid.y * LANES + lane;
+    let col = min(c, p.cout4 - 1u);
+    tile(min(r0, p.rows - 1u), p.rows - 1u, col, lane);
+    if (c < p.cout4) {
+        for (var r = 0u; r < ROWS; r++) {
+            if (r0 + r < p.rows) {
+                store4(r0 + r, c, acc[r]);
+            }
+        }
+    }
+}
+
+@compute @workgroup_size(WG)
+fn matmul_maxpool(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(subgroup_id) sg: u32,
+    @builtin(num_subgroups) nsg: u32,
+    @builtin(subgroup_invocation_id) lane: u32,
+) {
+    let g = wid.x * nsg + sg;
+    let c = wid.y * LANES + lane;
+    let col = min(c, p.cout4 - 1u);
+    // Groups past the end compute the last group again; nothing is stored.
+    let first = min(g, p.groups - 1u) * p.k;
+    let last = first + p.k - 1u;
+    var m = vec4<f32>(bitcast<f32>(0xff800000u));
+    // Chunks of ROWS rows; a short last chunk repeats the group's last row,
+    // which leaves the maximum unchanged.
+    for (var j = 0u; j < p.k; j += ROWS) {
+        tile(first + j, last, col, lane);
+        for (var r = 0u; r < ROWS; r++) {
+            m = max(m, acc[r]);
+        }
+    }
+    if (g < p.groups && c < p.cout4) {
+        store4(g, c, m);
+    }
+}
