@@ -1,7 +1,9 @@
 // pair_linear: out[b][q][j][ch] = act(a[b][q][ch] + p[b][idx[b][q][j]][ch] + n_qj * wn[ch]),
 // n_qj = sqrt(|xs[b][idx] - xq[b][q]|^2 + 1e-20) when with_norm.
-// One invocation per (pair, 4 consecutive channels): the index and norm are
-// computed once for four outputs. Sum order a + p + n*wn (as the CPU reference).
+// One invocation per pair (q, j): the index and norm are computed once for all
+// c channels. Dispatch is 2-D (x: pairs of one cloud, y: the cloud) and K is
+// an override constant, so no index needs a runtime division. Sum order
+// a + p + n*wn (as the CPU reference).
 
 struct Params {
     batch: u32,
@@ -16,6 +18,8 @@ struct Params {
 
 // Invocations per workgroup: set by the launcher (src/kernels), the one place it is defined.
 override WG: u32;
+// Neighbours per query (= p.k).
+override K: u32;
 
 override RELU: bool = false;
 
@@ -28,17 +32,22 @@ override RELU: bool = false;
 @group(0) @binding(6) var<storage, read_write> out: array<f32>;
 @group(0) @binding(7) var<uniform> p: Params;
 
+fn act(v: f32) -> f32 {
+    if (RELU) {
+        return max(v, 0.0);
+    }
+    return v;
+}
+
 @compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let e = gid.x + gid.y * nwg.x * WG;
-    let pairs = p.batch * p.nq * p.k;
-    let cg = e % p.groups;
-    let pair = e / p.groups;      // (b * nq + q) * k + j
-    if (pair >= pairs) {
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let b = gid.y;
+    let local = gid.x;            // q * K + j within cloud b
+    if (local >= p.nq * K) {
         return;
     }
-    let bq = pair / p.k;          // b * nq + q
-    let b = bq / p.nq;
+    let pair = b * p.nq * K + local;
+    let bq = b * p.nq + local / K;
     let src = b * p.ns + idx[pair];
     var n = 0.0;
     if (p.with_norm != 0u) {
@@ -47,16 +56,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let dz = xs[src * 3u + 2u] - xq[bq * 3u + 2u];
         n = sqrt(dx * dx + dy * dy + dz * dz + 1e-20);
     }
-    let ch0 = cg * 4u;
-    let end = min(ch0 + 4u, p.c);
-    for (var ch = ch0; ch < end; ch = ch + 1u) {
-        var v = a[bq * p.c + ch] + ps[src * p.c + ch];
+    let ao = bq * p.c;
+    let po = src * p.c;
+    let oo = pair * p.c;
+    for (var ch = 0u; ch < p.c; ch++) {
+        var v = a[ao + ch] + ps[po + ch];
         if (p.with_norm != 0u) {
             v = v + n * wn[ch];
         }
-        if (RELU) {
-            v = max(v, 0.0);
-        }
-        out[pair * p.c + ch] = v;
+        out[oo + ch] = act(v);
     }
 }

@@ -25,6 +25,8 @@ pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
 
 crate::params_struct!(Params { batch, nq, ns, k, c, groups, with_norm, _pad });
 
+const WORKGROUP: u32 = 64;
+
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "pair_linear",
     source: SHADER,
@@ -39,7 +41,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
         Binding::write("out"),
     ],
     params: Params::LAYOUT,
-    workgroup: Some(64),
+    workgroup: Some(WORKGROUP),
     trusted: false,
 };
 
@@ -73,11 +75,14 @@ pub fn pair_linear(
         Some((xq, xs, wn)) => launch.bind(xq, b * nq * 3).bind(xs, b * ns * 3).bind(wn, c),
         None => launch.unused(a).unused(a).unused(a),
     };
+    let pairs = u32::try_from(elements("pair_linear", &[nq, k])?)
+        .map_err(|_| Error::invalid(format!("pair_linear: {nq} x {k} pairs per cloud exceed 32-bit indexing")))?;
     launch
         .bind(out, elements("pair_linear", &[b, nq, k, c])?)
         .constant("RELU", s.relu as u32 as f64)
+        .constant("K", s.k as f64)
         .params(&params)
-        .invocations(elements("pair_linear", &[b, nq, k, groups as u64])?)
+        .workgroups([pairs.div_ceil(WORKGROUP), s.batch, 1])
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
