@@ -68,6 +68,29 @@ def ply_seeds():
     return {"ascii.ply": ascii_.encode(), "le.ply": le, "be.ply": be}
 
 
+def pointcloud2_seeds():
+    """PointCloud2 message bodies in both wire encodings (ROS 1 and CDR), from rosbags' serializers."""
+    try:
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        print("read_pointcloud2: rosbags not installed (pip install rosbags), no seeds")
+        return {}
+    out = {}
+    for store, name in [(Stores.ROS1_NOETIC, "ros1"), (Stores.ROS2_HUMBLE, "ros2")]:
+        ts = get_typestore(store)
+        msg_t, field_t = ts.types["sensor_msgs/msg/PointCloud2"], ts.types["sensor_msgs/msg/PointField"]
+        header_t, time_t = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+        fields = [field_t(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate(["x", "y", "z", "intensity"])]
+        data = __import__("numpy").frombuffer(b"".join(struct.pack("<4f", *r) for r in ROWS), dtype="uint8")
+        stamp = time_t(sec=1, nanosec=2)
+        header = header_t(seq=0, stamp=stamp, frame_id="velodyne") if name == "ros1" else header_t(stamp=stamp, frame_id="velodyne")
+        msg = msg_t(header=header, height=1, width=len(ROWS), fields=fields, is_bigendian=False, point_step=16,
+                    row_step=16 * len(ROWS), data=data, is_dense=True)
+        body = ts.serialize_ros1(msg, msg_t.__msgtype__) if name == "ros1" else ts.serialize_cdr(msg, msg_t.__msgtype__)
+        out[f"{name}.msg"] = bytes(body)
+    return out
+
+
 def main():
     seeds = {
         "read_bin": {"kitti-head.bin": (FIXTURES / "kitti-odometry-00/000000.bin").read_bytes()[:4096]},
@@ -83,6 +106,7 @@ def main():
         "read_ply": ply_seeds(),
         "read_pcd": pcd_seeds(),
         "read_las": {},
+        "read_pointcloud2": pointcloud2_seeds(),
     }
     for p in sorted(PEER.iterdir()):
         target = {".pcd": "read_pcd", ".ply": "read_ply", ".las": "read_las", ".laz": "read_las"}.get(p.suffix)

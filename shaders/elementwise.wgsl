@@ -1,8 +1,9 @@
 // elementwise: `add` (out = a + b) and `copy_channels` (dst[r][offset + ch] = src[r][ch]).
-// One invocation per element; the 2-D dispatch folds past 65,535 workgroups.
+// `add`: one invocation per element; `copy_channels`: one per row, over its
+// channels (no runtime division). The 2-D dispatch folds past 65,535 workgroups.
 
 struct Params {
-    n: u32,       // add: elements; copy_channels: rows * cs
+    n: u32,       // add: elements; copy_channels: rows
     cs: u32,
     cd: u32,
     offset: u32,
@@ -32,11 +33,13 @@ fn add(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
 
 @compute @workgroup_size(WG)
 fn copy_channels(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let e = gid.x + gid.y * nwg.x * WG;
-    if (e >= q.n) {
+    let r = gid.x + gid.y * nwg.x * WG;
+    if (r >= q.n) {
         return;
     }
-    let r = e / q.cs;
-    let ch = e % q.cs;
-    dst[r * q.cd + q.offset + ch] = src[e];
+    let read_at = r * q.cs;
+    let write_at = r * q.cd + q.offset;
+    for (var ch = 0u; ch < q.cs; ch++) {
+        dst[write_at + ch] = src[read_at + ch];
+    }
 }

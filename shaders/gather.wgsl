@@ -1,5 +1,6 @@
 // gather: out[b][q][j][ch] = src[b][idx[b][q][j]][ch].
-// One invocation per output element; the 2-D dispatch folds past 65,535 groups.
+// One invocation per pair (q, j), over its c channels; 2-D dispatch, x: the
+// pairs of one cloud, y: the cloud (no runtime division).
 
 struct Params {
     batch: u32,
@@ -21,15 +22,15 @@ override WG: u32;
 @group(0) @binding(3) var<uniform> p: Params;
 
 @compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let e = gid.x + gid.y * nwg.x * WG;
-    let total = p.batch * p.nq * p.k * p.c;
-    if (e >= total) {
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let b = gid.y;
+    if (gid.x >= p.nq * p.k) {
         return;
     }
-    let ch = e % p.c;
-    let pair = e / p.c;          // (b * nq + q) * k + j
-    let b = pair / p.k / p.nq;
-    let row = idx[pair];
-    out[e] = src[(b * p.ns + row) * p.c + ch];
+    let pair = b * p.nq * p.k + gid.x; // (b * nq + q) * k + j
+    let read_at = (b * p.ns + idx[pair]) * p.c;
+    let write_at = pair * p.c;
+    for (var ch = 0u; ch < p.c; ch++) {
+        out[write_at + ch] = src[read_at + ch];
+    }
 }

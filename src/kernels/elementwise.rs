@@ -53,13 +53,13 @@ pub fn copy_channels(gpu: &Gpu, src: &Buffer, dst: &Buffer, rows: u32, cs: u32, 
             offset as u64 + cs as u64
         )));
     }
-    let n = rows as u64 * cs as u64;
-    let n32 = u32::try_from(n).map_err(|_| Error::invalid(format!("copy_channels: {rows} x {cs} too large")))?;
+    let n = rows as u64 * cd as u64;
+    u32::try_from(n).map_err(|_| Error::invalid(format!("copy_channels: {rows} x {cd} too large")))?;
     Launch::new(gpu, &COPY_CHANNELS, "copy_channels")
-        .bind(src, n)
-        .bind(dst, rows as u64 * cd as u64)
-        .params(&Params { n: n32, cs, cd, offset })
-        .invocations(n)
+        .bind(src, rows as u64 * cs as u64)
+        .bind(dst, n)
+        .params(&Params { n: rows, cs, cd, offset })
+        .invocations(rows as u64)
 }
 
 /// CPU reference of `add`: `out = a + b`.

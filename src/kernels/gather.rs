@@ -8,7 +8,7 @@ use wgpu::Buffer;
 
 use super::op::{Op, TensorId, Tensors, Value};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
-use crate::Result;
+use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/gather.wgsl");
 
@@ -26,25 +26,32 @@ pub struct GatherShape {
 
 crate::params_struct!(Params { batch, ns, nq, k, c, _pad0, _pad1, _pad2 });
 
+const WORKGROUP: u32 = 256;
+
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "gather",
     source: SHADER,
     entry: "main",
     bindings: &[Binding::read("src"), Binding::read("idx"), Binding::write("out")],
     params: Params::LAYOUT,
-    workgroup: Some(256),
+    workgroup: Some(WORKGROUP),
     trusted: false,
 };
 
 pub fn gather(gpu: &Gpu, s: GatherShape, src: &Buffer, idx: &Buffer, out: &Buffer) -> Result<Step> {
     let (b, ns, nq, k, c) = (s.batch as u64, s.ns as u64, s.nq as u64, s.k as u64, s.c as u64);
     let total = elements("gather", &[b, nq, k, c])?;
+    if u32::try_from(total).is_err() {
+        return Err(Error::invalid(format!("gather: {total} outputs exceed the kernel's 32-bit indexing")));
+    }
+    // One invocation per pair: the pairs of a cloud along x, the clouds along y.
+    let pairs = (nq * k) as u32;
     Launch::new(gpu, &ENTRY, "gather")
         .bind(src, b * ns * c)
         .bind(idx, b * nq * k)
         .bind(out, total)
         .params(&Params { batch: s.batch, ns: s.ns, nq: s.nq, k: s.k, c: s.c, ..Default::default() })
-        .invocations(total)
+        .workgroups([pairs.div_ceil(WORKGROUP), s.batch, 1])
 }
 
 /// CPU reference.
