@@ -9,7 +9,7 @@
 // Loop iterations per invocation (Mesa 22.3 silently stops a shader after 65,535),
 // worst case (every source inserted, each shifting the whole list):
 //   L * (1 + ceil(K / 8)) + K + [S > 1] K * (1 + (S - 1) * 7),  L = ceil(ns / S),
-// plus L + 2 * 64 for the histogram pass when 24 <= K < 48.
+// plus L + 2 * 64 for the histogram pass when K >= 24.
 // The launcher picks S so this stays under 60,000 (ns = 16384, K = 64: S = 4, 38,336).
 //
 // This file is the shared body; the module is it plus one of two tails with the
@@ -41,7 +41,7 @@ const NONE: u32 = 0xffffffffu;
 var<private> ld: array<f32, 64>;
 var<private> li: array<u32, 64>;
 // From this K up insertions sweep the whole list (see insert_sweep).
-const SWEEP_MIN_K: u32 = 48u; // keep in step with SWEEP_MIN_K in src/kernels/knn.rs
+const SWEEP_MIN_K: u32 = 48u;
 
 // Distance histogram: bin = 2 * exponent + top mantissa bit of d, offset so
 // that bin 0 ends at 1.5 * 2^-18 m² and bin 63 holds everything from 2^14 m²
@@ -205,10 +205,12 @@ fn knn(t: u32, block: u32, cloud: u32, lane: u32) {
     // only sources under T: in random order most early sources would
     // otherwise enter the list and be pushed out again, and on SIMD
     // hardware one lane's insertion stalls its neighbours.
-    // Measured on lavapipe: pays off from K = 24 up, costs at K = 16; with the
-    // sweep insertion (K >= SWEEP_MIN_K) it costs again (K = 64: 1.30 -> 1.19 s without).
+    // Measured on lavapipe: pays off from K = 24 up, costs at K = 16. With the
+    // sweep insertion (K >= SWEEP_MIN_K) it cost before sources were shared by
+    // shuffles (K = 64: 1.30 -> 1.19 s without); with them it pays (the whole
+    // kitti pass 8 % faster with it).
     var bound = bitcast<f32>(0x7f800000u);
-    if (K >= HIST_MIN_K && K < SWEEP_MIN_K) {
+    if (K >= HIST_MIN_K) {
         for (var b = 0u; b < HIST_BINS; b++) {
             hist[b] = 0u;
         }

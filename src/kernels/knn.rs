@@ -49,10 +49,8 @@ pub const KNN_MAX_K: u32 = 64;
 const SHARED_ENTRIES: u32 = 2048;
 /// Budget of loop iterations per invocation, below Mesa 22.3's 65,535.
 const LOOP_BUDGET: u64 = 60_000;
-/// From this K up the shader bounds its insertions by a distance histogram pass...
+/// From this K up the shader bounds its insertions by a distance histogram pass.
 const HIST_MIN_K: u32 = 24;
-/// ...until this K, from which it inserts by a branch-free sweep instead.
-const SWEEP_MIN_K: u32 = 48;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct KnnShape {
@@ -71,8 +69,8 @@ pub fn knn_loop_bound(ns: u32, k: u32, splits: u32) -> u64 {
     let (ns, k, s) = (ns as u64, k as u64, splits as u64);
     let slice = ns.div_ceil(s);
     let merge = if s > 1 { k * (1 + (s - 1) * 7) } else { 0 };
-    // The histogram pass (HIST_MIN_K <= K < SWEEP_MIN_K): one more scan plus two sweeps of its 64 bins.
-    let histogram = if (HIST_MIN_K as u64..SWEEP_MIN_K as u64).contains(&k) { slice + 2 * 64 } else { 0 };
+    // The histogram pass (K >= HIST_MIN_K): one more scan plus two sweeps of its 64 bins.
+    let histogram = if k >= HIST_MIN_K as u64 { slice + 2 * 64 } else { 0 };
     slice * (1 + k.div_ceil(8)) + k + merge + histogram
 }
 
