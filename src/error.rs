@@ -8,10 +8,10 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The OS failed to read or write a file.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {source}", escape_controls(&path.display().to_string()))]
     Io { path: PathBuf, source: std::io::Error },
     /// A file exists but its contents are wrong (format, size, values).
-    #[error("{}: {msg}", path.display())]
+    #[error("{}: {msg}", escape_controls(&path.display().to_string()))]
     File { path: PathBuf, msg: String },
     /// No usable GPU/CPU adapter, device loss, a kernel that timed out, ...
     #[error("gpu: {0}")]
@@ -28,10 +28,36 @@ impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }
     }
+    /// `msg` may quote the file (names, strings): control characters are escaped.
     pub fn file(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
-        Error::File { path: path.into(), msg: msg.into() }
+        Error::File { path: path.into(), msg: escape_controls(&msg.into()) }
     }
     pub fn invalid(msg: impl Into<String>) -> Self {
-        Error::Invalid(msg.into())
+        Error::Invalid(escape_controls(&msg.into()))
+    }
+}
+
+/// `s` with control characters (newlines included) escaped as Rust writes
+/// them (`\n`, `\u{1b}`), so that text taken from a file or a path cannot
+/// break an error message over lines.
+pub fn escape_controls(s: &str) -> String {
+    if !s.chars().any(char::is_control) {
+        return s.to_string();
+    }
+    s.chars().map(|c| if c.is_control() { c.escape_default().to_string() } else { c.to_string() }).collect()
+}
+
+/// A multi-line message (a dependency's) on one line: whitespace runs become one space.
+pub(crate) fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn messages_quoting_a_file_stay_on_one_line() {
+        let e = super::Error::file("a\nb.pcd", "no x field (fields: \n, \r\u{1b}, intensity)");
+        assert_eq!(e.to_string(), "a\\nb.pcd: no x field (fields: \\n, \\r\\u{1b}, intensity)");
+        assert_eq!(super::escape_controls("plain"), "plain");
     }
 }

@@ -16,6 +16,4 @@ pub use pool::{BufferPool, PoolStats};
 pub use step::{encode, groups_1d, Action, Step};
 
 /// wgpu error texts span several lines; our errors are one line each.
-pub(crate) fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
+pub(crate) use crate::error::one_line;

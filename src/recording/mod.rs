@@ -62,7 +62,7 @@ pub fn decode_pointcloud2(bytes: &[u8], encoding: Encoding, name: &Path) -> Resu
 
 /// A crate's error message on one line.
 pub(crate) fn one_line(e: &dyn std::fmt::Display) -> String {
-    e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
+    crate::error::one_line(&e.to_string())
 }
 
 #[derive(Clone, Debug)]
