@@ -112,15 +112,6 @@ pub struct ScanFlow {
     pub in_region: [usize; 2],
 }
 
-/// `points`' finite rows (their index in `points`), or `None` when all are finite.
-fn finite_rows(points: &[[f32; 3]]) -> Option<Vec<usize>> {
-    let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
-    if points.iter().all(finite) {
-        return None;
-    }
-    Some((0..points.len()).filter(|&i| finite(&points[i])).collect())
-}
-
 /// A cloud's finite points in the network frame.
 #[derive(Debug, PartialEq)]
 struct Prepared {
@@ -133,7 +124,7 @@ fn prepared(name: &str, points: &[[f32; 3]], frame: Frame) -> Result<Prepared> {
     if points.is_empty() {
         return Err(Error::invalid(format!("{name} has no points")));
     }
-    let rows = finite_rows(points);
+    let rows = crate::io::finite_rows(points);
     let mut net: Vec<[f32; 3]> = match &rows {
         None => points.to_vec(),
         Some(rows) if rows.is_empty() => {
@@ -280,8 +271,11 @@ mod tests {
 
     #[test]
     fn non_finite_rows_are_found_and_all_non_finite_is_refused() {
-        assert_eq!(finite_rows(&[[0.0; 3], [1.0; 3]]), None);
-        assert_eq!(finite_rows(&[[0.0; 3], [f32::NAN, 0.0, 0.0], [1.0, f32::INFINITY, 0.0], [2.0; 3]]), Some(vec![0, 3]));
+        assert_eq!(crate::io::finite_rows(&[[0.0; 3], [1.0; 3]]), None);
+        assert_eq!(
+            crate::io::finite_rows(&[[0.0; 3], [f32::NAN, 0.0, 0.0], [1.0, f32::INFINITY, 0.0], [2.0; 3]]),
+            Some(vec![0, 3])
+        );
         let err = prepared("PC1", &[[f32::NAN; 3]], Frame::Net).unwrap_err().to_string();
         assert_eq!(err, "PC1: all 1 points have non-finite (NaN or infinite) coordinates");
         assert_eq!(prepared("PC2", &[], Frame::Net).unwrap_err().to_string(), "PC2 has no points");

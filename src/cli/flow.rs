@@ -115,11 +115,9 @@ struct Points {
 
 fn finite_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
     let file_rows = cloud.len();
-    let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
-    if cloud.points.iter().all(finite) {
+    let Some(rows) = io::finite_rows(&cloud.points) else {
         return Ok(Points { points: cloud.points, file_rows, rows: None });
-    }
-    let rows: Vec<usize> = (0..file_rows).filter(|&i| finite(&cloud.points[i])).collect();
+    };
     if rows.is_empty() {
         return Err(Error::file(path, format!("all {file_rows} points have non-finite (NaN or infinite) coordinates")));
     }

@@ -103,25 +103,26 @@ fn checked(path: &Path, raw: cloud::RawCloud) -> Result<cloud::RawCloud> {
     Ok(raw)
 }
 
+/// The rows whose three coordinates are finite, in order; `None` when every
+/// row is (the common case: no index list is built).
+pub fn finite_rows(points: &[[f32; 3]]) -> Option<Vec<usize>> {
+    let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
+    if points.iter().all(finite) {
+        return None;
+    }
+    Some((0..points.len()).filter(|&i| finite(&points[i])).collect())
+}
+
 /// Removes points with a NaN or infinite coordinate (and their intensity);
 /// returns how many were dropped. Order of the remaining points is kept.
 pub fn drop_non_finite(cloud: &mut Cloud) -> usize {
-    let before = cloud.points.len();
-    let keep: Vec<bool> = cloud.points.iter().map(|p| p.iter().all(|c| c.is_finite())).collect();
-    if keep.iter().all(|&k| k) {
+    let Some(rows) = finite_rows(&cloud.points) else {
         return 0;
-    }
-    let mut i = 0;
-    cloud.points.retain(|_| {
-        i += 1;
-        keep[i - 1]
-    });
+    };
+    let before = cloud.points.len();
+    cloud.points = rows.iter().map(|&i| cloud.points[i]).collect();
     if let Some(intensity) = cloud.intensity.as_mut() {
-        let mut j = 0;
-        intensity.retain(|_| {
-            j += 1;
-            keep[j - 1]
-        });
+        *intensity = rows.iter().map(|&i| intensity[i]).collect();
     }
     before - cloud.points.len()
 }
