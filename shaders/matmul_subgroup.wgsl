@@ -66,15 +66,19 @@ fn tile(r0: u32, last: u32, col: u32, lane: u32) {
     }
 }
 
-@compute @workgroup_size(WG)
-fn main(
+// Where an invocation is: its workgroup, its subgroup in it and its lane.
+struct Place {
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(subgroup_id) sg: u32,
     @builtin(num_subgroups) nsg: u32,
     @builtin(subgroup_invocation_id) lane: u32,
-) {
-    let r0 = (wid.x * nsg + sg) * ROWS;
-    let c = wid.y * LANES + lane;
+}
+
+@compute @workgroup_size(WG)
+fn main(at: Place) {
+    let lane = at.lane;
+    let r0 = (at.wid.x * at.nsg + at.sg) * ROWS;
+    let c = at.wid.y * LANES + lane;
     let col = min(c, p.cout4 - 1u);
     tile(min(r0, p.rows - 1u), p.rows - 1u, col, lane);
     if (c < p.cout4) {
@@ -87,14 +91,10 @@ fn main(
 }
 
 @compute @workgroup_size(WG)
-fn matmul_maxpool(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(subgroup_id) sg: u32,
-    @builtin(num_subgroups) nsg: u32,
-    @builtin(subgroup_invocation_id) lane: u32,
-) {
-    let g = wid.x * nsg + sg;
-    let c = wid.y * LANES + lane;
+fn matmul_maxpool(at: Place) {
+    let lane = at.lane;
+    let g = at.wid.x * at.nsg + at.sg;
+    let c = at.wid.y * LANES + lane;
     let col = min(c, p.cout4 - 1u);
     // Groups past the end compute the last group again; nothing is stored.
     let first = min(g, p.groups - 1u) * p.k;
