@@ -68,8 +68,10 @@ pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
 
 // Trusted: every index is clamped to rows / cin / cout4 (checked against the
 // buffers by `Launch::bind`), the private arrays are indexed below ROWS <= 16
-// (set by `launch`), and every loop is bounded by cin, k or ROWS. Without
-// naga's loop bounding LLVM unrolls the k-steps (1.5-1.9x on lavapipe).
+// (set by `launch`), and every loop is bounded by cin, k or ROWS. Naga's
+// loop bounding is dropped because it kept LLVM from unrolling the compact
+// loop of the prototype this kernel follows (WGPU-NOTES); it was not timed
+// with and without here, and lavapipe's asm still shows the k-step loop.
 pub const MATMUL_SUBGROUP: ShaderEntry = ShaderEntry {
     shader: "matmul_subgroup",
     source: SUBGROUP_SHADER,
@@ -166,12 +168,13 @@ fn launch(
     let subgroup_grid = [row_items.div_ceil(subgroups_per_wg), cout4.div_ceil(SUBGROUP_LANES as u64) as u32, 1];
     let use_subgroups = gpu.subgroup_size == Some(SUBGROUP_LANES)
         && subgroup_grid.iter().all(|&g| g <= gpu.limits.max_compute_workgroups_per_dimension);
-    let (entry, col_blocks) = match (use_subgroups, pooled) {
-        (true, false) => (&MATMUL_SUBGROUP, subgroup_grid[1]),
-        (true, true) => (&MATMUL_MAXPOOL_SUBGROUP, subgroup_grid[1]),
-        (false, false) => (&MATMUL, cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32),
-        (false, true) => (&MATMUL_MAXPOOL, cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32),
+    let entry = match (use_subgroups, pooled) {
+        (true, false) => &MATMUL_SUBGROUP,
+        (true, true) => &MATMUL_MAXPOOL_SUBGROUP,
+        (false, false) => &MATMUL,
+        (false, true) => &MATMUL_MAXPOOL,
     };
+    let col_blocks = if use_subgroups { subgroup_grid[1] } else { cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32 };
     let params = Params {
         rows: s.rows,
         cin: s.cin,
