@@ -16,6 +16,9 @@ RUN="${RUN:-$PWD/runs/sim-seq}"
 # The learning rate halves every DECAY steps: size it to the steps the session allows.
 LR="${LR:-5e-4}"
 DECAY="${DECAY:-15000}"
+# Steps over which the rate ramps up from 0: a fresh Adam on trained weights
+# otherwise takes full-size first steps (a 5e-4 restart undid part of a run).
+WARMUP="${WARMUP:-0}"
 H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
 [ -x "$H" ] || cargo build --release -q
 source scripts/training-data.sh
@@ -23,5 +26,5 @@ cd python
 exec nice -n 10 python3 -m halflow_train.train "$RUN" "${DATA[@]}" \
   "${VAL[@]}" --data-weights "$WEIGHTS" \
   ${INIT:+--init-weights "$PWD/../$INIT"} --freeze-bn-at 0 \
-  --lr "$LR" --decay-steps "$DECAY" --steps 100000 --val-every 500 --ckpt-every 100 \
+  --lr "$LR" --decay-steps "$DECAY" --warmup-steps "$WARMUP" --steps 100000 --val-every 500 --ckpt-every 100 \
   --ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p 0.15 --time-budget "$MIN"

@@ -16,7 +16,8 @@ Freeze early: with one pair per step the batch statistics are that pair's,
 so every BatchNorm removes the pair's mean of each channel, and with it the
 global ego-motion of a LiDAR pair; the network then learns one constant flow
 (seen in the shipped run: 2,965 such steps predicted -0.71 m forward for
-every pair; weights/README.md).
+every pair; weights/README.md). A run started from `--init-weights` keeps the
+file's statistics and trains frozen from step 0 (`--reestimate-bn` to redo them).
 """
 import argparse
 import json
@@ -54,11 +55,17 @@ def parse_args(argv):
     ap.add_argument("--decay-steps", type=int, default=2500, help="lr *= decay-rate every this many steps (smoothly)")
     ap.add_argument("--decay-rate", type=float, default=0.5)
     ap.add_argument("--min-lr", type=float, default=1e-5)
+    ap.add_argument("--warmup-steps", type=int, default=0,
+                    help="lr ramps linearly from 0 over this many steps (a fresh Adam on trained weights: "
+                         "its first full-size steps undo part of the training)")
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
     ap.add_argument("--bn-momentum", type=float, default=0.99)
     ap.add_argument("--freeze-bn-at", type=int, default=None,
                     help="step at which BatchNorm statistics are re-estimated and frozen (default: min(500, --steps); see above)")
     ap.add_argument("--bn-pairs", type=int, default=64)
+    ap.add_argument("--reestimate-bn", action="store_true",
+                    help="with --init-weights: re-estimate BatchNorm at --freeze-bn-at instead of keeping the file's "
+                         "frozen statistics (they are what its layers were trained against)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--init-weights", type=Path, default=None,
                     help="start a new run from these project-format weights (fresh optimiser) instead of Glorot initialisation")
@@ -77,8 +84,11 @@ def parse_args(argv):
 
 
 def schedule(a):
+    warmup = a.warmup_steps
+
     def lr(step):
-        return jnp.maximum(a.lr * a.decay_rate ** (step / a.decay_steps), a.min_lr)
+        rate = jnp.maximum(a.lr * a.decay_rate ** (step / a.decay_steps), a.min_lr)
+        return rate * jnp.minimum(1.0, (step + 1) / warmup) if warmup > 0 else rate
     return lr
 
 
@@ -190,14 +200,19 @@ def main(argv=None):
         params, state, opt_state, step, rng, bn_frozen = checkpoint.load(ckpt_path, opt)
         print(f"resuming {ckpt_path} at step {step}", flush=True)
     else:
+        # Exported weights carry the BatchNorm statistics their layers were trained
+        # against: keep them frozen. Re-estimating them on trained layers changes
+        # the network (the step-2,306 export: validation EPE3D 0.43 m -> 1.39 m).
+        keep_bn = a.init_weights is not None and not a.reestimate_bn
         if a.init_weights:
             params, state = model.params_from_weights(a.init_weights)
-            print(f"new run from {a.init_weights}", flush=True)
+            print(f"new run from {a.init_weights}" + (" (its BatchNorm statistics kept, frozen)" if keep_bn else ""),
+                  flush=True)
         else:
             params, state = model.init_params(a.seed)
         params = {k: jnp.asarray(v) for k, v in params.items()}
         state = {k: jnp.asarray(v) for k, v in state.items()}
-        opt_state, step, rng, bn_frozen = opt.init(params), 0, np.random.default_rng(a.seed), False
+        opt_state, step, rng, bn_frozen = opt.init(params), 0, np.random.default_rng(a.seed), keep_bn
         (a.run_dir / "config.json").write_text(json.dumps({k: str(v) for k, v in vars(a).items()}, indent=1))
 
     train_step = make_step(preset, opt, train_bn=True, batch=a.batch)

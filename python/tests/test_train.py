@@ -211,3 +211,40 @@ def test_sim_sequence_pairs_follow_the_poses(tmp_path):
             if g == 0:
                 assert np.abs(pair.flow).max() < 1e-6
     assert seen == {0, 1, -1, 2, -2}
+
+
+def test_warmup_ramps_then_decays():
+    from halflow_train.train import parse_args, schedule
+
+    a = parse_args(["run", "--data", "sim-seq:x", "--lr", "2e-4", "--decay-steps", "1000", "--warmup-steps", "100"])
+    lr = schedule(a)
+    assert float(lr(0)) == pytest.approx(2e-6)
+    assert float(lr(49)) == pytest.approx(2e-4 * 0.5 ** 0.049 * 0.5, rel=1e-5)
+    assert float(lr(1000)) == pytest.approx(1e-4, rel=1e-5)
+    no_warmup = schedule(parse_args(["run", "--data", "sim-seq:x", "--lr", "2e-4", "--decay-steps", "1000"]))
+    assert float(no_warmup(0)) == pytest.approx(2e-4)
+
+
+def test_a_run_from_exported_weights_keeps_their_batchnorm_statistics(tmp_path):
+    # Their layers were trained against these statistics; re-estimating them on
+    # trained layers changes the network (weights/README.md: 0.43 m -> 1.39 m).
+    from halflow_ref.weights import load_weights, save_weights
+    from halflow_train import train
+
+    pair = tmp_path / "data" / "train" / "0000000"
+    pair.mkdir(parents=True)
+    pc1 = cloud(11)
+    np.save(pair / "pc1.npy", pc1)
+    np.save(pair / "pc2.npy", pc1 + np.array([0.1, 0.0, 0.5], np.float32))
+    w = random_weights.random_weights(3)
+    init = tmp_path / "init.safetensors"
+    save_weights(init, w, {"preset": PRESET.name})
+    out = tmp_path / "out.safetensors"
+    train.main([str(tmp_path / "run"), "--data", f"kitti:{tmp_path / 'data'}", "--preset", str(PRESET.n),
+                "--steps", "1", "--freeze-bn-at", "0", "--bn-pairs", "1", "--init-weights", str(init), "--export", str(out)])
+    got, _ = load_weights(out)
+    stats = [k for k in w if model.is_state(k)]
+    assert stats
+    for k in stats:
+        np.testing.assert_array_equal(got[k], w[k], err_msg=k)
+    assert any(not np.array_equal(got[k], w[k]) for k in w if not model.is_state(k))  # it did train
