@@ -11,6 +11,8 @@ fi
 export HALFLOW_ADAPTER="${HALFLOW_ADAPTER:-llvmpipe}"
 cargo fmt --check
 cargo clippy --release --all-targets -- -D warnings
+# The build without embedded weights (scripts/device-prepare.sh) still compiles, lint-clean.
+cargo clippy --release --no-default-features --lib --bins -- -D warnings
 python3 -m pip install -q rosbags
 cargo test --release
 python3 -m pip install -q -e 'python[test,train]' ruff

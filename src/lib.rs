@@ -8,6 +8,7 @@
 pub mod error;
 pub mod rng;
 
+#[cfg(feature = "default-weights")]
 pub mod default_weights;
 pub mod engine;
 pub mod prepare;
@@ -28,6 +29,7 @@ pub mod odometry;
 pub mod sim;
 pub mod viz;
 
+#[cfg(feature = "default-weights")]
 pub use default_weights::default_weights;
 pub use engine::{Engine, EngineOptions, FlowOptions, FlowResult, Level, Sampling};
 pub use error::{Error, Result};

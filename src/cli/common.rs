@@ -72,10 +72,24 @@ impl EngineArgs {
         let preset = self.preset()?;
         let weights = match &self.weights {
             Some(p) => Weights::load(p)?,
-            None => halflow::default_weights(),
+            None => built_in_weights()?,
         };
         Engine::new(&weights, &EngineOptions { preset, adapter: self.adapter.clone(), ..Default::default() })
     }
+}
+
+/// The embedded default weights.
+#[cfg(feature = "default-weights")]
+fn built_in_weights() -> Result<Weights> {
+    Ok(halflow::default_weights())
+}
+
+/// Why this build has no default weights (`scripts/device-prepare.sh` builds it so).
+#[cfg(not(feature = "default-weights"))]
+fn built_in_weights() -> Result<Weights> {
+    Err(Error::invalid(
+        "this halflow was built without its default weights (cargo feature `default-weights` off): pass --weights FILE",
+    ))
 }
 
 /// Bird's-eye PNG of PC1 (blue), PC2 (green) and PC1 + flow (red), network
