@@ -19,6 +19,9 @@ DECAY="${DECAY:-15000}"
 # Steps over which the rate ramps up from 0: a fresh Adam on trained weights
 # otherwise takes full-size first steps (a 5e-4 restart undid part of a run).
 WARMUP="${WARMUP:-0}"
+# Decay of the parameters' moving average that is validated and exported (0: off):
+# one pair per step makes the last step's weights noisy.
+EMA="${EMA:-0.999}"
 H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
 [ -x "$H" ] || cargo build --release -q
 source scripts/training-data.sh
@@ -26,5 +29,5 @@ cd python
 exec nice -n 10 python3 -m halflow_train.train "$RUN" "${DATA[@]}" \
   "${VAL[@]}" --data-weights "$WEIGHTS" \
   ${INIT:+--init-weights "$PWD/../$INIT"} --freeze-bn-at 0 \
-  --lr "$LR" --decay-steps "$DECAY" --warmup-steps "$WARMUP" --steps 100000 --val-every 500 --ckpt-every 100 \
+  --lr "$LR" --decay-steps "$DECAY" --warmup-steps "$WARMUP" --ema "$EMA" --steps 100000 --val-every 500 --ckpt-every 100 \
   --ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p 0.15 --time-budget "$MIN"

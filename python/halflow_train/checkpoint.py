@@ -2,7 +2,8 @@
 
 A checkpoint is one .npz: `param/<name>`, `state/<name>` (BatchNorm moving
 statistics), `opt/<i>` (optimiser leaves, in the tree order of `opt.init`),
-`step`, `bn_frozen` and `rng` (numpy Generator state as JSON). Written to a
+`step`, `bn_frozen`, `rng` (numpy Generator state as JSON) and, with
+`--ema`, `ema/<name>` (the moving average of the parameters). Written to a
 temporary file and renamed, so an interruption never leaves a torn file.
 """
 import json
@@ -16,9 +17,10 @@ import numpy as np
 from halflow_ref.weights import check_weights, save_weights
 
 
-def save(path, params, state, opt_state, step, rng, bn_frozen):
+def save(path, params, state, opt_state, step, rng, bn_frozen, ema=None):
     path = Path(path)
     arrays = {f"param/{k}": np.asarray(v) for k, v in params.items()}
+    arrays.update({f"ema/{k}": np.asarray(v) for k, v in (ema or {}).items()})
     arrays.update({f"state/{k}": np.asarray(v) for k, v in state.items()})
     for i, leaf in enumerate(jax.tree_util.tree_leaves(opt_state)):
         arrays[f"opt/{i}"] = np.asarray(leaf)
@@ -46,6 +48,13 @@ def load(path, opt):
     return params, state, opt_state, int(z["step"]), rng, bool(z["bn_frozen"])
 
 
+def load_ema(path):
+    """The checkpoint's moving average of the parameters, or None (saved without `--ema`)."""
+    z = np.load(path)
+    ema = {k[4:]: jnp.asarray(z[k]) for k in z.files if k.startswith("ema/")}
+    return ema or None
+
+
 def weights_from(params, state):
     return {k: np.asarray(v, np.float32) for k, v in {**params, **state}.items()}
 
@@ -69,9 +78,14 @@ def write_weights(path, w, meta, origin=None):
     os.replace(tmp, path)
 
 
-def export_checkpoint(ckpt, out, preset_name, note):
-    """Weights straight from a checkpoint (e.g. of an unfinished run)."""
+def export_checkpoint(ckpt, out, preset_name, note, raw=False):
+    """Weights straight from a checkpoint (e.g. of an unfinished run): its
+    parameters' moving average where it keeps one, unless `raw`."""
     z = np.load(ckpt)
-    w = {k.split("/", 1)[1]: z[k].astype(np.float32) for k in z.files if k.startswith(("param/", "state/"))}
-    write_weights(out, w, {"preset": preset_name, "source": f"halflow_train checkpoint step {int(z['step'])}: {note}",
+    ema = not raw and any(k.startswith("ema/") for k in z.files)
+    w = {k.split("/", 1)[1]: z[k].astype(np.float32) for k in z.files
+         if k.startswith(("ema/" if ema else "param/", "state/"))}
+    which = " (parameter moving average)" if ema else ""
+    write_weights(out, w, {"preset": preset_name,
+                           "source": f"halflow_train checkpoint step {int(z['step'])}{which}: {note}",
                            "training_data": note}, origin=ckpt)

@@ -14,9 +14,11 @@ def main(argv=None):
     ap.add_argument("-o", "--output", required=True)
     ap.add_argument("--preset", default="ft3d", help="preset recorded in the metadata")
     ap.add_argument("--note", default="unfinished training run", help="training-data note for the metadata")
+    ap.add_argument("--raw", action="store_true",
+                    help="the last step's parameters, not their moving average (runs with --ema keep one)")
     a = ap.parse_args(argv)
     try:
-        export_checkpoint(a.checkpoint, a.output, a.preset, a.note)
+        export_checkpoint(a.checkpoint, a.output, a.preset, a.note, raw=a.raw)
     except (OSError, ValueError, KeyError) as e:
         sys.exit(f"error: {a.checkpoint}: {e}")
     print(f"wrote {a.output}")

@@ -59,6 +59,9 @@ def parse_args(argv):
                     help="lr ramps linearly from 0 over this many steps (a fresh Adam on trained weights: "
                          "its first full-size steps undo part of the training)")
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
+    ap.add_argument("--ema", type=float, default=0.0,
+                    help="keep a moving average of the parameters with this decay per step (e.g. 0.999), "
+                         "validate and export it: one pair per step makes the last step's weights noisy")
     ap.add_argument("--bn-momentum", type=float, default=0.99)
     ap.add_argument("--freeze-bn-at", type=int, default=None,
                     help="step at which BatchNorm statistics are re-estimated and frozen (default: min(500, --steps); see above)")
@@ -196,8 +199,10 @@ def main(argv=None):
     aug = {"ego_yaw": np.radians(a.ego_yaw), "ego_shift": tuple(shift), "still_p": a.still_p}
     opt = optax.chain(optax.clip_by_global_norm(a.clip), optax.adam(schedule(a)))
     ckpt_path = a.run_dir / "checkpoint.npz"
+    ema = None
     if ckpt_path.exists():
         params, state, opt_state, step, rng, bn_frozen = checkpoint.load(ckpt_path, opt)
+        ema = checkpoint.load_ema(ckpt_path)
         print(f"resuming {ckpt_path} at step {step}", flush=True)
     else:
         # Exported weights carry the BatchNorm statistics their layers were trained
@@ -215,6 +220,12 @@ def main(argv=None):
         opt_state, step, rng, bn_frozen = opt.init(params), 0, np.random.default_rng(a.seed), keep_bn
         (a.run_dir / "config.json").write_text(json.dumps({k: str(v) for k, v in vars(a).items()}, indent=1))
 
+    if a.ema > 0 and ema is None:
+        ema = dict(params)
+    elif a.ema == 0:
+        ema = None
+    decay = a.ema
+    ema_update = jax.jit(lambda e, p: jax.tree_util.tree_map(lambda x, y: decay * x + (1 - decay) * y, e, p))
     train_step = make_step(preset, opt, train_bn=True, batch=a.batch)
     frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch)
     predict, stats_fn = model.make_predict(preset), model.make_stats_fn(preset)
@@ -227,7 +238,7 @@ def main(argv=None):
     run_loss = None
 
     def save():
-        checkpoint.save(ckpt_path, params, state, opt_state, step, rng, bn_frozen)
+        checkpoint.save(ckpt_path, params, state, opt_state, step, rng, bn_frozen, ema)
 
     while step < a.steps and not stop["now"] and (deadline is None or time.time() < deadline):
         if step >= freeze_at and not bn_frozen:
@@ -240,6 +251,8 @@ def main(argv=None):
         else:
             params, opt_state, loss, stats, terms, epe, gnorm = train_step(params, state, opt_state, pc1, pc2, flow, nn0)
             state = model.update_moving(state, stats, a.bn_momentum)
+        if ema is not None:
+            ema = ema_update(ema, params)
         step += 1
         loss = float(loss)
         run_loss = loss if run_loss is None else 0.98 * run_loss + 0.02 * loss
@@ -252,23 +265,24 @@ def main(argv=None):
         if step % a.ckpt_every == 0:
             save()
         if val_sets and step % a.val_every == 0:
-            v = validate(params, state, predict, val_sets, preset)
-            log.write(json.dumps({"step": step, "val": v}) + "\n"); log.flush()
+            v = validate(ema or params, state, predict, val_sets, preset)
+            log.write(json.dumps({"step": step, "val": v, "ema": ema is not None}) + "\n"); log.flush()
             print(f"step {step} validation {v}", flush=True)
     save()
     if step < a.steps:
         print(f"stopped at step {step} of {a.steps}; run the same command to resume", flush=True)
         return 0
+    final = ema or params  # what is exported
     if not bn_frozen:
-        state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs, aug)
+        state = estimate_bn(final, state, stats_fn, mix, preset, rng, a.bn_pairs, aug)
         bn_frozen = True
         save()
     if val_sets:
-        v = validate(params, state, predict, val_sets, preset)
-        log.write(json.dumps({"step": step, "val": v, "final": True}) + "\n"); log.flush()
+        v = validate(final, state, predict, val_sets, preset)
+        log.write(json.dumps({"step": step, "val": v, "final": True, "ema": ema is not None}) + "\n"); log.flush()
         print(f"final validation {v}", flush=True)
     out = a.export or a.run_dir / "halflow.safetensors"
-    checkpoint.export(out, params, state, preset, a, step)
+    checkpoint.export(out, final, state, preset, a, step)
     print(f"wrote {out}", flush=True)
     return 0
 

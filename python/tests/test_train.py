@@ -228,6 +228,7 @@ def test_warmup_ramps_then_decays():
 def test_a_run_from_exported_weights_keeps_their_batchnorm_statistics(tmp_path):
     # Their layers were trained against these statistics; re-estimating them on
     # trained layers changes the network (weights/README.md: 0.43 m -> 1.39 m).
+    # The same run keeps a moving average of its parameters (--ema) and exports it.
     from halflow_ref.weights import load_weights, save_weights
     from halflow_train import train
 
@@ -241,10 +242,20 @@ def test_a_run_from_exported_weights_keeps_their_batchnorm_statistics(tmp_path):
     save_weights(init, w, {"preset": PRESET.name})
     out = tmp_path / "out.safetensors"
     train.main([str(tmp_path / "run"), "--data", f"kitti:{tmp_path / 'data'}", "--preset", str(PRESET.n),
-                "--steps", "1", "--freeze-bn-at", "0", "--bn-pairs", "1", "--init-weights", str(init), "--export", str(out)])
+                "--steps", "1", "--freeze-bn-at", "0", "--bn-pairs", "1", "--init-weights", str(init), "--export", str(out),
+                "--ema", "0.25"])
     got, _ = load_weights(out)
     stats = [k for k in w if model.is_state(k)]
     assert stats
     for k in stats:
         np.testing.assert_array_equal(got[k], w[k], err_msg=k)
     assert any(not np.array_equal(got[k], w[k]) for k in w if not model.is_state(k))  # it did train
+    # One step: average = 0.25 * start + 0.75 * trained; exported by default, --raw gives the trained step.
+    ckpt = tmp_path / "run" / "checkpoint.npz"
+    last = {k[6:]: v for k, v in np.load(ckpt).items() if k.startswith("param/")}
+    for k, v in last.items():
+        np.testing.assert_allclose(got[k], 0.25 * w[k] + 0.75 * v, rtol=1e-5, atol=1e-7, err_msg=k)
+    raw = tmp_path / "raw.safetensors"
+    checkpoint.export_checkpoint(ckpt, raw, PRESET.name, "test", raw=True)
+    for k, v in load_weights(raw)[0].items():
+        np.testing.assert_array_equal(v, last[k] if k in last else w[k], err_msg=k)
