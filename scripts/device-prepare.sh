@@ -13,8 +13,9 @@
 #   bash scripts/train-gpu.sh 9      (a training run)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/artifacts.sh
 cargo build --release --no-default-features --target-dir target/slim --bin halflow
-strip -o target/slim/halflow target/slim/release/halflow
+strip -o "$SLIM_HALFLOW" target/slim/release/halflow
 if [ ! -d .gl ]; then
   lists=$(mktemp -d)
   mkdir -p .gl "$lists/partial"
@@ -25,7 +26,7 @@ if [ ! -d .gl ]; then
 fi
 # Everything the machine receives: tracked and untracked-but-not-ignored files, and the carry.
 tree=$(git ls-files -z --cached --others --exclude-standard | xargs -0 du -cb 2>/dev/null | awk 'END {print $1}')
-carry=$(du -cb target/slim/halflow .gl | awk 'END {print $1}')
+carry=$(du -cb "$SLIM_HALFLOW" .gl | awk 'END {print $1}')
 total=$((tree + carry))
 limit=$((64 * 1024 * 1024))
 awk -v t="$tree" -v c="$carry" 'BEGIN {printf "upload: tree %.1f MiB + carry %.1f MiB = %.1f MiB of 64\n", t / 2^20, c / 2^20, (t + c) / 2^20}'

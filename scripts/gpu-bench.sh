@@ -16,8 +16,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ITERS="${1:-50}"
 OUT="${OUT:-gpu-bench}"
-SLIM=target/slim/halflow
-H="${HALFLOW_BIN:-$([ -x "$SLIM" ] && echo "$SLIM" || echo target/release/halflow)}"
+source scripts/artifacts.sh
+H="${HALFLOW_BIN:-$(device_halflow)}"
 W=weights/halflow-sim.safetensors
 mkdir -p "$OUT"
 if [ -d .gl ] && ! ldconfig -p | grep -q libvulkan; then

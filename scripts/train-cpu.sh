@@ -9,8 +9,9 @@
 #   python -m halflow_train.export runs/sim-seq/checkpoint.npz -o weights/training/halflow-sim-seq-stepN.safetensors
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/artifacts.sh
 MIN="${1:-120}"
-INIT="${2:-$(ls -1 weights/training/halflow-sim-seq-step*.safetensors 2>/dev/null | sort -V | tail -1)}"
+INIT="${2:-$(latest_training_weights)}"
 SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
 # The learning rate halves every DECAY steps: size it to the steps the session allows.

@@ -17,9 +17,9 @@ cd "$(dirname "$0")/.."
 MIN="${1:-10}"
 BATCH="${2:-16}"
 OUT="${OUT:-gpu-run}"
-SLIM=target/slim/halflow
-H="${HALFLOW_BIN:-$([ -x "$SLIM" ] && echo "$SLIM" || echo target/release/halflow)}"
-INIT="${INIT:-$(ls -1 weights/training/halflow-sim-seq-step*.safetensors 2>/dev/null | sort -V | tail -1)}"
+source scripts/artifacts.sh
+H="${HALFLOW_BIN:-$(device_halflow)}"
+INIT="${INIT:-$(latest_training_weights)}"
 INIT="${INIT:-weights/halflow-sim.safetensors}"
 SIM="${SIM:-/tmp/halflow-sim}"
 mkdir -p "$OUT" "$SIM"

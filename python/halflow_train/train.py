@@ -220,12 +220,8 @@ def main(argv=None):
         opt_state, step, rng, bn_frozen = opt.init(params), 0, np.random.default_rng(a.seed), keep_bn
         (a.run_dir / "config.json").write_text(json.dumps({k: str(v) for k, v in vars(a).items()}, indent=1))
 
-    if a.ema > 0 and ema is None:
-        ema = dict(params)
-    elif a.ema == 0:
-        ema = None
-    decay = a.ema
-    ema_update = jax.jit(lambda e, p: jax.tree_util.tree_map(lambda x, y: decay * x + (1 - decay) * y, e, p))
+    ema = (ema or dict(params)) if a.ema > 0 else None  # a resumed run without --ema drops the average
+    ema_update = jax.jit(lambda e, p: jax.tree_util.tree_map(lambda x, y: a.ema * x + (1 - a.ema) * y, e, p))
     train_step = make_step(preset, opt, train_bn=True, batch=a.batch)
     frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch)
     predict, stats_fn = model.make_predict(preset), model.make_stats_fn(preset)
