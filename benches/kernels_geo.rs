@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use halflow::gpu::{Gpu, GpuOptions, Step};
 use halflow::kernels::fps::{fps, FpsShape};
 use halflow::kernels::interp3::{interp3, Interp3Shape};
-use halflow::kernels::knn::{knn, knn_splits, KnnShape};
+use halflow::kernels::knn::{knn, knn_scan, knn_splits, KnnShape};
 use halflow::rng::SplitMix64;
 
 fn random(seed: u64, n: usize, scale: f32) -> Vec<f32> {
@@ -17,12 +17,13 @@ fn random(seed: u64, n: usize, scale: f32) -> Vec<f32> {
 }
 
 /// Median wall time of `runs` timed runs after one warm-up.
-fn time(gpu: &Gpu, step: &Step, runs: usize) -> Duration {
-    gpu.run(&[step]).expect("warm-up run");
+fn time(gpu: &Gpu, steps: &[Step], runs: usize) -> Duration {
+    let steps: Vec<&Step> = steps.iter().collect();
+    gpu.run(&steps).expect("warm-up run");
     let mut times: Vec<Duration> = (0..runs)
         .map(|_| {
             let start = Instant::now();
-            gpu.run(&[step]).expect("timed run");
+            gpu.run(&steps).expect("timed run");
             start.elapsed()
         })
         .collect();
@@ -40,7 +41,7 @@ fn bench_fps(gpu: &Gpu, batch: u32, n: u32, m: u32, runs: usize) {
     let xyz = gpu.upload("xyz", &random(1, (batch * n * 3) as usize, 20.0));
     let idx = gpu.storage("idx", (batch * m) as u64 * 4);
     let step = fps(gpu, s, &xyz, &idx).unwrap();
-    let t = time(gpu, &step, runs);
+    let t = time(gpu, std::slice::from_ref(&step), runs);
     report("fps", &format!("b={batch} {n}->{m}"), t, (batch * n) as f64, "points");
 }
 
@@ -50,10 +51,17 @@ fn bench_knn(gpu: &Gpu, batch: u32, nq: u32, ns: u32, k: u32, runs: usize) {
     let src = gpu.upload("source", &random(3, (batch * ns * 3) as usize, 10.0));
     let idx = gpu.storage("idx", (batch * nq * k) as u64 * 4);
     let d2 = gpu.storage("dist2", (batch * nq * k) as u64 * 4);
-    let step = knn(gpu, s, &q, &src, &idx, &d2).unwrap();
-    let t = time(gpu, &step, runs);
-    let shape = format!("b={batch} {nq}x{ns} K={k} (S={})", knn_splits(ns, k).unwrap());
-    report("knn", &shape, t, batch as f64 * nq as f64 * ns as f64, "pairs");
+    let pairs = batch as f64 * nq as f64 * ns as f64;
+    let steps = knn(gpu, s, &q, &src, &idx, &d2).unwrap();
+    let kind = if steps.len() > 1 { "grid" } else { "scan" };
+    report("knn", &format!("b={batch} {nq}x{ns} K={k} ({kind})"), time(gpu, &steps, runs), pairs, "pairs");
+    if steps.len() > 1 {
+        let build = &steps[..steps.len() - 1];
+        report("knn", &format!("b={batch} {nq}x{ns} K={k} (grid build)"), time(gpu, build, runs), pairs, "pairs");
+        let scan = [knn_scan(gpu, s, &q, &src, &idx, &d2).unwrap()];
+        let shape = format!("b={batch} {nq}x{ns} K={k} (scan, S={})", knn_splits(ns, k).unwrap());
+        report("knn", &shape, time(gpu, &scan, runs), pairs, "pairs");
+    }
 }
 
 fn bench_interp3(gpu: &Gpu, batch: u32, nq: u32, ns: u32, c: u32, runs: usize) {
@@ -65,7 +73,7 @@ fn bench_interp3(gpu: &Gpu, batch: u32, nq: u32, ns: u32, c: u32, runs: usize) {
     let bf = gpu.upload("feats", &random(6, (batch * ns * c) as usize, 1.0));
     let out = gpu.storage("out", (batch * nq * c) as u64 * 4);
     let step = interp3(gpu, s, &bi, &bd, &bf, &out).unwrap();
-    let t = time(gpu, &step, runs);
+    let t = time(gpu, std::slice::from_ref(&step), runs);
     report("interp3", &format!("b={batch} {ns}->{nq} c={c}"), t, (batch * nq * c) as f64, "outputs");
 }
 

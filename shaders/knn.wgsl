@@ -12,8 +12,8 @@
 // plus L + 2 * 64 for the histogram pass when K >= 24.
 // The launcher picks S so this stays under 60,000 (ns = 16384, K = 64: S = 4, 38,336).
 //
-// This file is the shared body; the module is it plus one of two tails with the
-// entry point `main` and the source loads: `knn_loads.wgsl` (each invocation
+// This file is the shared body; the module is `knn_list.wgsl`, it, and one of
+// two tails with the entry point `main` and the source loads: `knn_loads.wgsl` (each invocation
 // loads every source) or `knn_subgroup.wgsl` (subgroups of 8: each lane loads
 // one source of 8 and shuffles hand it to the others). Sources are visited in
 // chunks of 8 in index order either way, so the results are the same.
@@ -31,17 +31,14 @@ override S: u32 = 1u;
 override Q: u32 = 64u;
 
 const NONE: u32 = 0xffffffffu;
+// Sources are visited in index order (see knn_list.wgsl).
+const INDEX_ORDER: bool = true;
 
 @group(0) @binding(0) var<storage, read> query: array<f32>;
 @group(0) @binding(1) var<storage, read> source: array<f32>;
 @group(0) @binding(2) var<storage, read_write> idx: array<u32>;
 @group(0) @binding(3) var<storage, read_write> dist2: array<f32>;
 @group(0) @binding(4) var<uniform> p: Params;
-
-var<private> ld: array<f32, 64>;
-var<private> li: array<u32, 64>;
-// From this K up insertions sweep the whole list (see insert_sweep).
-const SWEEP_MIN_K: u32 = 48u;
 
 // Distance histogram: bin = 2 * exponent + top mantissa bit of d, offset so
 // that bin 0 ends at 1.5 * 2^-18 m² and bin 63 holds everything from 2^14 m²
@@ -65,93 +62,12 @@ fn source_point(row: u32) -> vec3<f32> {
     return vec3<f32>(source[o], source[o + 1u], source[o + 2u]);
 }
 
-fn dist2_between(qp: vec3<f32>, sp: vec3<f32>) -> f32 {
-    let dx = sp.x - qp.x;
-    let dy = sp.y - qp.y;
-    let dz = sp.z - qp.z;
-    return dx * dx + dy * dy + dz * dz;
-}
-
 // Sources per chunk: the subgroup size of knn_subgroup.wgsl.
 const CHUNK: u32 = 8u;
 
 // Partial lists of the workgroup, K entries per invocation (Q * S * K <= 2048: 16 KiB).
 var<workgroup> sh_d: array<f32, 2048>;
 var<workgroup> sh_i: array<u32, 2048>;
-
-// One step of the insertion: moves the entry above `*pos` down if it is farther than `d`.
-fn shift_down(pos: ptr<function, u32>, d: f32) -> bool {
-    let q = *pos;
-    if (q == 0u || ld[q - 1u] <= d) {
-        return false;
-    }
-    ld[q] = ld[q - 1u];
-    li[q] = li[q - 1u];
-    *pos = q - 1u;
-    return true;
-}
-
-// Insert by shifting from the bottom (K < SWEEP_MIN_K): at most ceil(K / 8) loop iterations.
-fn insert_shift(d: f32, j: u32) {
-    var pos = K - 1u;
-    loop {
-        if (!shift_down(&pos, d)) { break; }
-        if (!shift_down(&pos, d)) { break; }
-        if (!shift_down(&pos, d)) { break; }
-        if (!shift_down(&pos, d)) { break; }
-        if (!shift_down(&pos, d)) { break; }
-        if (!shift_down(&pos, d)) { break; }
-        if (!shift_down(&pos, d)) { break; }
-        if (!shift_down(&pos, d)) { break; }
-    }
-    ld[pos] = d;
-    li[pos] = j;
-}
-
-// One step of the sweep insertion at a position `r` that is the same for every
-// invocation: entries before the new one stay, the new one lands at the first
-// entry it beats, and every later entry moves down one (carried in `cd`, `ci`).
-// Branch-free with a uniform index, so SIMD lanes need no gathers or masking.
-fn place(r: u32, cd: ptr<function, f32>, ci: ptr<function, u32>, placed: ptr<function, bool>) {
-    let od = ld[r];
-    let oi = li[r];
-    let take = *placed || *cd < od;
-    ld[r] = select(od, *cd, take);
-    li[r] = select(oi, *ci, take);
-    *cd = select(*cd, od, take);
-    *ci = select(*ci, oi, take);
-    *placed = take;
-}
-
-// Insert by sweeping the whole list in blocks of 8 (ceil(K / 8) loop iterations;
-// entries from K on are scratch). Always K steps, but uniform ones: on lavapipe
-// this beats the divergent shift at K = 64 (16384 x 16384: 2.9 -> 1.3 s) and
-// loses at K = 32 (2048 x 8192: 143 -> 220 ms) and K = 16.
-fn insert_sweep(d: f32, j: u32) {
-    var cd = d;
-    var ci = j;
-    var placed = false;
-    for (var r = 0u; r < K; r += 8u) {
-        place(r, &cd, &ci, &placed);
-        place(r + 1u, &cd, &ci, &placed);
-        place(r + 2u, &cd, &ci, &placed);
-        place(r + 3u, &cd, &ci, &placed);
-        place(r + 4u, &cd, &ci, &placed);
-        place(r + 5u, &cd, &ci, &placed);
-        place(r + 6u, &cd, &ci, &placed);
-        place(r + 7u, &cd, &ci, &placed);
-    }
-}
-
-// Insert (d, j), known to beat the current K-th entry; j exceeds every index in
-// the list, so an equal distance already listed stays first.
-fn insert(d: f32, j: u32) {
-    if (K >= SWEEP_MIN_K) {
-        insert_sweep(d, j);
-    } else {
-        insert_shift(d, j);
-    }
-}
 
 // Inserts source j at distance d if it beats `bound` and the current K-th entry `*worst`.
 fn consider(d: f32, j: u32, bound: f32, worst: ptr<function, f32>) {
@@ -161,10 +77,6 @@ fn consider(d: f32, j: u32, bound: f32, worst: ptr<function, f32>) {
         insert(d, j);
         *worst = ld[K - 1u];
     }
-}
-
-fn before(da: f32, ia: u32, db: f32, ib: u32) -> bool {
-    return da < db || (da == db && ia < ib);
 }
 
 // Entries of the sorted list starting at `start` that come before (d, i).
@@ -190,10 +102,7 @@ fn knn(t: u32, block: u32, cloud: u32, lane: u32) {
     let local_q = block * Q + ql;
     let valid = local_q < p.nq;
     let qg = cloud * p.nq + min(local_q, p.nq - 1u);
-    for (var r = 0u; r < K; r++) {
-        ld[r] = bitcast<f32>(0x7f800000u);
-        li[r] = NONE;
-    }
+    list_clear();
     // Every invocation scans (past-the-end queries repeat the last one) so that
     // a subgroup's lanes stay together; only valid queries write.
     let qp = vec3<f32>(query[qg * 3u], query[qg * 3u + 1u], query[qg * 3u + 2u]);

@@ -114,6 +114,7 @@ pub struct Gpu {
     pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
     modules: Mutex<HashMap<&'static str, Arc<wgpu::ShaderModule>>>,
     staging: Mutex<Option<wgpu::Buffer>>,
+    scratch: Mutex<HashMap<&'static str, wgpu::Buffer>>,
     /// First uncaptured validation error or device loss, reported by the next wait.
     fault: Arc<Mutex<Option<String>>>,
 }
@@ -210,6 +211,7 @@ impl Gpu {
             pipelines: Mutex::new(HashMap::new()),
             modules: Mutex::new(HashMap::new()),
             staging: Mutex::new(None),
+            scratch: Mutex::new(HashMap::new()),
         })
     }
 
@@ -319,6 +321,26 @@ impl Gpu {
     pub fn try_storage(&self, label: &str, bytes: u64) -> Result<wgpu::Buffer> {
         self.check_buffer_size(label, bytes)?;
         Ok(self.storage(label, bytes))
+    }
+
+    /// A device-wide working buffer named `label` of at least `bytes` bytes, for
+    /// kernels whose launches need temporary storage between their own steps
+    /// (knn's grid): every launch with the same label shares one buffer, which
+    /// grows when a launch needs more (steps recorded earlier keep the smaller
+    /// one alive). Sharing is safe because launches on a device run in order.
+    pub fn scratch(&self, label: &'static str, bytes: u64) -> Result<wgpu::Buffer> {
+        let mut map = self.scratch.lock().unwrap();
+        if let Some(b) = map.get(label).filter(|b| b.size() >= bytes) {
+            return Ok(b.clone());
+        }
+        let buffer = self.try_storage(label, bytes)?;
+        map.insert(label, buffer.clone());
+        Ok(buffer)
+    }
+
+    /// Bytes of all current scratch buffers (see [`scratch`](Self::scratch)).
+    pub fn scratch_bytes(&self) -> u64 {
+        self.scratch.lock().unwrap().values().map(|b| b.size()).sum()
     }
 
     /// Overwrite the start of a buffer with `data`.

@@ -4,7 +4,9 @@
 //! b) and `dist2 [b][nq][k]`, nearest first, ties to the lower index.
 //! `k <= ns` is required (fewer sources than K is an error, not padding).
 //!
-//! GPU: brute force; each query's sources are split over `S` invocations
+//! GPU: through a grid of the sources ([`super::knn_grid`]) where the device
+//! runs it and the cloud is large enough; else brute force: each query's
+//! sources are split over `S` invocations
 //! (chosen by [`knn_splits`]) whose sorted partial top-K lists are merged in
 //! workgroup memory. `S` keeps every invocation under Mesa 22.3's silent cut
 //! at 65,535 loop iterations even in the worst case (every source inserted).
@@ -16,10 +18,17 @@ use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 /// The shared body, then the tail with the entry point and the source loads.
-pub const SHADER: &str = concat!(include_str!("../../shaders/knn.wgsl"), include_str!("../../shaders/knn_loads.wgsl"));
+pub const SHADER: &str = concat!(
+    include_str!("../../shaders/knn_list.wgsl"),
+    include_str!("../../shaders/knn.wgsl"),
+    include_str!("../../shaders/knn_loads.wgsl")
+);
 /// The same with sources shared by subgroup shuffles ([`SUBGROUP_LANES`] lanes).
-pub const SUBGROUP_SHADER: &str =
-    concat!(include_str!("../../shaders/knn.wgsl"), include_str!("../../shaders/knn_subgroup.wgsl"));
+pub const SUBGROUP_SHADER: &str = concat!(
+    include_str!("../../shaders/knn_list.wgsl"),
+    include_str!("../../shaders/knn.wgsl"),
+    include_str!("../../shaders/knn_subgroup.wgsl")
+);
 /// The subgroup size `knn_subgroup.wgsl` is written for (its chunk of sources).
 pub const SUBGROUP_LANES: u32 = 8;
 
@@ -86,17 +95,38 @@ pub fn knn_splits(ns: u32, k: u32) -> Result<u32> {
     Err(Error::invalid(format!("knn: {ns} sources with K = {k} exceed the kernel's loop budget")))
 }
 
-/// The `k` nearest of `source [b][ns][3]` for each of `query [b][nq][3]`, into
-/// `idx [b][nq][k]` (u32, local to the cloud) and `dist2 [b][nq][k]`.
-pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer, dist2: &Buffer) -> Result<Step> {
+/// K within 1..=ns and the kernels' maximum, and the query count within 32 bits.
+fn check_k(s: KnnShape) -> Result<()> {
     if s.k == 0 || s.k > s.ns {
         return Err(Error::invalid(format!("knn: K = {} needs at least K source points, got {}", s.k, s.ns)));
     }
     if s.k > KNN_MAX_K {
         return Err(Error::invalid(format!("knn: K = {} is above the kernel's maximum of {KNN_MAX_K}", s.k)));
     }
-    let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
+    let (b, nq) = (s.batch as u64, s.nq as u64);
     u32::try_from(b * nq).map_err(|_| Error::invalid(format!("knn: {b} x {nq} queries too many")))?;
+    Ok(())
+}
+
+/// Sources per cloud from which the grid search is used where available:
+/// below it, building the grid costs more than it saves.
+pub const GRID_MIN_SOURCES: u32 = 512;
+
+/// The `k` nearest of `source [b][ns][3]` for each of `query [b][nq][3]`, into
+/// `idx [b][nq][k]` (u32, local to the cloud) and `dist2 [b][nq][k]`: the
+/// launches, in order.
+pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer, dist2: &Buffer) -> Result<Vec<Step>> {
+    check_k(s)?;
+    if s.ns >= GRID_MIN_SOURCES && super::knn_grid::available(gpu) && super::knn_grid::fits(gpu, s) {
+        return super::knn_grid::knn_grid(gpu, s, query, source, idx, dist2);
+    }
+    knn_scan(gpu, s, query, source, idx, dist2).map(|step| vec![step])
+}
+
+/// The brute-force launch of [`knn`] (every query scans every source), whatever the device.
+pub fn knn_scan(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer, dist2: &Buffer) -> Result<Step> {
+    check_k(s)?;
+    let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
     let splits = knn_splits(s.ns, s.k)?;
     // Queries per workgroup: as many as the partial lists fit, at most 64 and 256 invocations.
     let fit = (SHARED_ENTRIES / (splits * s.k)).min(64).min(256 / splits).max(1);
@@ -176,7 +206,7 @@ impl Op for Knn {
             ns: to_u32("knn", "ns", self.ns)?,
             k: to_u32("knn", "k", self.k)?,
         };
-        let step = knn(gpu, shape, b.get(self.query), b.get(self.source), b.get(self.idx), b.get(self.dist2))?;
-        Ok(vec![Action::Kernel(step)])
+        let steps = knn(gpu, shape, b.get(self.query), b.get(self.source), b.get(self.idx), b.get(self.dist2))?;
+        Ok(steps.into_iter().map(Action::Kernel).collect())
     }
 }

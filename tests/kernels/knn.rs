@@ -26,8 +26,8 @@ fn run_knn_on(g: &Gpu, s: KnnShape, query: &[f32], source: &[f32]) -> (Vec<u32>,
     // Sentinel fills: a slot the kernel never wrote cannot pass.
     let bi = g.upload("idx", &vec![0xDEAD_BEEFu32; n_out]);
     let bd = g.upload("dist2", &vec![-1.0f32; n_out]);
-    let step = knn(g, s, &bq, &bs, &bi, &bd).unwrap();
-    g.run(&[&step]).unwrap();
+    let steps = knn(g, s, &bq, &bs, &bi, &bd).unwrap();
+    g.run(&steps.iter().collect::<Vec<_>>()).unwrap();
     (g.read(&bi, n_out).unwrap(), g.read(&bd, n_out).unwrap())
 }
 
@@ -220,4 +220,62 @@ fn knn_planted_at_end_of_uneven_slices() {
         let (q, src) = planted_clouds(90 + s.ns as u64, s, &[0, s.nq as usize - 1], per);
         check(s, &q, &src, None);
     }
+}
+
+/// A LiDAR-like cloud: rings on a ground plane, dense near the sensor and
+/// sparse far out, with a few vertical walls, shifted by `offset` (UTM-like
+/// coordinates when large).
+fn lidar_like(seed: u64, n: usize, offset: [f32; 3]) -> Vec<f32> {
+    let mut r = SplitMix64::new(seed);
+    let mut out = Vec::with_capacity(n * 3);
+    for i in 0..n {
+        let a = (r.next_f64() * std::f64::consts::TAU) as f32;
+        let p = if i % 5 == 4 {
+            // A wall 12 m out, 0-3 m high.
+            [12.0 + 0.05 * r.next_f64() as f32, 20.0 * r.next_f64() as f32 - 10.0, 3.0 * r.next_f64() as f32]
+        } else {
+            let ring = 2.0 * 1.12f32.powi(r.below(40) as i32);
+            [ring * a.cos(), ring * a.sin(), -1.7 + 0.02 * r.next_f64() as f32]
+        };
+        out.extend([p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]]);
+    }
+    out
+}
+
+#[test]
+fn knn_grid_agrees_on_uneven_and_degenerate_clouds() {
+    // Every case has enough sources for the grid search (tests/kernels/main.rs
+    // runs it on lavapipe) and is checked bit for bit against the scan.
+    let s = KnnShape { batch: 2, nq: 1024, ns: 4096, k: 64 };
+    let src = [lidar_like(100, 4096, [0.0; 3]), lidar_like(101, 4096, [0.0; 3])].concat();
+    let queries: Vec<f32> = src.iter().step_by(1).take(2 * 1024 * 3).copied().collect();
+    check(s, &queries, &src, None);
+    // The same far from the origin (a UTM easting / northing): rounding of the cell assignment.
+    let far =
+        [lidar_like(102, 4096, [512_345.0, 5_401_234.0, 310.0]), lidar_like(103, 4096, [512_345.0, 5_401_234.0, 310.0])].concat();
+    check(KnnShape { k: 32, ..s }, &far[..2 * 1024 * 3], &far, None);
+    // A flat cloud (z = 0 exactly), queries above, below and beyond it.
+    let mut flat = random_f32(104, 2 * 2000 * 3, -20.0, 20.0);
+    flat.iter_mut().skip(2).step_by(3).for_each(|z| *z = 0.0);
+    let outside = random_f32(105, 2 * 300 * 3, -60.0, 60.0);
+    check(KnnShape { batch: 2, nq: 300, ns: 2000, k: 24 }, &outside, &flat, None);
+    // Every source at one point (ties everywhere: lowest indices), and two clusters 1e4 m apart.
+    let same = vec![3.25f32; 1000 * 3];
+    check(KnnShape { batch: 1, nq: 50, ns: 1000, k: 40 }, &random_f32(106, 150, 0.0, 5.0), &same, None);
+    let mut two = random_f32(107, 1500 * 3, 0.0, 1.0);
+    two.iter_mut().skip(3 * 750).step_by(3).for_each(|x| *x += 1e4);
+    check(KnnShape { batch: 1, nq: 400, ns: 1500, k: 16 }, &random_f32(108, 400 * 3, -1.0, 1e4 + 1.0), &two, None);
+}
+
+#[test]
+fn knn_grid_survives_non_finite_sources() {
+    // A NaN and an infinite source in a cloud big enough for the grid: the grid
+    // falls back to one cell, and both kernels give the same finite lists.
+    let s = KnnShape { batch: 1, nq: 200, ns: 1200, k: 16 };
+    let mut src = random_f32(110, 1200 * 3, -5.0, 5.0);
+    src[3 * 17] = f32::NAN;
+    src[3 * 900 + 1] = f32::INFINITY;
+    let (gi, gd) = run_knn(s, &random_f32(111, 200 * 3, -5.0, 5.0), &src);
+    assert!(gi.iter().all(|&i| i != 17 && i != 900 && i < 1200), "a non-finite source was listed");
+    assert!(gd.iter().all(|d| d.is_finite()));
 }
