@@ -15,11 +15,15 @@
 //   knn_grid      one query per subgroup of 8: the cells around the query's
 //                 in rings of growing Chebyshev distance, each row of a ring
 //                 one run of sources that the 8 lanes share out (lane l takes
-//                 every 8th from the l-th), each lane keeping its own sorted
-//                 top-K. After a ring the query is done when K listed sources
-//                 are nearer than every cell not yet searched (less a margin
-//                 for the rounding of the cell assignment), or the rings cover
-//                 the grid; the 8 lists are then merged by subgroup minima.
+//                 every 8th from the l-th), each lane keeping a sorted list,
+//                 ring after ring until K listed sources are nearer than every
+//                 cell not yet searched (less a margin for the rounding of the
+//                 cell assignment) or the rings cover the grid. At large K a
+//                 first pass only counts the sources into distance bins with
+//                 the same stopping rule, and a second pass over the same
+//                 cells lists only those under the first bin edge with K below
+//                 it (insertions are what costs on SIMD lanes). The 8 sorted
+//                 lists are then merged by subgroup minima.
 // Results do not depend on the grid: it only decides which sources are
 // skipped, and only sources that cannot be in the list are.
 // Non-finite coordinates cannot make it read out of range or loop without
@@ -280,13 +284,44 @@ var<private> qp: vec3<f32>;
 var<private> worst_d: f32;
 var<private> worst_i: u32;
 
+// Distance bins of the first pass: cumulative counts of this lane's sources
+// nearer than edge b, b = 0..24, at 3 edges per octave from h / 8 to 25 h.
+const BINS: u32 = 24u;
+var<private> edge2: array<vec4<f32>, 6>;
+var<private> below: array<vec4<u32>, 6>;
+// The second pass lists only sources nearer than this (squared).
+var<private> threshold: f32;
+
+fn set_edges(h: f32) {
+    for (var v = 0u; v < BINS / 4u; v++) {
+        let b = vec4<f32>(f32(v * 4u), f32(v * 4u + 1u), f32(v * 4u + 2u), f32(v * 4u + 3u));
+        let r = h * exp2((b - 9.0) / 3.0);
+        edge2[v] = r * r;
+        below[v] = vec4<u32>(0u);
+    }
+}
+
+// Sources of the whole subgroup nearer than edge b.
+fn count_below(b: u32) -> u32 {
+    return subgroupAdd(below[b / 4u][b % 4u]);
+}
+
 // This lane's share of the sources in slots [a, e) of the cloud's sorted
-// sources: a + lane, a + lane + 8, ...
-fn scan_run(sbase: u32, a: u32, e: u32, lane: u32) {
+// sources (a + lane, a + lane + 8, ...): counted into the bins (first pass)
+// or listed when nearer than the threshold (second pass).
+fn scan_run(sbase: u32, a: u32, e: u32, lane: u32, counting: bool) {
     for (var j = a + lane; j < e; j += LANES) {
         let v = knn_sources[sbase + j];
         let d = dist2_between(qp, vec3<f32>(bitcast<f32>(v.x), bitcast<f32>(v.y), bitcast<f32>(v.z)));
-        if (before(d, v.w, worst_d, worst_i)) {
+        if (counting) {
+            let dv = vec4<f32>(d);
+            below[0] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[0]);
+            below[1] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[1]);
+            below[2] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[2]);
+            below[3] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[3]);
+            below[4] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[4]);
+            below[5] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[5]);
+        } else if (d < threshold && before(d, v.w, worst_d, worst_i)) {
             insert(d, v.w);
             worst_d = ld[K - 1u];
             worst_i = li[K - 1u];
@@ -300,19 +335,19 @@ fn sub_sat(a: u32, r: u32) -> u32 {
 }
 
 // The cells of block [lo, hi] not in block [plo, phi] (which it contains; nothing excluded when `inner` is false).
-fn scan_shell(g: Grid, sbase: u32, cbase: u32, lo: vec3<u32>, hi: vec3<u32>, plo: vec3<u32>, phi: vec3<u32>, inner: bool, lane: u32) {
+fn scan_shell(g: Grid, sbase: u32, cbase: u32, lo: vec3<u32>, hi: vec3<u32>, plo: vec3<u32>, phi: vec3<u32>, inner: bool, lane: u32, counting: bool) {
     for (var z = lo.z; z <= hi.z; z++) {
         for (var y = lo.y; y <= hi.y; y++) {
             let row = (z * g.dims.y + y) * g.dims.x;
             let through = inner && z >= plo.z && z <= phi.z && y >= plo.y && y <= phi.y;
             if (!through) {
-                scan_run(sbase, knn_starts[cbase + row + lo.x], knn_starts[cbase + row + hi.x + 1u], lane);
+                scan_run(sbase, knn_starts[cbase + row + lo.x], knn_starts[cbase + row + hi.x + 1u], lane, counting);
             } else {
                 if (plo.x > lo.x) {
-                    scan_run(sbase, knn_starts[cbase + row + lo.x], knn_starts[cbase + row + plo.x], lane);
+                    scan_run(sbase, knn_starts[cbase + row + lo.x], knn_starts[cbase + row + plo.x], lane, counting);
                 }
                 if (hi.x > phi.x) {
-                    scan_run(sbase, knn_starts[cbase + row + phi.x + 1u], knn_starts[cbase + row + hi.x + 1u], lane);
+                    scan_run(sbase, knn_starts[cbase + row + phi.x + 1u], knn_starts[cbase + row + hi.x + 1u], lane, counting);
                 }
             }
         }
@@ -347,6 +382,10 @@ fn listed_below(d: f32) -> u32 {
     return n;
 }
 
+// Count before listing (see knn_grid): fewer insertions for more loads, which
+// pays at large K (kitti layer 0, K = 64) and not at K = 32 (ft3d layer 0).
+override COUNT_FIRST: bool = false;
+
 // Dispatch: x = blocks of WG / 8 queries (one per subgroup), y = the cloud.
 @compute @workgroup_size(WG)
 fn knn_grid(
@@ -373,24 +412,53 @@ fn knn_grid(
     let sbase = cloud * knn_p.ns;
     let cbase = cloud * (knn_p.cmax + 1u);
     let top = g.dims - vec3<u32>(1u);
+    set_edges(g.h);
+    // COUNT_FIRST: a first pass only counts, ring after ring, until K sources
+    // are nearer than every unsearched cell (counted in whole bins below that
+    // distance: a bin that straddles it waits for the next ring). Else one
+    // pass lists as it goes, until K listed sources are nearer than every
+    // unsearched cell. Either way it stops when the rings cover the grid.
+    threshold = inf();
     var plo = cq;
     var phi = cq;
+    var lo = cq;
+    var hi = cq;
     // Every ring grows the block by one cell on each side not yet at the
     // grid's edge, so the loop ends after at most MAX_CELLS_PER_AXIS rings.
     for (var r = 0u; r <= MAX_CELLS_PER_AXIS; r++) {
-        let lo = vec3<u32>(sub_sat(cq.x, r), sub_sat(cq.y, r), sub_sat(cq.z, r));
-        let hi = min(cq + vec3<u32>(r), top);
-        scan_shell(g, sbase, cbase, lo, hi, plo, phi, r > 0u, lane);
+        lo = vec3<u32>(sub_sat(cq.x, r), sub_sat(cq.y, r), sub_sat(cq.z, r));
+        hi = min(cq + vec3<u32>(r), top);
+        scan_shell(g, sbase, cbase, lo, hi, plo, phi, r > 0u, lane, COUNT_FIRST);
         plo = lo;
         phi = hi;
         if (all(lo == vec3<u32>(0u)) && all(hi == top)) {
             break;
         }
-        // K sources nearer than every unsearched cell: no unsearched source can enter.
         let bound = outside_bound(g, lo, hi);
-        if (subgroupAdd(listed_below(bound * bound)) >= K) {
+        if (COUNT_FIRST) {
+            // The last bin edge at or below the unsearched cells' distance.
+            var b = BINS;
+            while (b > 0u && edge2[(b - 1u) / 4u][(b - 1u) % 4u] > bound * bound) {
+                b--;
+            }
+            if (b > 0u && count_below(b - 1u) >= K) {
+                break;
+            }
+        } else if (subgroupAdd(listed_below(bound * bound)) >= K) {
             break;
         }
+    }
+    if (COUNT_FIRST) {
+        // The K nearest are nearer than the first bin edge with K sources
+        // below it (all in the block searched), or anywhere when no bin has K.
+        for (var b = 0u; b < BINS; b++) {
+            if (count_below(b) >= K) {
+                threshold = edge2[b / 4u][b % 4u];
+                break;
+            }
+        }
+        // Second pass: the block again, listing only sources under the threshold.
+        scan_shell(g, sbase, cbase, lo, hi, lo, hi, false, lane, false);
     }
     // Merge the 8 sorted lists: K rounds of the smallest head by (dist2, index).
     var head = 0u;

@@ -34,6 +34,9 @@ pub const SUBGROUP_LANES: u32 = 8;
 /// the surfaces LiDAR sees leaves about 12 sources per occupied cell (KITTI,
 /// 8,192 points; 0.5 to 4 cells per source measured within 10 % of it).
 const CELLS_PER_SOURCE: u32 = 1;
+/// From this K up the search counts before it lists (`COUNT_FIRST` in the
+/// shader): kitti layer 0 (K = 64) 0.5-0.7x the time, ft3d layer 0 (K = 32) 1.1-1.2x.
+const COUNT_FIRST_MIN_K: u32 = 48;
 /// Workgroup of the per-cloud reductions (the shader's workgroup arrays).
 const REDUCE_WG: u32 = 256;
 /// Workgroup of the per-point and search launches.
@@ -162,6 +165,7 @@ pub fn knn_grid(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &B
             // Lanes insert their own sources at their own ranks: the branch-free
             // sweep at every K (ft3d layer 0, K = 32: 80 -> 22 ms against shifting).
             .constant("SWEEP_MIN_K", 0.0)
+            .constant("COUNT_FIRST", (s.k >= COUNT_FIRST_MIN_K) as u32 as f64)
             .params(&params)
             .workgroups([s.nq.div_ceil(queries_per_group), s.batch, 1])?,
     ])
