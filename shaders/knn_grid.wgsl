@@ -35,9 +35,14 @@ struct Params {
     nq: u32,     // queries per cloud
     cmax: u32,   // cells per cloud the count and start buffers hold
     cells: u32,  // cells grid_bounds aims for
+    k: u32,      // neighbours per query
 }
 
+// K: the lists' capacity (8, 16, 32 or 64: one pipeline per capacity, not
+// per K); KQ: the neighbours wanted (params.k <= K). Entries past KQ are
+// scratch: an insertion must beat the KQ-th.
 override K: u32 = 16u;
+var<private> KQ: u32;
 override WG: u32;
 const NONE: u32 = 0xffffffffu;
 // Sources are visited cell by cell (see knn_list.wgsl).
@@ -323,8 +328,8 @@ fn scan_run(sbase: u32, a: u32, e: u32, lane: u32, counting: bool) {
             below[5] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[5]);
         } else if (d < threshold && before(d, v.w, worst_d, worst_i)) {
             insert(d, v.w);
-            worst_d = ld[K - 1u];
-            worst_i = li[K - 1u];
+            worst_d = ld[KQ - 1u];
+            worst_i = li[KQ - 1u];
         }
     }
 }
@@ -376,7 +381,7 @@ fn outside_bound(g: Grid, lo: vec3<u32>, hi: vec3<u32>) -> f32 {
 // Entries of this lane's list nearer than d (the list is sorted).
 fn listed_below(d: f32) -> u32 {
     var n = 0u;
-    while (n < K && ld[n] < d) {
+    while (n < KQ && ld[n] < d) {
         n++;
     }
     return n;
@@ -396,6 +401,7 @@ fn knn_grid(
 ) {
     let cloud = wid.y;
     let nq = knn_p.nq;
+    KQ = knn_p.k;
     let qi = wid.x * nsg + sg;
     // Past-the-end subgroups search for the last query again; they write nothing.
     let o = (cloud * nq + min(qi, nq - 1u)) * 3u;
@@ -441,10 +447,10 @@ fn knn_grid(
             while (b > 0u && edge2[(b - 1u) / 4u][(b - 1u) % 4u] > bound * bound) {
                 b--;
             }
-            if (b > 0u && count_below(b - 1u) >= K) {
+            if (b > 0u && count_below(b - 1u) >= KQ) {
                 break;
             }
-        } else if (subgroupAdd(listed_below(bound * bound)) >= K) {
+        } else if (subgroupAdd(listed_below(bound * bound)) >= KQ) {
             break;
         }
     }
@@ -452,7 +458,7 @@ fn knn_grid(
         // The K nearest are nearer than the first bin edge with K sources
         // below it (all in the block searched), or anywhere when no bin has K.
         for (var b = 0u; b < BINS; b++) {
-            if (count_below(b) >= K) {
+            if (count_below(b) >= KQ) {
                 threshold = edge2[b / 4u][b % 4u];
                 break;
             }
@@ -462,12 +468,12 @@ fn knn_grid(
     }
     // Merge the 8 sorted lists: K rounds of the smallest head by (dist2, index).
     var head = 0u;
-    let row = (cloud * nq + min(qi, nq - 1u)) * K;
-    for (var r = 0u; r < K; r++) {
-        let hd = ld[min(head, K - 1u)];
-        let hi = li[min(head, K - 1u)];
-        let d = select(inf(), hd, head < K);
-        let i = select(NONE, hi, head < K);
+    let row = (cloud * nq + min(qi, nq - 1u)) * KQ;
+    for (var r = 0u; r < KQ; r++) {
+        let hd = ld[min(head, KQ - 1u)];
+        let hi = li[min(head, KQ - 1u)];
+        let d = select(inf(), hd, head < KQ);
+        let i = select(NONE, hi, head < KQ);
         let md = subgroupMin(d);
         let mi = subgroupMin(select(NONE, i, d == md));
         if (d == md && i == mi) {

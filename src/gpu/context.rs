@@ -1,7 +1,7 @@
 //! Instance, adapter and device; the pipeline cache; uploads and readback.
 
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 
 use wgpu::util::DeviceExt;
@@ -99,6 +99,31 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
     adapters.iter().map(|a| AdapterSummary::of(&a.get_info())).collect()
 }
 
+/// A cache that builds each key's value once, even when several threads ask
+/// for it at the same time (the others wait for the first): launches are
+/// recorded on several threads, and compiling a pipeline twice costs as
+/// much as the second thread saves. A failure is kept, as the value would be.
+struct OnceMap<K, V> {
+    cells: Mutex<HashMap<K, Arc<OnceLock<std::result::Result<Arc<V>, String>>>>>,
+}
+
+impl<K, V> Default for OnceMap<K, V> {
+    fn default() -> Self {
+        OnceMap { cells: Mutex::new(HashMap::new()) }
+    }
+}
+
+impl<K: std::hash::Hash + Eq, V> OnceMap<K, V> {
+    fn get_or_build(&self, key: K, build: impl FnOnce() -> Result<V>) -> Result<Arc<V>> {
+        let cell = self.cells.lock().unwrap().entry(key).or_default().clone();
+        let message = |e: Error| match e {
+            Error::Gpu(m) => m,
+            other => other.to_string(),
+        };
+        cell.get_or_init(|| build().map(Arc::new).map_err(message)).clone().map_err(Error::Gpu)
+    }
+}
+
 /// A device and queue with the caches every kernel launch uses.
 pub struct Gpu {
     pub device: wgpu::Device,
@@ -111,8 +136,8 @@ pub struct Gpu {
     pub subgroup_size: Option<u32>,
     pub pool: BufferPool,
     timeout: Duration,
-    pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
-    modules: Mutex<HashMap<&'static str, Arc<wgpu::ShaderModule>>>,
+    pipelines: OnceMap<String, wgpu::ComputePipeline>,
+    modules: OnceMap<&'static str, wgpu::ShaderModule>,
     staging: Mutex<Option<wgpu::Buffer>>,
     scratch: Mutex<HashMap<&'static str, wgpu::Buffer>>,
     /// First uncaptured validation error or device loss, reported by the next wait.
@@ -208,8 +233,8 @@ impl Gpu {
             subgroup_size,
             features,
             timeout: opts.timeout,
-            pipelines: Mutex::new(HashMap::new()),
-            modules: Mutex::new(HashMap::new()),
+            pipelines: OnceMap::default(),
+            modules: OnceMap::default(),
             staging: Mutex::new(None),
             scratch: Mutex::new(HashMap::new()),
         })
@@ -231,51 +256,45 @@ impl Gpu {
         constants: &[(&str, f64)],
     ) -> Result<Arc<wgpu::ComputePipeline>> {
         let key = format!("{shader}:{entry}:{constants:?}");
-        if let Some(p) = self.pipelines.lock().unwrap().get(&key) {
-            return Ok(p.clone());
-        }
-        let module = self.module(shader, source, trusted)?;
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(&key),
-            layout: None,
-            module: &module,
-            entry_point: Some(entry),
-            compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
-            cache: None,
-        });
-        if let Some(err) = pollster::block_on(scope.pop()) {
-            return Err(Error::Gpu(format!("pipeline {key}: {err}")));
-        }
-        let pipeline = Arc::new(pipeline);
-        self.pipelines.lock().unwrap().insert(key, pipeline.clone());
-        Ok(pipeline)
+        self.pipelines.get_or_build(key.clone(), || {
+            let module = self.module(shader, source, trusted)?;
+            let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&key),
+                layout: None,
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
+                cache: None,
+            });
+            match pollster::block_on(scope.pop()) {
+                Some(err) => Err(Error::Gpu(format!("pipeline {key}: {err}"))),
+                None => Ok(pipeline),
+            }
+        })
     }
 
     /// The shader module of `shader`; `trusted` modules are compiled without
     /// naga's runtime checks (index clamping, loop bounding), for shaders
     /// whose launcher proves every index in range and every loop bounded.
     fn module(&self, shader: &'static str, source: &'static str, trusted: bool) -> Result<Arc<wgpu::ShaderModule>> {
-        if let Some(m) = self.modules.lock().unwrap().get(shader) {
-            return Ok(m.clone());
-        }
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let desc = wgpu::ShaderModuleDescriptor { label: Some(shader), source: wgpu::ShaderSource::Wgsl(source.into()) };
-        let module = if trusted {
-            // SAFETY: the launchers of trusted shaders check every buffer's
-            // length against the shape (`Launch::bind`) and the shaders clamp
-            // every index to those shapes; their loops are bounded by shape
-            // parameters (see the shader's header comment).
-            unsafe { self.device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
-        } else {
-            self.device.create_shader_module(desc)
-        };
-        if let Some(err) = pollster::block_on(scope.pop()) {
-            return Err(Error::Gpu(format!("shader {shader}: {err}")));
-        }
-        let module = Arc::new(module);
-        self.modules.lock().unwrap().insert(shader, module.clone());
-        Ok(module)
+        self.modules.get_or_build(shader, || {
+            let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let desc = wgpu::ShaderModuleDescriptor { label: Some(shader), source: wgpu::ShaderSource::Wgsl(source.into()) };
+            let module = if trusted {
+                // SAFETY: the launchers of trusted shaders check every buffer's
+                // length against the shape (`Launch::bind`) and the shaders clamp
+                // every index to those shapes; their loops are bounded by shape
+                // parameters (see the shader's header comment).
+                unsafe { self.device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
+            } else {
+                self.device.create_shader_module(desc)
+            };
+            match pollster::block_on(scope.pop()) {
+                Some(err) => Err(Error::Gpu(format!("shader {shader}: {err}"))),
+                None => Ok(module),
+            }
+        })
     }
 
     /// A storage buffer initialised with `data` (not pooled: weights, inputs in tests).

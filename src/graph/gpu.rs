@@ -131,12 +131,29 @@ impl GpuGraph {
         &self.buffers[self.buffer_of[t].expect("planned tensor has a buffer")]
     }
 
+    /// Records every op's launches, on as many threads as there are cores:
+    /// recording compiles the pipelines, one at a time per thread on
+    /// lavapipe (most of a one-pair `halflow flow`). Actions keep op order.
     fn record(&mut self, gpu: &Gpu) -> Result<()> {
+        let ops = &self.plan.live_ops;
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, ops.len().max(1));
+        let this = &*self;
+        let mut launched: Vec<(usize, Result<Vec<Action>>)> = std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..threads)
+                .map(|t| {
+                    // Interleaved, so that every thread meets each kind of op early.
+                    scope.spawn(move || {
+                        (t..ops.len()).step_by(threads).map(|n| (n, this.graph.ops[ops[n]].launch(gpu, this))).collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            workers.into_iter().flat_map(|w| w.join().expect("a recording thread panicked")).collect()
+        });
+        launched.sort_by_key(|(n, _)| *n);
         let mut actions = Vec::new();
-        for &i in &self.plan.live_ops {
-            for a in self.graph.ops[i].launch(gpu, self)? {
-                actions.push((self.graph.stages[i].clone(), a));
-            }
+        for (n, result) in launched {
+            let stage = &self.graph.stages[ops[n]];
+            actions.extend(result?.into_iter().map(|a| (stage.clone(), a)));
         }
         self.actions = actions;
         Ok(())

@@ -44,7 +44,7 @@ const POINT_WG: u32 = 64;
 /// 32-bit words of one cloud's grid description.
 const GRID_WORDS: u64 = 8;
 
-crate::params_struct!(Params { batch, ns, nq, cmax, cells });
+crate::params_struct!(Params { batch, ns, nq, cmax, cells, k });
 
 const fn entry(name: &'static str, bindings: &'static [Binding], workgroup: u32) -> ShaderEntry {
     ShaderEntry { shader: "knn_grid", source: SHADER, entry: name, bindings, params: Params::LAYOUT, workgroup: Some(workgroup), trusted: false }
@@ -107,6 +107,12 @@ fn target_cells(ns: u32) -> u32 {
     ns * CELLS_PER_SOURCE
 }
 
+/// The search's list length for K neighbours: a power of two from 8, so that
+/// few pipelines serve every K (each takes lavapipe about 0.1 s to compile).
+fn list_capacity(k: u32) -> u32 {
+    k.next_power_of_two().max(8)
+}
+
 /// Whether the launches fit the device's dispatch limits (else the brute-force kernel runs).
 pub fn fits(gpu: &Gpu, s: KnnShape) -> bool {
     let most = s.ns.div_ceil(POINT_WG).max(s.nq.div_ceil(POINT_WG / SUBGROUP_LANES));
@@ -124,7 +130,7 @@ pub fn knn_grid(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &B
     let starts = gpu.scratch("knn.starts", b * (c + 1) * 4)?;
     let cells = gpu.scratch("knn.cells", b * ns * 8)?;
     let sorted = gpu.scratch("knn.sources", b * ns * 16)?;
-    let params = Params { batch: s.batch, ns: s.ns, nq: s.nq, cmax, cells: target_cells(s.ns) };
+    let params = Params { batch: s.batch, ns: s.ns, nq: s.nq, cmax, cells: target_cells(s.ns), k: s.k };
     let per_source = [s.ns.div_ceil(POINT_WG), s.batch, 1];
     let queries_per_group = POINT_WG / SUBGROUP_LANES;
     Ok(vec![
@@ -161,7 +167,7 @@ pub fn knn_grid(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &B
             .bind(query, b * nq * 3)
             .bind(idx, b * nq * k)
             .bind(dist2, b * nq * k)
-            .constant("K", s.k as f64)
+            .constant("K", list_capacity(s.k) as f64)
             // Lanes insert their own sources at their own ranks: the branch-free
             // sweep at every K (ft3d layer 0, K = 32: 80 -> 22 ms against shifting).
             .constant("SWEEP_MIN_K", 0.0)
