@@ -104,8 +104,11 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
 /// recorded on several threads, and compiling a pipeline twice costs as
 /// much as the second thread saves. A failure is kept, as the value would be.
 struct OnceMap<K, V> {
-    cells: Mutex<HashMap<K, Arc<OnceLock<std::result::Result<Arc<V>, String>>>>>,
+    cells: Mutex<HashMap<K, Arc<OnceCell<V>>>>,
 }
+
+/// One key's value, or the message of its failure.
+type OnceCell<V> = OnceLock<std::result::Result<Arc<V>, String>>;
 
 impl<K, V> Default for OnceMap<K, V> {
     fn default() -> Self {
