@@ -241,3 +241,32 @@ fn a_dropped_graph_gives_its_buffers_back_to_the_pool() {
     let _second = GpuGraph::new(&g, build()).unwrap();
     assert_eq!(g.pool.stats().allocations, allocs, "the second graph allocated instead of reusing the first's slots");
 }
+
+/// The kitti preset builds set conv layer 0 one cloud at a time (its
+/// per-neighbour tensors would hold 2 x 33.5 MB at once); the debug graph
+/// keeps the batched layer. Both must give the same bits, and the planned
+/// intermediates must stay within the 64 MB the issue allows (a property of
+/// the plan, the same on every device: 74.5 MB batched, 42.9 MB split).
+#[test]
+fn kitti_preset_layer0_one_cloud_at_a_time_gives_the_same_flow() {
+    let _s = serial();
+    let mut r = halflow::rng::SplitMix64::new(7);
+    let mut cloud = |dx: f32| -> Vec<[f32; 3]> {
+        (0..16384)
+            .map(|_| {
+                let (a, d) = (r.next_f64() as f32 * 6.283, 2.0 + 30.0 * (r.next_f64() as f32).powi(2));
+                [d * a.cos() + dx, d * a.sin(), -1.6 + 2.5 * (r.next_f64() as f32).powi(4)]
+            })
+            .collect()
+    };
+    let (pc1, pc2) = (cloud(0.0), cloud(0.4));
+    let opts = FlowOptions { sampling: Sampling::AsGiven, all_levels: false };
+    let split = Engine::with_gpu(gpu(), synthetic_weights(), Preset::KITTI).unwrap();
+    let a = split.flow(&pc1, &pc2, &opts).unwrap();
+    let split_bytes = split.executor().temp_bytes();
+    drop(split);
+    let batched = Engine::with_gpu_debug(gpu(), synthetic_weights(), Preset::KITTI).unwrap();
+    let b = batched.flow(&pc1, &pc2, &opts).unwrap();
+    assert_eq!(a.flow, b.flow, "the split layer changed the flow");
+    assert!(split_bytes <= 64_000_000, "kitti intermediates {split_bytes} bytes: is layer 0 still batched?");
+}

@@ -38,7 +38,7 @@ impl Step {
 /// One recorded action of a graph run: a kernel launch or a copy between buffers.
 pub enum Action {
     Kernel(Step),
-    Copy { src: wgpu::Buffer, src_offset: u64, dst: wgpu::Buffer, bytes: u64 },
+    Copy { src: wgpu::Buffer, src_offset: u64, dst: wgpu::Buffer, dst_offset: u64, bytes: u64 },
 }
 
 impl Action {
@@ -56,8 +56,8 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, actions: &[&Action]) {
     let mut i = 0;
     while i < actions.len() {
         match actions[i] {
-            Action::Copy { src, src_offset, dst, bytes } => {
-                encoder.copy_buffer_to_buffer(src, *src_offset, dst, 0, *bytes);
+            Action::Copy { src, src_offset, dst, dst_offset, bytes } => {
+                encoder.copy_buffer_to_buffer(src, *src_offset, dst, *dst_offset, *bytes);
                 i += 1;
             }
             Action::Kernel(_) => {

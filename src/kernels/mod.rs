@@ -20,7 +20,8 @@
 //! - index lists are local to their batch entry (0..n of that cloud);
 //! - ties in distance go to the lower index.
 //!
-//! Launchers return a [`crate::gpu::Step`]: built once, replayed every run.
+//! Launchers return a [`crate::gpu::Step`] (knn: its launches in order):
+//! built once, replayed every run.
 
 pub mod op;
 pub mod slice;

@@ -17,8 +17,12 @@ use crate::kernels::interp3::Interp3;
 use crate::kernels::knn::Knn;
 use crate::kernels::matmul::Matmul;
 use crate::kernels::pair_linear::{PairLinear, PairLinearShape};
-use crate::kernels::slice::Slice;
+use crate::kernels::slice::{Slice, Stack};
 use crate::{Error, Result};
+
+/// Set conv layers whose per-neighbour tensors of both clouds together
+/// exceed this are built one cloud at a time (same values, half the peak memory).
+const SPLIT_PAIR_BYTES: usize = 16 << 20;
 
 pub(crate) struct Net<'w> {
     pub g: Graph,
@@ -86,13 +90,28 @@ impl<'w> Net<'w> {
 
     /// Cloud `i` of a batch-2 tensor, as a batch-1 tensor named `name`.
     fn cloud(&mut self, src: T, i: usize, name: &str) -> T {
+        let out = self.slice_cloud(src, i, name);
+        self.output(name, out);
+        out
+    }
+
+    /// [`cloud`](Self::cloud) without making it readable.
+    fn slice_cloud(&mut self, src: T, i: usize, name: &str) -> T {
         let [batch, rows, c] = self.shape(src);
         debug_assert_eq!(batch, 2, "{name}: slicing a batch of {batch}");
         let dtype = self.g.tensors[src].dtype;
         let out = self.g.temp(name, [1, rows, c], dtype);
         let len = rows * c;
         self.push(Slice { src, out, start: i * len, len });
-        self.output(name, out);
+        out
+    }
+
+    /// Batch-1 tensors of one shape as one batch tensor `[parts, rows, c]`.
+    fn stack(&mut self, parts: &[T], name: &str) -> T {
+        let [_, rows, c] = self.shape(parts[0]);
+        let dtype = self.g.tensors[parts[0]].dtype;
+        let out = self.g.temp(name, [parts.len(), rows, c], dtype);
+        self.push(Stack { parts: parts.to_vec(), lens: vec![rows * c; parts.len()], out });
         out
     }
 
@@ -217,6 +236,24 @@ impl<'w> Net<'w> {
         };
         let neg_wx: Vec<f32> = rows(&c0, 0..3).iter().map(|v| -v).collect();
         let a = self.matmul(centres, neg_wx, None, c0.cout, false, &format!("{scope}.a"));
+        let [batch, nq, _] = self.shape(centres);
+        let pair_bytes = batch * nq * k * c0.cout * 4;
+        if batch == 2 && pair_bytes > SPLIT_PAIR_BYTES && !self.debug {
+            // One cloud at a time: the per-neighbour tensors of the second
+            // reuse the first's memory (kitti layer 0: 2 x 33.5 MB -> 2 x 16.8 MB).
+            let mut pooled = Vec::new();
+            for i in 0..2 {
+                let tag = format!("{scope}.cloud{i}");
+                let (a, p, idx) = (
+                    self.slice_cloud(a, i, &format!("{tag}.a")),
+                    self.slice_cloud(p, i, &format!("{tag}.p")),
+                    self.slice_cloud(idx, i, &format!("{tag}.idx")),
+                );
+                let h = self.pairs(a, p, idx, None, &format!("{tag}.conv0"));
+                pooled.push(self.chain_pool(h, k, scope, &["conv1", "conv2"], &format!("{tag}.pooled"))?);
+            }
+            return Ok(self.stack(&pooled, name));
+        }
         let h = self.pairs(a, p, idx, None, &format!("{scope}.conv0"));
         self.chain_pool(h, k, scope, &["conv1", "conv2"], name)
     }
