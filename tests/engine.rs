@@ -254,7 +254,7 @@ fn kitti_preset_layer0_one_cloud_at_a_time_gives_the_same_flow() {
     let mut cloud = |dx: f32| -> Vec<[f32; 3]> {
         (0..16384)
             .map(|_| {
-                let (a, d) = (r.next_f64() as f32 * 6.283, 2.0 + 30.0 * (r.next_f64() as f32).powi(2));
+                let (a, d) = (r.next_f64() as f32 * std::f32::consts::TAU, 2.0 + 30.0 * (r.next_f64() as f32).powi(2));
                 [d * a.cos() + dx, d * a.sin(), -1.6 + 2.5 * (r.next_f64() as f32).powi(4)]
             })
             .collect()
