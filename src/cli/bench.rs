@@ -115,10 +115,11 @@ pub fn run(a: Args) -> Result<()> {
     let (min, max) = (times.iter().min().unwrap(), times.iter().max().unwrap());
     println!("per pair     median {:.2?} (min {min:.2?}, max {max:.2?}, {} runs)", median(times.clone()), times.len());
     println!(
-        "memory       {:.1} MB intermediates (live peak {:.1} MB) + {:.1} MB inputs, beyond {:.1} MB weights",
+        "memory       {:.1} MB intermediates (live peak {:.1} MB) + {:.1} MB inputs + {:.1} MB kernel scratch, beyond {:.1} MB weights",
         exec.temp_bytes() as f64 / 1e6,
         exec.peak_live_bytes() as f64 / 1e6,
         exec.input_bytes() as f64 / 1e6,
+        engine.gpu().scratch_bytes() as f64 / 1e6,
         exec.const_bytes() as f64 / 1e6
     );
     // Multiply-adds of the matmuls actually run (first layers split per point).
