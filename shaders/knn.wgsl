@@ -13,9 +13,9 @@
 // The launcher picks S so this stays under 60,000 (ns = 16384, K = 64: S = 4, 38,336).
 //
 // This file is the shared body; the module is `knn_list.wgsl`, it, and one of
-// two tails with the entry point `main` and the source loads: `knn_loads.wgsl` (each invocation
-// loads every source) or `knn_subgroup.wgsl` (subgroups of 8: each lane loads
-// one source of 8 and shuffles hand it to the others). Sources are visited in
+// two tails with the entry point `main` and the source loads: `knn_loads.wgsl`
+// (each invocation loads every source) or `knn_subgroup.wgsl` (subgroups of 8:
+// each lane loads one source of 8 and shuffles hand it to the others). Sources are visited in
 // chunks of 8 in index order either way, so the results are the same.
 // Dispatch is 2-D: x = blocks of Q queries of one cloud, y = the cloud.
 

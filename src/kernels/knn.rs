@@ -116,10 +116,11 @@ pub const GRID_MIN_SOURCES: u32 = 512;
 /// `idx [b][nq][k]` (u32, local to the cloud) and `dist2 [b][nq][k]`: the
 /// launches, in order.
 pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer, dist2: &Buffer) -> Result<Vec<Step>> {
-    check_k(s)?;
     if s.ns >= GRID_MIN_SOURCES && super::knn_grid::available(gpu) && super::knn_grid::fits(gpu, s) {
+        check_k(s)?;
         return super::knn_grid::knn_grid(gpu, s, query, source, idx, dist2);
     }
+    // The scan checks K itself.
     knn_scan(gpu, s, query, source, idx, dist2).map(|step| vec![step])
 }
 

@@ -3,12 +3,12 @@
 //! (lavapipe), where it is launched by [`super::knn::knn`] for clouds large
 //! enough to pay for building the grid.
 //!
-//! Eight launches per call (`shaders/knn_grid.wgsl` says what each does):
-//! the grid from the sources' bounding box, sources and queries counted
-//! into cells and scattered into cell order, then the search, a subgroup of
-//! 8 cell-ordered queries at a time, ring by ring around their block of
-//! cells. Working buffers are the device's scratch buffers (shared by every
-//! knn launch, sized for the largest).
+//! Five launches per call (`shaders/knn_grid.wgsl` says what each does):
+//! the grid from the sources' bounding box, the sources counted into cells,
+//! a prefix scan, the sources scattered into cell order, then the search,
+//! one query per subgroup of 8, ring by ring around its cell. Working
+//! buffers are the device's scratch buffers (shared by every knn launch,
+//! sized for the largest).
 //!
 //! Exactness does not rest on the grid: it only lets the search skip
 //! sources farther than the K-th found (with a margin for the rounding of
@@ -120,7 +120,8 @@ pub fn fits(gpu: &Gpu, s: KnnShape) -> bool {
 }
 
 /// The launches of one grid kNN: `query [b][nq][3]`, `source [b][ns][3]` →
-/// `idx`, `dist2 [b][nq][k]` (the caller has checked K against ns and the maximum).
+/// `idx`, `dist2 [b][nq][k]` (the caller, [`super::knn::knn`], has checked K
+/// against ns and the maximum).
 pub fn knn_grid(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer, dist2: &Buffer) -> Result<Vec<Step>> {
     let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
     let cmax = max_cells(s.ns);
