@@ -2,14 +2,16 @@
 # (a folder) set: simulates the matching recipe's data when missing (deterministic
 # from the seeds; never committed) and sets DATA and VAL, the trainer's
 # --data / --val arguments, and WEIGHTS, its --data-weights.
-for s in 11 12 13 14 15 16; do
+STREETS=(11 12 13 14 15 16 17 18 19 20 21 22)
+for s in "${STREETS[@]}"; do
   [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
 done
 [ -d "$SIM/flying-21" ] || "$H" simulate "$SIM/flying-21" --mode flying --frames 1500 --seed 21 -q
 [ -d "$SIM/street-900" ] || "$H" simulate "$SIM/street-900" --frames 60 --seed 900 -q
 [ -d "$SIM/flying-900" ] || "$H" simulate "$SIM/flying-900" --mode flying --frames 60 --seed 900 -q
 DATA=()
-for s in 11 12 13 14 15 16; do DATA+=(--data "sim-seq:$SIM/street-$s"); done
+for s in "${STREETS[@]}"; do DATA+=(--data "sim-seq:$SIM/street-$s"); done
 DATA+=(--data "sim-flying:$SIM/flying-21")
 VAL=(--val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "sim-flying:$SIM/flying-900")
-WEIGHTS=0.15,0.15,0.15,0.15,0.15,0.15,0.1
+# Streets share 0.9 of the draws equally, flying objects 0.1.
+WEIGHTS=$(printf '0.075,%.0s' "${STREETS[@]}")0.1
