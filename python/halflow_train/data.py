@@ -116,8 +116,13 @@ class SimSequence:
     GAP_P = (0.25, 0.35, 0.2, 0.1, 0.1)
     MOVING = 0.01  # m: a point whose k -> k+1 flow differs more from the ego-motion moves
 
-    def __init__(self, root):
+    def __init__(self, root, gap_p=None):
         self.root = Path(root)
+        if gap_p is not None:
+            if len(gap_p) != len(self.GAPS) or min(gap_p) < 0 or sum(gap_p) <= 0:
+                raise ValueError(f"gap probabilities {gap_p}: expected {len(self.GAPS)} values >= 0 "
+                                 f"(for gaps {self.GAPS}) with a positive sum")
+            self.GAP_P = tuple(gap_p)
         self.scans = sorted((self.root / "velodyne").glob("*.bin"))
         if len(self.scans) < 3:
             raise ValueError(f"{self.root}: fewer than 3 velodyne/*.bin (not `halflow simulate` street output)")
@@ -163,8 +168,9 @@ class SimSequence:
         return Pair(f"{self.root.name}/{self.scans[a].stem}+{g}", pc1[m1], pc2[m2], flow[m1])
 
 
-def open_source(spec):
-    """`KIND:DIR` -> a dataset with len() and load(i)."""
+def open_source(spec, gap_p=None):
+    """`KIND:DIR` -> a dataset with len() and load(i); `gap_p`: sim-seq's
+    frame-gap probabilities (SimSequence.GAPS order; default GAP_P)."""
     kind, sep, path = spec.partition(":")
     if not sep:
         raise ValueError(f"--data {spec!r}: expected KIND:DIR with KIND sim-street, sim-seq, sim-flying, ft3d or kitti")
@@ -173,7 +179,7 @@ def open_source(spec):
     if kind == "sim-street":
         return SimStreet(path)
     if kind == "sim-seq":
-        return SimSequence(path)
+        return SimSequence(path, gap_p)
     if kind in ("sim-flying", "ft3d", "kitti"):
         return PairFolders(path, kind)
     raise ValueError(f"--data {spec!r}: unknown kind {kind!r} (sim-street, sim-seq, sim-flying, ft3d, kitti)")

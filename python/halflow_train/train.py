@@ -76,6 +76,9 @@ def parse_args(argv):
     ap.add_argument("--still-p", type=float, default=0.0, help="probability of no extra PC2 motion")
     ap.add_argument("--ego-shift", default="0.2,0.05,0.4",
                     help="extra PC2 motion: +- range of the shift in net x (left), y (up), z (forward), metres")
+    ap.add_argument("--gap-p", default=None,
+                    help="sim-seq training pairs: probabilities of the frame gaps 0, +1, -1, +2, -2 "
+                         "(comma list; default 0.25,0.35,0.2,0.1,0.1)")
     ap.add_argument("--ckpt-every", type=int, default=200)
     ap.add_argument("--log-every", type=int, default=20)
     ap.add_argument("--val-every", type=int, default=1000)
@@ -180,7 +183,11 @@ def main(argv=None):
     a.run_dir.mkdir(parents=True, exist_ok=True)
     preset = network.preset(int(a.preset) if a.preset.isdigit() else a.preset)
     freeze_at = a.freeze_bn_at if a.freeze_bn_at is not None else min(500, a.steps)
-    sources = [data.open_source(s) for s in a.data]
+    gap_p = [float(x) for x in a.gap_p.split(",")] if a.gap_p else None
+    try:
+        sources = [data.open_source(s, gap_p) for s in a.data]
+    except ValueError as e:
+        sys.exit(f"error: {e}")
     weights = [float(x) for x in a.data_weights.split(",")] if a.data_weights else None
     if weights is not None and len(weights) != len(sources):
         sys.exit(f"error: --data-weights has {len(weights)} values for {len(sources)} --data sources")

@@ -211,6 +211,12 @@ def test_sim_sequence_pairs_follow_the_poses(tmp_path):
             if g == 0:
                 assert np.abs(pair.flow).max() < 1e-6
     assert seen == {0, 1, -1, 2, -2}
+    # --gap-p: only the gaps given a probability are drawn.
+    narrow = data.SimSequence(tmp_path, gap_p=(0.5, 0.3, 0.2, 0, 0))
+    gaps = {int(narrow.load(1, rng).name.split("+")[-1]) for _ in range(60)}
+    assert gaps == {0, 1, -1}
+    with pytest.raises(ValueError, match="gap probabilities"):
+        data.SimSequence(tmp_path, gap_p=(1, 0, 0))
 
 
 def test_warmup_ramps_then_decays():
