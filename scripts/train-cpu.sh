@@ -23,10 +23,7 @@ WARMUP="${WARMUP:-0}"
 # Decay of the parameters' moving average that is validated and exported (0: off):
 # one pair per step makes the last step's weights noisy.
 EMA="${EMA:-0.999}"
-# sim-seq frame gaps 0, +1, -1, +2, -2: their probabilities (empty: the trainer's default).
-GAP_P="${GAP_P:-}"
-# Share of pairs without the extra random PC2 motion.
-STILL="${STILL:-0.15}"
+# STILL and GAP_P (the extra motion and frame gaps): scripts/training-data.sh.
 H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
 [ -x "$H" ] || cargo build --release -q
 source scripts/training-data.sh
@@ -36,4 +33,4 @@ exec nice -n 10 python3 -m halflow_train.train "$RUN" "${DATA[@]}" \
   "${VAL[@]}" --data-weights "$WEIGHTS" \
   ${INIT:+--init-weights "$INIT"} --freeze-bn-at 0 \
   --lr "$LR" --decay-steps "$DECAY" --warmup-steps "$WARMUP" --ema "$EMA" --steps 100000 --val-every 500 --ckpt-every 100 \
-  --ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p "$STILL" ${GAP_P:+--gap-p "$GAP_P"} --time-budget "$MIN"
+  "${MOTION[@]}" --time-budget "$MIN"

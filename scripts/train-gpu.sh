@@ -32,7 +32,7 @@ python3 -m halflow_train.train "$OUT/run" "${DATA[@]}" \
   --init-weights "$INIT" --freeze-bn-at 0 \
   --batch "$BATCH" --knn-in-graph --loader-threads 12 \
   --lr "${LR:-5e-4}" --warmup-steps "${WARMUP:-100}" --ema "${EMA:-0.995}" --decay-steps 4000 --steps 1000000 --val-every 200 --log-every 10 --ckpt-every 100 \
-  --ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p 0.15 --time-budget "$MIN" 2>&1 | tee -a "$OUT/train.txt"
+  "${MOTION[@]}" --time-budget "$MIN" 2>&1 | tee -a "$OUT/train.txt"
 python3 -m halflow_train.export "$OUT/run/checkpoint.npz" -o "$OUT/halflow-gpu.safetensors" \
   --note "scripts/train-gpu.sh from $INIT: sim-seq streets ${STREETS[0]}-${STREETS[-1]} + flying 21, batch $BATCH, $MIN min"
 cp "$OUT/run/log.jsonl" "$OUT/log.jsonl"

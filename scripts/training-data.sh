@@ -1,7 +1,9 @@
 # Sourced by train-cpu.sh and train-gpu.sh with H (the halflow binary) and SIM
 # (a folder) set: simulates the matching recipe's data when missing (deterministic
 # from the seeds; never committed) and sets DATA and VAL, the trainer's
-# --data / --val arguments, and WEIGHTS, its --data-weights.
+# --data / --val arguments, WEIGHTS, its --data-weights, and MOTION, the extra
+# PC2 motion and frame gaps (STILL: share of pairs without the extra motion,
+# default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's).
 STREETS=(11 12 13 14 15 16 17 18 19 20 21 22)
 for s in "${STREETS[@]}"; do
   [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
@@ -14,4 +16,7 @@ for s in "${STREETS[@]}"; do DATA+=(--data "sim-seq:$SIM/street-$s"); done
 DATA+=(--data "sim-flying:$SIM/flying-21")
 VAL=(--val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "sim-flying:$SIM/flying-900")
 # Streets share 0.9 of the draws equally, flying objects 0.1.
-WEIGHTS=$(printf '0.075,%.0s' "${STREETS[@]}")0.1
+STREET_P=$(awk -v n="${#STREETS[@]}" 'BEGIN { printf "%.6g", 0.9 / n }')
+WEIGHTS=$(printf "$STREET_P,%.0s" "${STREETS[@]}")0.1
+MOTION=(--ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p "${STILL:-0.15}")
+[ -z "${GAP_P:-}" ] || MOTION+=(--gap-p "$GAP_P")

@@ -77,8 +77,8 @@ def parse_args(argv):
     ap.add_argument("--ego-shift", default="0.2,0.05,0.4",
                     help="extra PC2 motion: +- range of the shift in net x (left), y (up), z (forward), metres")
     ap.add_argument("--gap-p", default=None,
-                    help="sim-seq training pairs: probabilities of the frame gaps 0, +1, -1, +2, -2 "
-                         "(comma list; default 0.25,0.35,0.2,0.1,0.1)")
+                    help=f"sim-seq training pairs: probabilities of the frame gaps {data.SimSequence.GAPS} "
+                         f"(comma list; default {','.join(map(str, data.SimSequence.GAP_P))})")
     ap.add_argument("--ckpt-every", type=int, default=200)
     ap.add_argument("--log-every", type=int, default=20)
     ap.add_argument("--val-every", type=int, default=1000)
