@@ -1,11 +1,12 @@
 //! Matmul and the other MLP-side kernels on the default adapter (lavapipe
-//! here), against a rayon CPU matmul on the same shapes.
+//! here), against a rayon CPU matmul on the same shapes; matmul also with
+//! its operands in storage buffers (textures off) and with the portable kernel.
 //! `cargo bench --bench kernels_mlp`; plain std::time: one warm-up, then the
 //! median of several runs, each a full submit + wait.
 
 use std::time::Instant;
 
-use halflow::gpu::{Gpu, GpuOptions, Step};
+use halflow::gpu::{Action, Gpu, GpuOptions, Step};
 use halflow::kernels::{attention, elementwise, matmul, maxpool, pair_linear};
 use halflow::rng::SplitMix64;
 use rayon::prelude::*;
@@ -34,6 +35,10 @@ fn gpu_secs(gpu: &Gpu, step: &Step) -> f64 {
     median_secs(|| gpu.run(&[step]).unwrap())
 }
 
+fn actions_secs(gpu: &Gpu, actions: &[Action]) -> f64 {
+    median_secs(|| gpu.run_actions(actions).unwrap())
+}
+
 /// Rayon over blocks of rows, each block through the CPU reference loop.
 fn cpu_matmul(x: &[f32], w: &[f32], b: &[f32], rows: usize, cin: usize, cout: usize) -> Vec<f32> {
     const BLOCK: usize = 64;
@@ -45,7 +50,20 @@ fn cpu_matmul(x: &[f32], w: &[f32], b: &[f32], rows: usize, cin: usize, cout: us
     y
 }
 
-fn bench_matmul(gpu: &Gpu, portable: Option<&Gpu>) {
+/// Median seconds of `matmul` on `g` (its own copies of the operands).
+fn matmul_secs(g: &Gpu, s: matmul::MatmulShape, x: &[f32], w: &[f32], b: &[f32]) -> f64 {
+    let (cin, cout) = (s.cin as usize, s.cout as usize);
+    let (bx, bw, bb) = (g.upload("x", x), g.upload("w", &matmul::pack_weights(w, cin, cout)), g.upload("b", b));
+    let by = g.storage("y", s.rows as u64 * s.cout as u64 * 4);
+    actions_secs(g, &matmul::matmul(g, s, &bx, &bw, Some(&bb), &by).unwrap())
+}
+
+/// `ms GFLOP/s` of an optional variant, dashes without one.
+fn column(t: Option<f64>, flop: f64) -> String {
+    t.map_or("           -        -".to_string(), |t| format!("{:>12.2} {:>8.2}", t * 1e3, flop / t * 1e-9))
+}
+
+fn bench_matmul(gpu: &Gpu, buffers: Option<&Gpu>, portable: Option<&Gpu>) {
     let shapes = [
         (65536, 16, 16),
         (65536, 16, 32),
@@ -60,34 +78,28 @@ fn bench_matmul(gpu: &Gpu, portable: Option<&Gpu>) {
         (2048, 160, 256),
     ];
     println!(
-        "matmul (relu, bias)        GPU ms  GFLOP/s | portable ms GFLOP/s | CPU rayon ms  GFLOP/s ({} threads)",
+        "matmul (relu, bias)        GPU ms  GFLOP/s |  buffers ms GFLOP/s | portable ms GFLOP/s | CPU rayon ms  GFLOP/s ({} threads)",
         rayon::current_num_threads()
     );
     for (i, &(rows, cin, cout)) in shapes.iter().enumerate() {
         let x = random(i as u64, rows * cin);
         let w = random(100 + i as u64, cin * cout);
         let b = random(200 + i as u64, cout);
-        let (bx, bw, bb) = (gpu.upload("x", &x), gpu.upload("w", &matmul::pack_weights(&w, cin, cout)), gpu.upload("b", &b));
-        let by = gpu.storage("y", (rows * cout * 4) as u64);
         let s = matmul::MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu: true };
-        let step = matmul::matmul(gpu, s, &bx, &bw, Some(&bb), &by).unwrap();
-        let t_gpu = gpu_secs(gpu, &step);
-        // The portable kernel on the same adapter (when the default one is the subgroup kernel).
-        let t_portable = portable.map(|p| {
-            let (bx, bw, bb) = (p.upload("x", &x), p.upload("w", &matmul::pack_weights(&w, cin, cout)), p.upload("b", &b));
-            let by = p.storage("y", (rows * cout * 4) as u64);
-            gpu_secs(p, &matmul::matmul(p, s, &bx, &bw, Some(&bb), &by).unwrap())
-        });
+        let t_gpu = matmul_secs(gpu, s, &x, &w, &b);
+        // The subgroup kernel on storage buffers and the portable kernel, on the same adapter.
+        let t_buffers = buffers.map(|g| matmul_secs(g, s, &x, &w, &b));
+        let t_portable = portable.map(|g| matmul_secs(g, s, &x, &w, &b));
         let t_cpu = median_secs(|| {
             std::hint::black_box(cpu_matmul(&x, &w, &b, rows, cin, cout));
         });
         let flop = 2.0 * (rows * cin * cout) as f64;
-        let portable =
-            t_portable.map_or("           -        -".to_string(), |t| format!("{:>12.2} {:>8.2}", t * 1e3, flop / t * 1e-9));
         println!(
-            "{rows:>6} x {cin:>4} -> {cout:>4}    {:>8.2} {:>8.2} |{portable} | {:>12.2} {:>8.2}",
+            "{rows:>6} x {cin:>4} -> {cout:>4}    {:>8.2} {:>8.2} |{} |{} | {:>12.2} {:>8.2}",
             t_gpu * 1e3,
             flop / t_gpu * 1e-9,
+            column(t_buffers, flop),
+            column(t_portable, flop),
             t_cpu * 1e3,
             flop / t_cpu * 1e-9
         );
@@ -165,8 +177,10 @@ fn bench_fused(gpu: &Gpu) {
         let mm = matmul::matmul(gpu, s, &x, &w, Some(&b), &full).unwrap();
         let mp = maxpool::maxpool(gpu, groups as u32, k as u32, cout as u32, &full, &pooled).unwrap();
         let fused = matmul::matmul_maxpool(gpu, s, k as u32, &x, &w, Some(&b), &pooled).unwrap();
-        let t_two = median_secs(|| gpu.run(&[&mm, &mp]).unwrap());
-        let t_fused = gpu_secs(gpu, &fused);
+        let mut two = mm;
+        two.push(Action::Kernel(mp));
+        let t_two = actions_secs(gpu, &two);
+        let t_fused = actions_secs(gpu, &fused);
         println!(
             "{groups:>5} x {k:>2} x ({cin:>3} -> {cout:>3})            {:>8.2}            {:>8.2}",
             t_two * 1e3,
@@ -178,11 +192,10 @@ fn bench_fused(gpu: &Gpu) {
 fn main() {
     let gpu = Gpu::new(&GpuOptions::default()).expect("a GPU adapter");
     println!("adapter: {}", gpu.describe());
-    let portable = gpu
-        .subgroup_size
-        .is_some()
-        .then(|| Gpu::new(&GpuOptions { subgroups: false, ..Default::default() }).expect("a GPU adapter"));
-    bench_matmul(&gpu, portable.as_ref());
+    let other = |opts: GpuOptions| Gpu::new(&opts).expect("a GPU adapter");
+    let buffers = gpu.textures.then(|| other(GpuOptions { textures: false, ..Default::default() }));
+    let portable = gpu.subgroup_size.is_some().then(|| other(GpuOptions { subgroups: false, ..Default::default() }));
+    bench_matmul(&gpu, buffers.as_ref(), portable.as_ref());
     bench_others(&gpu);
     bench_fused(&gpu);
 }

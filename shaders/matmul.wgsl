@@ -4,8 +4,10 @@
 // [groups * k][cout] tensor.
 //
 // This file is the shared part; a module is it plus one tail with the entry
-// points `main` and `matmul_maxpool`: `matmul_blocks.wgsl` (portable register
-// blocks) or `matmul_subgroup.wgsl` (subgroups of 8, x shared by shuffles).
+// points `main` and `matmul_maxpool` and the declarations of x (binding 0)
+// and w (binding 1): `matmul_blocks.wgsl` (portable register blocks),
+// `matmul_subgroup.wgsl` (subgroups of 8, x shared by shuffles) or
+// `matmul_texture.wgsl` (the same with x and W in flat textures).
 // Weights are packed by the launcher's `pack_weights` to `[cin][cout4]` with
 // cout4 = cout rounded up to 4 (zero padding), read as vec4 rows. Both tails
 // accumulate each output from the bias in input-channel order, as the CPU
@@ -24,8 +26,6 @@ struct Params {
 
 override RELU: bool = false;
 
-@group(0) @binding(0) var<storage, read> x: array<f32>;
-@group(0) @binding(1) var<storage, read> w: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> bias: array<f32>;
 @group(0) @binding(3) var<storage, read_write> y: array<f32>;
 @group(0) @binding(4) var<uniform> p: Params;

@@ -5,6 +5,9 @@
 // same rows, so a workgroup's W reads are contiguous and its x reads repeat
 // the same rows.
 
+@group(0) @binding(0) var<storage, read> x: array<f32>;
+@group(0) @binding(1) var<storage, read> w: array<vec4<f32>>;
+
 // A 4 x 8 block of outputs: rows at x offsets x0..x3, vec4 columns c0 and c1.
 struct Block {
     a00: vec4<f32>, a01: vec4<f32>,

@@ -10,17 +10,12 @@
 // input-channel order, as `matmul.wgsl` and the CPU reference, so the results
 // are bit-identical to them where the device does not contract mul + add.
 //
-// No invocation returns early: a shuffle needs the whole subgroup. Columns past
-// cout4 read column cout4 - 1 and rows past the end read the last row (valid
-// memory); their results are never stored. Dispatch is 2-D, x = row tiles
-// (matmul) or groups (matmul_maxpool) per workgroup of WG / 8 subgroups,
-// y = column tiles, so no index needs a runtime division.
+// The entry points and the tile layout are in `matmul_tiles.wgsl`, shared
+// with `matmul_texture.wgsl`.
 
-// Rows per tile (matmul) or per chunk of a group (matmul_maxpool), <= 16.
-override ROWS: u32 = 16u;
-const LANES: u32 = 8u;
+@group(0) @binding(0) var<storage, read> x: array<f32>;
+@group(0) @binding(1) var<storage, read> w: array<vec4<f32>>;
 
-var<private> acc: array<vec4<f32>, 16>;
 var<private> xl: array<f32, 16>;
 var<private> xrow: array<u32, 16>;
 
@@ -63,52 +58,5 @@ fn tile(r0: u32, last: u32, col: u32, lane: u32) {
     }
     for (var r = 0u; r < ROWS; r++) {
         acc[r] = act(acc[r]);
-    }
-}
-
-// Where an invocation is: its workgroup, its subgroup in it and its lane.
-struct Place {
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(subgroup_id) sg: u32,
-    @builtin(num_subgroups) nsg: u32,
-    @builtin(subgroup_invocation_id) lane: u32,
-}
-
-@compute @workgroup_size(WG)
-fn main(at: Place) {
-    let lane = at.lane;
-    let r0 = (at.wid.x * at.nsg + at.sg) * ROWS;
-    let c = at.wid.y * LANES + lane;
-    let col = min(c, p.cout4 - 1u);
-    tile(min(r0, p.rows - 1u), p.rows - 1u, col, lane);
-    if (c < p.cout4) {
-        for (var r = 0u; r < ROWS; r++) {
-            if (r0 + r < p.rows) {
-                store4(r0 + r, c, acc[r]);
-            }
-        }
-    }
-}
-
-@compute @workgroup_size(WG)
-fn matmul_maxpool(at: Place) {
-    let lane = at.lane;
-    let g = at.wid.x * at.nsg + at.sg;
-    let c = at.wid.y * LANES + lane;
-    let col = min(c, p.cout4 - 1u);
-    // Groups past the end compute the last group again; nothing is stored.
-    let first = min(g, p.groups - 1u) * p.k;
-    let last = first + p.k - 1u;
-    var m = vec4<f32>(bitcast<f32>(0xff800000u));
-    // Chunks of ROWS rows; a short last chunk repeats the group's last row,
-    // which leaves the maximum unchanged.
-    for (var j = 0u; j < p.k; j += ROWS) {
-        tile(first + j, last, col, lane);
-        for (var r = 0u; r < ROWS; r++) {
-            m = max(m, acc[r]);
-        }
-    }
-    if (g < p.groups && c < p.cout4) {
-        store4(g, c, m);
     }
 }

@@ -43,8 +43,8 @@ fn every_shader_parses_and_validates() {
 
 /// The host↔shader interface has one source of truth: each launcher's
 /// [`ShaderEntry`](halflow::gpu::ShaderEntry) is compared with what naga
-/// reflects from the WGSL: storage bindings (group 0, binding i, name,
-/// access) in order, the params uniform right after them with the same
+/// reflects from the WGSL: storage and texture bindings (group 0, binding i,
+/// name, access) in order, the params uniform right after them with the same
 /// members at the same offsets and sizes, and the workgroup size (`WG`, an
 /// override without default that only the launcher sets; or a literal the
 /// launcher knows).
@@ -75,13 +75,26 @@ fn every_launcher_matches_its_shader_interface() {
                     storage.push((binding.binding, var.name.clone().unwrap_or_default(), access));
                 }
                 naga::AddressSpace::Uniform => uniform = Some((binding.binding, var.ty)),
+                naga::AddressSpace::Handle => {
+                    // A flat texture: a sampled 2-D float texture, read with textureLoad.
+                    let flat = matches!(
+                        module.types[var.ty].inner,
+                        naga::TypeInner::Image {
+                            dim: naga::ImageDimension::D2,
+                            arrayed: false,
+                            class: naga::ImageClass::Sampled { kind: naga::ScalarKind::Float, multi: false },
+                        }
+                    );
+                    assert!(flat, "{at}: {:?} is not a texture_2d<f32>", var.name);
+                    storage.push((binding.binding, var.name.clone().unwrap_or_default(), Access::Texture));
+                }
                 other => panic!("{at}: unexpected binding space {other:?}"),
             }
         }
         storage.sort_by_key(|s| s.0);
         let want: Vec<(u32, String, Access)> =
             e.bindings.iter().enumerate().map(|(i, b)| (i as u32, b.name.to_string(), b.access)).collect();
-        assert_eq!(storage, want, "{at}: storage bindings (binding, name, access)");
+        assert_eq!(storage, want, "{at}: storage and texture bindings (binding, name, access)");
 
         match uniform {
             None => assert!(e.params.is_empty(), "{at}: the launcher passes params the shader has no uniform for"),

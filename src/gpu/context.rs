@@ -38,6 +38,10 @@ pub struct GpuOptions {
     /// they are written for (`false`: the portable kernels everywhere; the
     /// environment variable `HALFLOW_NO_SUBGROUPS=1` also turns them off).
     pub subgroups: bool,
+    /// Let kernels written for it read operands from flat textures
+    /// ([`super::FlatTexture`]; the lavapipe matmul), `false`: storage
+    /// buffers only (also `HALFLOW_NO_TEXTURES=1`).
+    pub textures: bool,
 }
 
 impl Default for GpuOptions {
@@ -48,6 +52,7 @@ impl Default for GpuOptions {
             storage_buffers: crate::kernels::STORAGE_BUFFERS,
             max_storage_binding: None,
             subgroups: std::env::var_os("HALFLOW_NO_SUBGROUPS").is_none_or(|v| v.is_empty() || v == "0"),
+            textures: std::env::var_os("HALFLOW_NO_TEXTURES").is_none_or(|v| v.is_empty() || v == "0"),
         }
     }
 }
@@ -137,12 +142,15 @@ pub struct Gpu {
     /// Invocations per subgroup when the device has subgroup operations
     /// enabled and a fixed subgroup size; `None` otherwise.
     pub subgroup_size: Option<u32>,
+    /// Whether kernels may read operands from flat textures ([`GpuOptions::textures`]).
+    pub textures: bool,
     pub pool: BufferPool,
     timeout: Duration,
     pipelines: OnceMap<String, wgpu::ComputePipeline>,
     modules: OnceMap<&'static str, wgpu::ShaderModule>,
     staging: Mutex<Option<wgpu::Buffer>>,
     scratch: Mutex<HashMap<&'static str, wgpu::Buffer>>,
+    pub(super) scratch_textures: Mutex<HashMap<&'static str, super::FlatTexture>>,
     /// First uncaptured validation error or device loss, reported by the next wait.
     fault: Arc<Mutex<Option<String>>>,
 }
@@ -199,6 +207,8 @@ impl Gpu {
         limits.max_compute_workgroup_size_x = 256;
         limits.max_compute_workgroup_size_y = 256;
         limits.max_compute_workgroups_per_dimension = alimits.max_compute_workgroups_per_dimension;
+        // Flat textures (matmul operands on lavapipe) are TEXELS_PER_ROW wide and as tall as this allows.
+        limits.max_texture_dimension_2d = alimits.max_texture_dimension_2d;
         let mut wanted_features = wgpu::Features::TIMESTAMP_QUERY;
         if opts.subgroups {
             wanted_features |= wgpu::Features::SUBGROUP;
@@ -227,6 +237,7 @@ impl Gpu {
         let subgroup_size = (features.contains(wgpu::Features::SUBGROUP) && info.subgroup_min_size == info.subgroup_max_size)
             .then_some(info.subgroup_min_size);
         Ok(Gpu {
+            textures: opts.textures,
             fault,
             pool: BufferPool::new(device.clone()),
             device,
@@ -240,6 +251,7 @@ impl Gpu {
             modules: OnceMap::default(),
             staging: Mutex::new(None),
             scratch: Mutex::new(HashMap::new()),
+            scratch_textures: Mutex::new(HashMap::new()),
         })
     }
 
@@ -360,9 +372,10 @@ impl Gpu {
         Ok(buffer)
     }
 
-    /// Bytes of all current scratch buffers (see [`scratch`](Self::scratch)).
+    /// Bytes of all current scratch buffers and textures (see [`scratch`](Self::scratch)).
     pub fn scratch_bytes(&self) -> u64 {
-        self.scratch.lock().unwrap().values().map(|b| b.size()).sum()
+        let textures: u64 = self.scratch_textures.lock().unwrap().values().map(|t| t.texels * 16).sum();
+        self.scratch.lock().unwrap().values().map(|b| b.size()).sum::<u64>() + textures
     }
 
     /// Overwrite the start of a buffer with `data`.
@@ -370,6 +383,14 @@ impl Gpu {
         if !data.is_empty() {
             self.queue.write_buffer(buffer, 0, bytemuck::cast_slice(data));
         }
+    }
+
+    /// Record `actions` in order (kernels and copies), submit and wait.
+    pub fn run_actions(&self, actions: &[super::Action]) -> Result<()> {
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        super::encode(&mut encoder, &actions.iter().collect::<Vec<_>>());
+        let index = self.queue.submit([encoder.finish()]);
+        self.wait(index)
     }
 
     /// Record `steps` into one compute pass, submit and wait.

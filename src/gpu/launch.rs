@@ -13,14 +13,16 @@ use wgpu::Buffer;
 use super::{groups_1d, Gpu, Step};
 use crate::{Error, Result};
 
-/// How a shader accesses a storage binding.
+/// How a shader accesses a binding: a storage buffer, or a flat texture
+/// ([`super::FlatTexture`], `texture_2d<f32>`, read with `textureLoad`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Access {
     Read,
     ReadWrite,
+    Texture,
 }
 
-/// One storage binding, named as the shader's global variable.
+/// One binding, named as the shader's global variable.
 #[derive(Clone, Copy, Debug)]
 pub struct Binding {
     pub name: &'static str,
@@ -34,13 +36,22 @@ impl Binding {
     pub const fn write(name: &'static str) -> Binding {
         Binding { name, access: Access::ReadWrite }
     }
+    pub const fn texture(name: &'static str) -> Binding {
+        Binding { name, access: Access::Texture }
+    }
+}
+
+/// What a launch binds to one binding.
+enum Resource<'a> {
+    Buffer(&'a Buffer),
+    Texture(&'a super::FlatTexture),
 }
 
 /// One member of a params (uniform) struct: name, byte offset, byte size.
 pub type Field = (&'static str, usize, usize);
 
-/// The host's view of one shader entry point: storage bindings 0..n in
-/// order, then (when `params` is not empty) the uniform params block at
+/// The host's view of one shader entry point: storage buffer and texture
+/// bindings 0..n in order, then (when `params` is not empty) the uniform params block at
 /// binding n. `tests/shaders.rs` checks every entry against the WGSL with naga.
 #[derive(Debug)]
 pub struct ShaderEntry {
@@ -62,7 +73,14 @@ pub struct ShaderEntry {
 impl ShaderEntry {
     /// Storage buffers this entry binds.
     pub const fn storage_buffers(&self) -> u32 {
-        self.bindings.len() as u32
+        let (mut n, mut i) = (0, 0);
+        while i < self.bindings.len() {
+            if !matches!(self.bindings[i].access, Access::Texture) {
+                n += 1;
+            }
+            i += 1;
+        }
+        n
     }
 }
 
@@ -94,7 +112,7 @@ pub struct Launch<'a> {
     gpu: &'a Gpu,
     entry: &'static ShaderEntry,
     label: &'static str,
-    buffers: Vec<&'a Buffer>,
+    resources: Vec<Resource<'a>>,
     constants: Vec<(&'static str, f64)>,
     params: Vec<u8>,
     error: Option<Error>,
@@ -102,16 +120,24 @@ pub struct Launch<'a> {
 
 impl<'a> Launch<'a> {
     pub fn new(gpu: &'a Gpu, entry: &'static ShaderEntry, label: &'static str) -> Self {
-        Launch { gpu, entry, label, buffers: Vec::new(), constants: Vec::new(), params: Vec::new(), error: None }
+        Launch { gpu, entry, label, resources: Vec::new(), constants: Vec::new(), params: Vec::new(), error: None }
     }
 
     fn fail(&mut self, e: Error) {
         self.error.get_or_insert(e);
     }
 
+    /// The next binding's name, and whether the shader declares it as a texture.
+    fn next_binding(&self) -> (&'static str, bool) {
+        self.entry.bindings.get(self.resources.len()).map_or(("?", false), |b| (b.name, b.access == Access::Texture))
+    }
+
     /// Binds the next binding to `buffer`, which must hold `elems` 4-byte elements.
     pub fn bind(mut self, buffer: &'a Buffer, elems: u64) -> Self {
-        let name = self.entry.bindings.get(self.buffers.len()).map_or("?", |b| b.name);
+        let (name, texture) = self.next_binding();
+        if texture {
+            self.fail(Error::invalid(format!("{} {name}: a buffer bound to a texture binding", self.label)));
+        }
         let need = elems.checked_mul(4);
         match need {
             Some(bytes) if buffer.size() >= bytes => {}
@@ -122,7 +148,20 @@ impl<'a> Launch<'a> {
                 need.map_or("more than 2^64".to_string(), |b| b.to_string()),
             ))),
         }
-        self.buffers.push(buffer);
+        self.resources.push(Resource::Buffer(buffer));
+        self
+    }
+
+    /// Binds the next binding (a texture) to `texture`, which must hold `texels` texels.
+    pub fn bind_texture(mut self, texture: &'a super::FlatTexture, texels: u64) -> Self {
+        let (name, is_texture) = self.next_binding();
+        if !is_texture || texture.texels < texels {
+            self.fail(Error::invalid(format!(
+                "{} {name}: texture of {} texels bound, need a texture binding of {texels}",
+                self.label, texture.texels
+            )));
+        }
+        self.resources.push(Resource::Texture(texture));
         self
     }
 
@@ -156,11 +195,11 @@ impl<'a> Launch<'a> {
     pub fn workgroups(mut self, workgroups: [u32; 3]) -> Result<Step> {
         let gpu = self.gpu;
         let limits = &gpu.limits;
-        if self.buffers.len() != self.entry.bindings.len() {
+        if self.resources.len() != self.entry.bindings.len() {
             self.fail(Error::invalid(format!(
-                "{}: {} buffers bound, the shader has {} bindings",
+                "{}: {} resources bound, the shader has {} bindings",
                 self.label,
-                self.buffers.len(),
+                self.resources.len(),
                 self.entry.bindings.len()
             )));
         }
@@ -172,8 +211,10 @@ impl<'a> Launch<'a> {
                 limits.max_storage_buffers_per_shader_stage
             )));
         }
-        let oversized =
-            self.buffers.iter().zip(self.entry.bindings).find(|(b, _)| b.size() > limits.max_storage_buffer_binding_size);
+        let oversized = self.resources.iter().zip(self.entry.bindings).find_map(|(r, binding)| match r {
+            Resource::Buffer(b) if b.size() > limits.max_storage_buffer_binding_size => Some((b, binding)),
+            _ => None,
+        });
         if let Some((b, binding)) = oversized {
             let e = Error::Gpu(format!(
                 "{} {}: a {}-byte binding exceeds the device's {}-byte storage binding limit",
@@ -207,13 +248,19 @@ impl<'a> Launch<'a> {
             })
         });
         let mut entries: Vec<wgpu::BindGroupEntry> = self
-            .buffers
+            .resources
             .iter()
             .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .map(|(i, r)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: match r {
+                    Resource::Buffer(b) => b.as_entire_binding(),
+                    Resource::Texture(t) => wgpu::BindingResource::TextureView(&t.view),
+                },
+            })
             .collect();
         if let Some(p) = &params {
-            entries.push(wgpu::BindGroupEntry { binding: self.buffers.len() as u32, resource: p.as_entire_binding() });
+            entries.push(wgpu::BindGroupEntry { binding: self.resources.len() as u32, resource: p.as_entire_binding() });
         }
         let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(self.label),

@@ -9,11 +9,13 @@ mod context;
 mod launch;
 mod pool;
 mod step;
+mod texture;
 
 pub use context::{list_adapters, AdapterSummary, Gpu, GpuOptions, WEBGPU_STORAGE_BUFFERS};
 pub use launch::{elements, Access, Binding, Field, Launch, ShaderEntry};
 pub use pool::{BufferPool, PoolStats};
 pub use step::{encode, groups_1d, Action, Step};
+pub use texture::{FlatTexture, TEXELS_PER_ROW};
 
 /// wgpu error texts span several lines; our errors are one line each.
 pub(crate) use crate::error::one_line;

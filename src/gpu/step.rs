@@ -1,6 +1,6 @@
 //! A recorded kernel launch: pipeline + bind group + workgroup count, built
 //! once (by [`super::Launch`]) and replayed into any compute pass; and the
-//! other recorded action, a buffer-to-buffer copy.
+//! other recorded actions, copies (buffer to buffer, buffer to flat texture).
 
 use std::sync::Arc;
 
@@ -35,10 +35,22 @@ impl Step {
     }
 }
 
-/// One recorded action of a graph run: a kernel launch or a copy between buffers.
+/// One recorded action of a graph run: a kernel launch or a copy.
 pub enum Action {
     Kernel(Step),
-    Copy { src: wgpu::Buffer, src_offset: u64, dst: wgpu::Buffer, dst_offset: u64, bytes: u64 },
+    Copy {
+        src: wgpu::Buffer,
+        src_offset: u64,
+        dst: wgpu::Buffer,
+        dst_offset: u64,
+        bytes: u64,
+    },
+    /// The first `texels` texels (4 f32 each) of `src` into a flat texture.
+    ToTexture {
+        src: wgpu::Buffer,
+        dst: super::FlatTexture,
+        texels: u64,
+    },
 }
 
 impl Action {
@@ -47,6 +59,7 @@ impl Action {
         match self {
             Action::Kernel(s) => &s.label,
             Action::Copy { .. } => "copy",
+            Action::ToTexture { .. } => "copy_to_texture",
         }
     }
 }
@@ -58,6 +71,10 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, actions: &[&Action]) {
         match actions[i] {
             Action::Copy { src, src_offset, dst, dst_offset, bytes } => {
                 encoder.copy_buffer_to_buffer(src, *src_offset, dst, *dst_offset, *bytes);
+                i += 1;
+            }
+            Action::ToTexture { src, dst, texels } => {
+                dst.copy_from(encoder, src, *texels);
                 i += 1;
             }
             Action::Kernel(_) => {

@@ -11,17 +11,33 @@
 use wgpu::Buffer;
 
 use super::op::{to_u32, Op, TensorId, Tensors, Value};
-use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
+use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry};
 use crate::{Error, Result};
 
 /// The shared part, then the portable tail (register blocks).
 pub const SHADER: &str = concat!(include_str!("../../shaders/matmul.wgsl"), include_str!("../../shaders/matmul_blocks.wgsl"));
 /// The same products for subgroups of [`SUBGROUP_LANES`] invocations (x shared by shuffles).
-pub const SUBGROUP_SHADER: &str =
-    concat!(include_str!("../../shaders/matmul.wgsl"), include_str!("../../shaders/matmul_subgroup.wgsl"));
+pub const SUBGROUP_SHADER: &str = concat!(
+    include_str!("../../shaders/matmul.wgsl"),
+    include_str!("../../shaders/matmul_subgroup.wgsl"),
+    include_str!("../../shaders/matmul_tiles.wgsl")
+);
+/// The subgroup products with x and W read from flat textures ([`crate::gpu::FlatTexture`]).
+pub const TEXTURE_SHADER: &str = concat!(
+    include_str!("../../shaders/matmul.wgsl"),
+    include_str!("../../shaders/matmul_texture.wgsl"),
+    include_str!("../../shaders/matmul_tiles.wgsl")
+);
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
-pub const ENTRIES: &[&ShaderEntry] = &[&MATMUL, &MATMUL_MAXPOOL, &MATMUL_SUBGROUP, &MATMUL_MAXPOOL_SUBGROUP];
+pub const ENTRIES: &[&ShaderEntry] = &[
+    &MATMUL,
+    &MATMUL_MAXPOOL,
+    &MATMUL_SUBGROUP,
+    &MATMUL_MAXPOOL_SUBGROUP,
+    &MATMUL_TEXTURE,
+    &MATMUL_MAXPOOL_TEXTURE,
+];
 
 /// The subgroup size `matmul_subgroup.wgsl` is written for: one lane per
 /// vec4 column of an 8-column tile.
@@ -45,6 +61,8 @@ pub struct MatmulShape {
 crate::params_struct!(Params { rows, cin, cout, cout4, col_blocks, has_bias, k, groups });
 
 const BINDINGS: &[Binding] = &[Binding::read("x"), Binding::read("w"), Binding::read("bias"), Binding::write("y")];
+const TEXTURE_BINDINGS: &[Binding] =
+    &[Binding::texture("x"), Binding::texture("w"), Binding::read("bias"), Binding::write("y")];
 
 pub const MATMUL: ShaderEntry = ShaderEntry {
     shader: "matmul",
@@ -92,6 +110,28 @@ pub const MATMUL_MAXPOOL_SUBGROUP: ShaderEntry = ShaderEntry {
     trusted: true,
 };
 
+// Trusted as the subgroup entries: every texel index is clamped to rows / cin4
+// / cout4, inside the textures the launcher binds (checked by `bind_texture`).
+pub const MATMUL_TEXTURE: ShaderEntry = ShaderEntry {
+    shader: "matmul_texture",
+    source: TEXTURE_SHADER,
+    entry: "main",
+    bindings: TEXTURE_BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+    trusted: true,
+};
+
+pub const MATMUL_MAXPOOL_TEXTURE: ShaderEntry = ShaderEntry {
+    shader: "matmul_texture",
+    source: TEXTURE_SHADER,
+    entry: "matmul_maxpool",
+    bindings: TEXTURE_BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+    trusted: true,
+};
+
 /// `cout` rounded up to a multiple of 4: the packed row length.
 pub fn padded_cout(cout: usize) -> usize {
     cout.next_multiple_of(4)
@@ -115,8 +155,10 @@ pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
 }
 
 /// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
-/// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`.
-pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Step> {
+/// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`. The
+/// actions: the kernel, after a copy of x into a flat texture where the
+/// texture kernel runs (see [`launch`]).
+pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Vec<Action>> {
     launch(gpu, false, s, 1, x, w_packed, bias, y)
 }
 
@@ -131,7 +173,7 @@ pub fn matmul_maxpool(
     w_packed: &Buffer,
     bias: Option<&Buffer>,
     y: &Buffer,
-) -> Result<Step> {
+) -> Result<Vec<Action>> {
     if k == 0 || !s.rows.is_multiple_of(k) {
         return Err(Error::invalid(format!("matmul_maxpool: {} rows are not whole groups of k = {k}", s.rows)));
     }
@@ -144,6 +186,43 @@ fn pooled_chunk_rows(k: u32) -> u32 {
     k.div_ceil(k.div_ceil(SUBGROUP_MAX_ROWS))
 }
 
+/// Which kernel runs a shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variant {
+    /// `matmul_blocks.wgsl`: any device.
+    Portable,
+    /// `matmul_subgroup.wgsl`: subgroups of [`SUBGROUP_LANES`].
+    Subgroup,
+    /// `matmul_texture.wgsl`: the subgroup kernel with x and W in flat
+    /// textures, where the device allows textures, `cin` is a multiple of 4
+    /// and both fit.
+    Texture,
+}
+
+/// The kernel [`matmul`] / [`matmul_maxpool`] run for `s` on `gpu`, and the
+/// workgroup grid of the subgroup kernels.
+fn variant(gpu: &Gpu, pooled: bool, s: MatmulShape, k: u32) -> (Variant, [u32; 3], u32) {
+    let cout4 = padded_cout(s.cout as usize) as u64 / 4;
+    // Subgroup path: row tiles (or groups) of WORKGROUP / 8 subgroups along x, column tiles along y.
+    let tile_rows = if pooled { pooled_chunk_rows(k) } else { SUBGROUP_MAX_ROWS };
+    let row_items = if pooled { s.rows / k } else { s.rows.div_ceil(tile_rows) };
+    let grid = [row_items.div_ceil(WORKGROUP / SUBGROUP_LANES), cout4.div_ceil(SUBGROUP_LANES as u64) as u32, 1];
+    let subgroups =
+        gpu.subgroup_size == Some(SUBGROUP_LANES) && grid.iter().all(|&g| g <= gpu.limits.max_compute_workgroups_per_dimension);
+    let texels = (s.rows as u64 * s.cin as u64 / 4).max(s.cin as u64 * cout4);
+    let v = match subgroups {
+        false => Variant::Portable,
+        true if gpu.textures && s.cin.is_multiple_of(4) && gpu.flat_texture_fits(texels) => Variant::Texture,
+        true => Variant::Subgroup,
+    };
+    (v, grid, tile_rows)
+}
+
+/// The kernel that runs shape `s` (the tests check every variant they reach).
+pub fn variant_for(gpu: &Gpu, s: MatmulShape, pool_k: Option<u32>) -> Variant {
+    variant(gpu, pool_k.is_some(), s, pool_k.unwrap_or(1)).0
+}
+
 #[allow(clippy::too_many_arguments)]
 fn launch(
     gpu: &Gpu,
@@ -154,27 +233,23 @@ fn launch(
     w_packed: &Buffer,
     bias: Option<&Buffer>,
     y: &Buffer,
-) -> Result<Step> {
+) -> Result<Vec<Action>> {
     if s.rows == 0 || s.cin == 0 || s.cout == 0 {
         return Err(Error::invalid(format!("matmul: empty shape {s:?}")));
     }
     let (rows, cin, cout) = (s.rows as u64, s.cin as u64, s.cout as u64);
     let groups = s.rows / k;
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
-    // Subgroup path: row tiles (or groups) of WORKGROUP / 8 subgroups along x, column tiles along y.
-    let tile_rows = if pooled { pooled_chunk_rows(k) } else { SUBGROUP_MAX_ROWS };
-    let subgroups_per_wg = WORKGROUP / SUBGROUP_LANES;
-    let row_items = if pooled { groups } else { s.rows.div_ceil(tile_rows) };
-    let subgroup_grid = [row_items.div_ceil(subgroups_per_wg), cout4.div_ceil(SUBGROUP_LANES as u64) as u32, 1];
-    let use_subgroups = gpu.subgroup_size == Some(SUBGROUP_LANES)
-        && subgroup_grid.iter().all(|&g| g <= gpu.limits.max_compute_workgroups_per_dimension);
-    let entry = match (use_subgroups, pooled) {
-        (true, false) => &MATMUL_SUBGROUP,
-        (true, true) => &MATMUL_MAXPOOL_SUBGROUP,
-        (false, false) => &MATMUL,
-        (false, true) => &MATMUL_MAXPOOL,
+    let (variant, subgroup_grid, tile_rows) = variant(gpu, pooled, s, k);
+    let entry = match (variant, pooled) {
+        (Variant::Texture, false) => &MATMUL_TEXTURE,
+        (Variant::Texture, true) => &MATMUL_MAXPOOL_TEXTURE,
+        (Variant::Subgroup, false) => &MATMUL_SUBGROUP,
+        (Variant::Subgroup, true) => &MATMUL_MAXPOOL_SUBGROUP,
+        (Variant::Portable, false) => &MATMUL,
+        (Variant::Portable, true) => &MATMUL_MAXPOOL,
     };
-    let col_blocks = if use_subgroups { subgroup_grid[1] } else { cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32 };
+    let col_blocks = if variant == Variant::Portable { cout4.div_ceil((BLOCK_COLS / 4) as u64) as u32 } else { subgroup_grid[1] };
     let params = Params {
         rows: s.rows,
         cin: s.cin,
@@ -185,22 +260,45 @@ fn launch(
         k,
         groups,
     };
-    let launch = Launch::new(gpu, entry, if pooled { "matmul_maxpool" } else { "matmul" })
-        .bind(x, rows * cin)
-        .bind(w_packed, cin * cout4 * 4);
-    // Without a bias the shader never reads binding 2; x stands in.
+    let label = if pooled { "matmul_maxpool" } else { "matmul" };
+    let (x_texels, w_texels) = (rows * cin / 4, cin * cout4);
+    let textures = match variant {
+        Variant::Texture => {
+            for (name, buffer, texels) in [("x", x, x_texels), ("w", w_packed, w_texels)] {
+                if buffer.size() < texels * 16 {
+                    return Err(Error::invalid(format!(
+                        "{label} {name}: buffer of {} bytes, need {}",
+                        buffer.size(),
+                        texels * 16
+                    )));
+                }
+            }
+            Some((gpu.scratch_texture("matmul.x", x_texels)?, gpu.flat_texture_of("matmul.w", w_packed, w_texels)?))
+        }
+        _ => None,
+    };
+    let launch = Launch::new(gpu, entry, label);
+    let launch = match &textures {
+        Some((xt, wt)) => launch.bind_texture(xt, x_texels).bind_texture(wt, w_texels),
+        None => launch.bind(x, rows * cin).bind(w_packed, cin * cout4 * 4),
+    };
+    // Without a bias the shader never reads binding 2; W's buffer stands in.
     let launch = match bias {
         Some(b) => launch.bind(b, cout),
-        None => launch.unused(x),
+        None => launch.unused(w_packed),
     };
     let launch = launch.bind(y, groups as u64 * cout).constant("RELU", s.relu as u32 as f64).params(&params);
-    if use_subgroups {
-        launch.constant("ROWS", tile_rows as f64).workgroups(subgroup_grid)
-    } else {
+    let step = if variant == Variant::Portable {
         // One invocation per 4 rows (matmul) or per group (matmul_maxpool) and column block.
         let row_items = if pooled { groups } else { s.rows.div_ceil(BLOCK_ROWS) };
-        launch.invocations(row_items as u64 * col_blocks as u64)
-    }
+        launch.invocations(row_items as u64 * col_blocks as u64)?
+    } else {
+        launch.constant("ROWS", tile_rows as f64).workgroups(subgroup_grid)?
+    };
+    Ok(match textures {
+        Some((xt, _)) => vec![Action::ToTexture { src: x.clone(), dst: xt, texels: x_texels }, Action::Kernel(step)],
+        None => vec![Action::Kernel(step)],
+    })
 }
 
 /// CPU reference (f32 accumulation in input-channel order).
@@ -291,11 +389,10 @@ impl Op for Matmul {
             relu: self.relu,
         };
         let (x, w, bias, y) = (b.get(self.x), b.get(self.w), self.bias.map(|t| b.get(t)), b.get(self.out));
-        let step = match self.pool_k {
-            None => matmul(gpu, shape, x, w, bias, y)?,
-            Some(k) => matmul_maxpool(gpu, shape, to_u32(name, "k", k)?, x, w, bias, y)?,
-        };
-        Ok(vec![Action::Kernel(step)])
+        match self.pool_k {
+            None => matmul(gpu, shape, x, w, bias, y),
+            Some(k) => matmul_maxpool(gpu, shape, to_u32(name, "k", k)?, x, w, bias, y),
+        }
     }
     fn pack_const(&self, t: TensorId, data: &[f32]) -> Option<Vec<f32>> {
         (t == self.w).then(|| pack_weights(data, self.cin, self.cout))

@@ -38,6 +38,17 @@ pub fn portable_gpu() -> &'static Gpu {
     })
 }
 
+/// A third device on the same adapter with subgroup kernels on but operands
+/// in storage buffers only: the kernels of `HALFLOW_NO_TEXTURES=1`, and of
+/// shapes the texture kernels do not take.
+pub fn buffer_gpu() -> &'static Gpu {
+    static GPU: OnceLock<Gpu> = OnceLock::new();
+    GPU.get_or_init(|| {
+        let opts = GpuOptions { timeout: std::time::Duration::from_secs(300), textures: false, ..Default::default() };
+        Gpu::new(&opts).expect("a GPU adapter (install lavapipe: see README)")
+    })
+}
+
 /// Uniform values in [lo, hi) from a seeded generator.
 pub fn random_f32(seed: u64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
     let mut r = SplitMix64::new(seed);

@@ -1,8 +1,10 @@
-use halflow::kernels::matmul::{matmul, matmul_cpu, matmul_maxpool, matmul_maxpool_cpu, pack_weights, MatmulShape};
+use halflow::kernels::matmul::{
+    matmul, matmul_cpu, matmul_maxpool, matmul_maxpool_cpu, pack_weights, variant_for, MatmulShape, Variant,
+};
 
 use halflow::gpu::Gpu;
 
-use crate::{gpu, portable_gpu, random_f32};
+use crate::{buffer_gpu, gpu, portable_gpu, random_f32};
 
 /// `matmul` on `g`: the outputs plus one sentinel row (NaN-filled before).
 fn run_matmul(g: &Gpu, s: MatmulShape, x: &[f32], w: &[f32], b: Option<&[f32]>) -> Vec<f32> {
@@ -11,15 +13,20 @@ fn run_matmul(g: &Gpu, s: MatmulShape, x: &[f32], w: &[f32], b: Option<&[f32]>) 
     let bb = b.map(|b| g.upload("b", b));
     let n = s.rows as usize * cout;
     let by = g.upload("y", &vec![f32::NAN; n + cout]);
-    let step = matmul(g, s, &bx, &bw, bb.as_ref(), &by).unwrap();
-    g.run(&[&step]).unwrap();
+    g.run_actions(&matmul(g, s, &bx, &bw, bb.as_ref(), &by).unwrap()).unwrap();
     g.read(&by, n + cout).unwrap()
 }
 
-/// Bit-for-bit equality (NaN sentinels included) of the two kernel variants.
+/// Bit-for-bit equality (NaN sentinels included) of two kernel variants.
 fn assert_same_bits(what: &str, a: &[f32], b: &[f32]) {
     let first = a.iter().zip(b).position(|(x, y)| x.to_bits() != y.to_bits());
-    assert!(first.is_none(), "{what}: subgroup and portable kernels differ at {first:?}");
+    assert!(first.is_none(), "{what}: the kernel variants differ at {first:?}");
+}
+
+/// The kernel each test device runs for `s`: the default device's differs
+/// from the others' only where it has subgroups of 8 (textures on).
+fn variants(s: MatmulShape, pool_k: Option<u32>) -> [Variant; 3] {
+    [gpu(), buffer_gpu(), portable_gpu()].map(|g| variant_for(g, s, pool_k))
 }
 
 /// Runs the GPU matmul and compares every output with the CPU reference. The
@@ -33,7 +40,9 @@ fn check(rows: usize, cin: usize, cout: usize, relu: bool, with_bias: bool, seed
     let s = MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu };
     let bias = with_bias.then_some(&b[..]);
     let got = run_matmul(gpu(), s, &x, &w, bias);
-    assert_same_bits(&format!("matmul {s:?}"), &got, &run_matmul(portable_gpu(), s, &x, &w, bias));
+    let at = format!("matmul {s:?} {:?}", variants(s, None));
+    assert_same_bits(&at, &got, &run_matmul(buffer_gpu(), s, &x, &w, bias));
+    assert_same_bits(&at, &got, &run_matmul(portable_gpu(), s, &x, &w, bias));
     let want = matmul_cpu(&x, &w, bias, rows, cin, cout, relu);
     // Error scale per output: the sum of |x_i w_i| (+|bias|); accumulation-order
     // (and FMA) differences grow at most like sqrt(cin) ulps of it.
@@ -68,6 +77,35 @@ fn matmul_awkward_shapes() {
     check(1, 1027, 512, true, true, 8);
     check(33, 643, 256, false, false, 9);
     check(30, 387, 129, true, true, 10);
+}
+
+/// Where the default device reads operands from textures (lavapipe), the
+/// shapes that reach the texture kernel do: cin of one texel, a round of 8
+/// texels plus a remainder, whole rounds; x and W over several texture rows,
+/// ending inside a row and exactly at its end.
+#[test]
+fn matmul_texture_kernel_shapes() {
+    let on = gpu().textures && gpu().subgroup_size == Some(8);
+    for (i, &(rows, cin, cout)) in
+        [(5, 4, 3), (1000, 36, 20), (256, 32, 64), (777, 64, 129), (300, 512, 256), (70, 260, 8), (17, 1028, 7)]
+            .iter()
+            .enumerate()
+    {
+        let s = MatmulShape { rows, cin, cout, relu: i % 2 == 0 };
+        if on {
+            assert_eq!(variant_for(gpu(), s, None), Variant::Texture, "{s:?}");
+            assert_eq!(variant_for(buffer_gpu(), s, None), Variant::Subgroup, "{s:?}");
+        }
+        check(rows as usize, cin as usize, cout as usize, i % 2 == 0, i % 3 != 1, 400 + i as u64);
+    }
+    // Pooled: k within one chunk, over several chunks, with a short last chunk.
+    for (i, &(groups, k, cin, cout)) in [(100, 8, 4, 12), (33, 24, 36, 40), (9, 64, 128, 36)].iter().enumerate() {
+        let s = MatmulShape { rows: (groups * k) as u32, cin: cin as u32, cout: cout as u32, relu: true };
+        if on {
+            assert_eq!(variant_for(gpu(), s, Some(k as u32)), Variant::Texture, "{s:?}");
+        }
+        check_pooled(groups, k, cin, cout, true, i != 1, 420 + i as u64);
+    }
 }
 
 #[test]
@@ -123,8 +161,7 @@ fn run_pooled(g: &Gpu, s: MatmulShape, k: usize, x: &[f32], w: &[f32], b: Option
     let bb = b.map(|b| g.upload("b", b));
     let n = s.rows as usize / k * cout;
     let by = g.upload("y", &vec![f32::NAN; n + cout]);
-    let step = matmul_maxpool(g, s, k as u32, &bx, &bw, bb.as_ref(), &by).unwrap();
-    g.run(&[&step]).unwrap();
+    g.run_actions(&matmul_maxpool(g, s, k as u32, &bx, &bw, bb.as_ref(), &by).unwrap()).unwrap();
     g.read(&by, n + cout).unwrap()
 }
 
@@ -136,8 +173,10 @@ fn check_pooled(groups: usize, k: usize, cin: usize, cout: usize, relu: bool, wi
     let n = groups * cout;
     let s = MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu };
     let got = run_pooled(gpu(), s, k, &x, &w, with_bias.then_some(&b[..]));
-    let portable = run_pooled(portable_gpu(), s, k, &x, &w, with_bias.then_some(&b[..]));
-    assert_same_bits(&format!("matmul_maxpool {s:?} k={k}"), &got, &portable);
+    let at = format!("matmul_maxpool {s:?} k={k} {:?}", variants(s, Some(k as u32)));
+    for other in [buffer_gpu(), portable_gpu()] {
+        assert_same_bits(&at, &got, &run_pooled(other, s, k, &x, &w, with_bias.then_some(&b[..])));
+    }
     let want = matmul_maxpool_cpu(&x, &w, with_bias.then_some(&b[..]), rows, k, cin, cout, relu);
     // |max(a) - max(b)| <= max |a - b|: the matmul's bound, with the largest scale.
     let tol = 4e-7 * (cin as f32).sqrt() * (1.0 + cin as f32 + 0.5);
