@@ -124,9 +124,14 @@ fn every_launcher_matches_its_shader_interface() {
                 assert!(by_wg, "{at}: @workgroup_size is not WG");
             }
             None if point.workgroup_size_overrides.is_none() => {
-                // A literal size: the launcher must know it (fps's one workgroup per cloud).
-                assert_eq!(e.shader, "fps", "{at}: a literal workgroup size the launcher does not name");
-                assert_eq!(point.workgroup_size, [halflow::kernels::fps::FPS_WORKGROUP, 1, 1], "{at}");
+                // A literal size: the launcher must know it (fps's one workgroup or subgroup per cloud).
+                use halflow::kernels::fps::{FPS_WORKGROUP, SUBGROUP_LANES};
+                let known = match e.shader {
+                    "fps" => FPS_WORKGROUP,
+                    "fps_subgroup" => SUBGROUP_LANES,
+                    _ => panic!("{at}: a literal workgroup size the launcher does not name"),
+                };
+                assert_eq!(point.workgroup_size, [known, 1, 1], "{at}");
             }
             None => assert!(wg.is_none(), "{at}: declares WG but the launcher does not set it"),
         }

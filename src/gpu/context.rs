@@ -372,6 +372,13 @@ impl Gpu {
         Ok(buffer)
     }
 
+    /// Whether a shader may run past 65,535 loop iterations: Mesa's llvmpipe
+    /// before 25 silently stops it there (kernels with longer loops have a
+    /// bounded fallback).
+    pub fn long_loops(&self) -> bool {
+        mesa_major(&self.info.driver_info).is_none_or(|major| major >= 25)
+    }
+
     /// Bytes of all current scratch buffers and textures (see [`scratch`](Self::scratch)).
     pub fn scratch_bytes(&self) -> u64 {
         let textures: u64 = self.scratch_textures.lock().unwrap().values().map(|t| t.texels * 16).sum();
@@ -485,5 +492,23 @@ impl Gpu {
 
     pub fn has_timestamps(&self) -> bool {
         self.features.contains(wgpu::Features::TIMESTAMP_QUERY)
+    }
+}
+
+/// The major version in a driver string such as "Mesa 25.0.7-2~bpo12+1 (LLVM 15.0.6)".
+fn mesa_major(driver_info: &str) -> Option<u32> {
+    let rest = &driver_info[driver_info.find("Mesa ")? + 5..];
+    rest.split('.').next()?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mesa_major;
+
+    #[test]
+    fn mesa_versions_are_read_from_the_driver_string() {
+        assert_eq!(mesa_major("Mesa 25.0.7-2~bpo12+1 (LLVM 15.0.6)"), Some(25));
+        assert_eq!(mesa_major("Mesa 22.3.6 (LLVM 15.0.6)"), Some(22));
+        assert_eq!(mesa_major("560.35.03"), None);
     }
 }

@@ -7,6 +7,8 @@
 //! GPU: one workgroup of 256 invocations per cloud (clouds run in parallel),
 //! two barriers per sampled point. Loop iterations per invocation are at most
 //! `(m - 1) * 17` (34,799 for 8192 -> 2048), under Mesa 22.3's silent 65,535 cut.
+//! Where subgroups are 8 wide and loops unbounded (lavapipe on Mesa 25), one
+//! subgroup per cloud and no barrier instead (`fps_subgroup.wgsl`); the same picks.
 
 use wgpu::Buffer;
 
@@ -15,9 +17,13 @@ use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../shaders/fps.wgsl");
+pub const SUBGROUP_SHADER: &str = include_str!("../../shaders/fps_subgroup.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
-pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY, &SUBGROUP_ENTRY];
+
+/// The subgroup size `fps_subgroup.wgsl` is written for.
+pub const SUBGROUP_LANES: u32 = 8;
 
 /// Invocations of the one workgroup per cloud (fixed in the shader: its
 /// workgroup arrays are this long; `tests/shaders.rs` checks the two agree).
@@ -27,11 +33,28 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "fps",
     source: SHADER,
     entry: "main",
-    bindings: &[Binding::read("xyz"), Binding::write("idx")],
+    bindings: BINDINGS,
     params: Params::LAYOUT,
     workgroup: None,
     trusted: false,
 };
+
+const BINDINGS: &[Binding] = &[Binding::read("xyz"), Binding::write("idx")];
+
+pub const SUBGROUP_ENTRY: ShaderEntry = ShaderEntry {
+    shader: "fps_subgroup",
+    source: SUBGROUP_SHADER,
+    entry: "main",
+    bindings: BINDINGS,
+    params: Params::LAYOUT,
+    workgroup: None,
+    trusted: false,
+};
+
+/// Whether `gpu` runs `fps_subgroup.wgsl` (its loops pass 65,535 iterations).
+pub fn subgroup_kernel(gpu: &Gpu) -> bool {
+    gpu.subgroup_size == Some(SUBGROUP_LANES) && gpu.long_loops()
+}
 
 /// Most points one cloud may have on the GPU: 256 invocations x 32 points each.
 pub const FPS_MAX_POINTS: u32 = 8192;
@@ -60,14 +83,16 @@ pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
         return Err(Error::invalid("fps: batch of 0 clouds"));
     }
     let (b, n, m) = (s.batch as u64, s.n as u64, s.m as u64);
+    let launch = |entry| {
+        Launch::new(gpu, entry, "fps").bind(xyz, b * n * 3).bind(idx, b * m).params(&Params { n: s.n, m: s.m, ..Default::default() })
+    };
+    if subgroup_kernel(gpu) {
+        // Slots (points) per lane.
+        return launch(&SUBGROUP_ENTRY).constant("SLOTS", s.n.div_ceil(SUBGROUP_LANES) as f64).workgroups([s.batch, 1, 1]);
+    }
     // Groups of 4 owned points per invocation; a constant lets the driver unroll.
     let chunks = s.n.div_ceil(FPS_WORKGROUP).div_ceil(4);
-    Launch::new(gpu, &ENTRY, "fps")
-        .bind(xyz, b * n * 3)
-        .bind(idx, b * m)
-        .constant("CHUNKS", chunks as f64)
-        .params(&Params { n: s.n, m: s.m, ..Default::default() })
-        .workgroups([s.batch, 1, 1])
+    launch(&ENTRY).constant("CHUNKS", chunks as f64).workgroups([s.batch, 1, 1])
 }
 
 /// CPU reference.

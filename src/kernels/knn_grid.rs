@@ -86,16 +86,9 @@ pub const SEARCH: ShaderEntry = entry(
 );
 
 /// Whether `gpu` runs the grid search: subgroups of 8, and no silent loop
-/// cut (Mesa's llvmpipe before 25 stops a shader after 65,535 loop
-/// iterations, which a search over a dense cell could pass).
+/// cut (a search over a dense cell could pass 65,535 iterations).
 pub fn available(gpu: &Gpu) -> bool {
-    gpu.subgroup_size == Some(SUBGROUP_LANES) && mesa_major(&gpu.info.driver_info).is_none_or(|major| major >= 25)
-}
-
-/// The major version in a driver string such as "Mesa 25.0.7-2~bpo12+1 (LLVM 15.0.6)".
-fn mesa_major(driver_info: &str) -> Option<u32> {
-    let rest = &driver_info[driver_info.find("Mesa ")? + 5..];
-    rest.split('.').next()?.parse().ok()
+    gpu.subgroup_size == Some(SUBGROUP_LANES) && gpu.long_loops()
 }
 
 /// Cells per cloud the count and start buffers hold for `ns` sources.
@@ -176,16 +169,4 @@ pub fn knn_grid(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &B
             .params(&params)
             .workgroups([s.nq.div_ceil(queries_per_group), s.batch, 1])?,
     ])
-}
-
-#[cfg(test)]
-mod tests {
-    use super::mesa_major;
-
-    #[test]
-    fn mesa_versions_are_read_from_the_driver_string() {
-        assert_eq!(mesa_major("Mesa 25.0.7-2~bpo12+1 (LLVM 15.0.6)"), Some(25));
-        assert_eq!(mesa_major("Mesa 22.3.6 (LLVM 15.0.6)"), Some(22));
-        assert_eq!(mesa_major("560.35.03"), None);
-    }
 }

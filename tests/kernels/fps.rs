@@ -2,7 +2,7 @@ use halflow::gpu::Gpu;
 use halflow::kernels::dist2;
 use halflow::kernels::fps::{fps, fps_cpu, FpsShape};
 
-use crate::{gpu, random_f32};
+use crate::{gpu, portable_gpu, random_f32};
 
 /// Relative gap under which two distances count as a near-tie that a GPU with
 /// fused multiply-add may resolve differently from the CPU.
@@ -17,12 +17,22 @@ fn run_fps(g: &Gpu, s: FpsShape, xyz: &[f32]) -> Vec<u32> {
     g.read(&bi, (s.batch * s.m) as usize).unwrap()
 }
 
+/// `fps` on the default device and on the one without subgroups: where the
+/// default runs the subgroup kernel (lavapipe), both kernels must give the
+/// same picks.
+fn run_both(s: FpsShape, xyz: &[f32]) -> Vec<u32> {
+    let got = run_fps(gpu(), s, xyz);
+    let barriers = run_fps(portable_gpu(), s, xyz);
+    assert_eq!(got, barriers, "{s:?}: the subgroup and workgroup kernels pick differently");
+    got
+}
+
 /// Replays the GPU's picks on the CPU: every pick must be the farthest point
 /// (lowest index on exact ties). A differing pick is accepted only at a
 /// near-tie; then the rest of the sequence is checked by distance along the
 /// GPU's own path. Without near-ties the result must equal `fps_cpu` exactly.
 fn check(s: FpsShape, xyz: &[f32]) {
-    let got = run_fps(gpu(), s, xyz);
+    let got = run_both(s, xyz);
     let want = fps_cpu(xyz, s.batch as usize, s.n as usize, s.m as usize).unwrap();
     let (n, m) = (s.n as usize, s.m as usize);
     let mut diverged = false;
