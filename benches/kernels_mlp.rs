@@ -55,7 +55,7 @@ fn matmul_secs(g: &Gpu, s: matmul::MatmulShape, x: &[f32], w: &[f32], b: &[f32])
     let (cin, cout) = (s.cin as usize, s.cout as usize);
     let (bx, bw, bb) = (g.upload("x", x), g.upload("w", &matmul::pack_weights(w, cin, cout)), g.upload("b", b));
     let by = g.storage("y", s.rows as u64 * s.cout as u64 * 4);
-    actions_secs(g, &matmul::matmul(g, s, &bx, &bw, Some(&bb), &by).unwrap())
+    actions_secs(g, &matmul::matmul(g, s, &bx, matmul::Weights::Buffer(&bw), Some(&bb), &by).unwrap())
 }
 
 /// `ms GFLOP/s` of an optional variant, dashes without one.
@@ -174,9 +174,9 @@ fn bench_fused(gpu: &Gpu) {
         let full = gpu.storage("full", (rows * cout * 4) as u64);
         let pooled = gpu.storage("pooled", (groups * cout * 4) as u64);
         let s = matmul::MatmulShape { rows: rows as u32, cin: cin as u32, cout: cout as u32, relu: true };
-        let mm = matmul::matmul(gpu, s, &x, &w, Some(&b), &full).unwrap();
+        let mm = matmul::matmul(gpu, s, &x, matmul::Weights::Buffer(&w), Some(&b), &full).unwrap();
         let mp = maxpool::maxpool(gpu, groups as u32, k as u32, cout as u32, &full, &pooled).unwrap();
-        let fused = matmul::matmul_maxpool(gpu, s, k as u32, &x, &w, Some(&b), &pooled).unwrap();
+        let fused = matmul::matmul_maxpool(gpu, s, k as u32, &x, matmul::Weights::Buffer(&w), Some(&b), &pooled).unwrap();
         let mut two = mm;
         two.push(Action::Kernel(mp));
         let t_two = actions_secs(gpu, &two);

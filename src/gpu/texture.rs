@@ -86,6 +86,31 @@ impl Gpu {
         Ok(FlatTexture { texture, view, texels: rows as u64 * TEXELS_PER_ROW as u64 })
     }
 
+    /// A flat texture holding `data` (a whole number of texels: 4 values each),
+    /// uploaded like a buffer's contents (constants a kernel reads as a texture).
+    pub fn flat_texture_init(&self, label: &str, data: &[f32]) -> Result<FlatTexture> {
+        if !data.len().is_multiple_of(4) {
+            return Err(Error::invalid(format!("{label}: {} values are not whole texels of 4", data.len())));
+        }
+        let texels = data.len() as u64 / 4;
+        let texture = self.flat_texture(label, texels)?;
+        // Whole rows: the data padded with zeros to the texture's size.
+        let mut rows = data.to_vec();
+        rows.resize(texture.texels as usize * 4, 0.0);
+        self.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture.texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytemuck::cast_slice(&rows),
+            wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(TEXELS_PER_ROW * 16), rows_per_image: None },
+            texture.texture.size(),
+        );
+        Ok(texture)
+    }
+
     /// A flat texture filled once with the first `texels` texels of `src`
     /// (constants read by one kernel, e.g. packed weights), copied by its
     /// own submission, which runs before any later one.

@@ -7,13 +7,19 @@ use std::collections::HashMap;
 
 use super::ir::{ConstData, DType, Graph, TensorId, TensorKind};
 use super::plan::{plan, Plan};
-use crate::gpu::{Action, Gpu};
-use crate::kernels::op::Tensors;
+use crate::gpu::{Action, FlatTexture, Gpu};
+use crate::kernels::op::{DeviceTensors, Tensors};
 use crate::{Error, Result};
 
 impl Tensors<wgpu::Buffer> for GpuGraph {
     fn get(&self, t: TensorId) -> &wgpu::Buffer {
         self.buf(t)
+    }
+}
+
+impl DeviceTensors for GpuGraph {
+    fn texture(&self, t: TensorId) -> Option<&FlatTexture> {
+        self.textures.get(&t)
     }
 }
 
@@ -44,8 +50,10 @@ pub struct GpuGraph {
     plan: Plan,
     /// Every buffer the graph uses: constants, inputs, slots.
     buffers: Vec<wgpu::Buffer>,
-    /// Buffer index of each tensor (None for dead temps).
+    /// Buffer index of each tensor (None for dead temps and textures).
     buffer_of: Vec<Option<usize>>,
+    /// Constants every reader takes as a flat texture ([`crate::kernels::op::Op::const_texture`]).
+    textures: HashMap<TensorId, FlatTexture>,
     /// `buffers[first_slot..]` came from the pool and go back to it on drop.
     first_slot: usize,
     pub(super) actions: Vec<(String, Action)>,
@@ -70,12 +78,25 @@ impl GpuGraph {
         let mut buffers = Vec::new();
         let mut buffer_of = vec![None; graph.tensors.len()];
         let mut const_bytes = 0;
-        let needed: std::collections::HashSet<usize> =
-            plan.live_ops.iter().flat_map(|&i| graph.ops[i].inputs().into_iter().map(|(t, _)| t)).collect();
+        let mut readers: HashMap<TensorId, Vec<usize>> = HashMap::new();
+        for &i in &plan.live_ops {
+            for (t, _) in graph.ops[i].inputs() {
+                readers.entry(t).or_default().push(i);
+            }
+        }
+        let mut textures = HashMap::new();
         for (t, info) in graph.tensors.iter().enumerate() {
             match &info.kind {
-                TensorKind::Const(data) if needed.contains(&t) => {
+                TensorKind::Const(data) if readers.contains_key(&t) => {
                     let data = device_layout(&graph, t, data);
+                    let is_output = graph.outputs.iter().any(|(_, o)| *o == t);
+                    let as_texture = !is_output && readers[&t].iter().all(|&i| graph.ops[i].const_texture(gpu, t));
+                    if as_texture {
+                        let texture = gpu.flat_texture_init(&info.name, bytemuck::cast_slice(&data))?;
+                        const_bytes += texture.texels * 16;
+                        textures.insert(t, texture);
+                        continue;
+                    }
                     const_bytes += data.len() as u64 * 4;
                     buffers.push(gpu.try_upload(&info.name, &data)?);
                     buffer_of[t] = Some(buffers.len() - 1);
@@ -98,7 +119,7 @@ impl GpuGraph {
             }
         }
         let pool = gpu.pool.clone();
-        let mut exec = GpuGraph { graph, plan, buffers, buffer_of, first_slot, actions: Vec::new(), const_bytes, pool };
+        let mut exec = GpuGraph { graph, plan, buffers, buffer_of, textures, first_slot, actions: Vec::new(), const_bytes, pool };
         exec.record(gpu)?;
         Ok(exec)
     }
@@ -118,7 +139,7 @@ impl GpuGraph {
         self.graph.tensors.iter().filter(|t| t.kind == TensorKind::Input).map(|t| t.len as u64 * 4).sum()
     }
 
-    /// Bytes of constants (weights) on the device.
+    /// Bytes of constants (weights) on the device, texture rows included.
     pub fn const_bytes(&self) -> u64 {
         self.const_bytes
     }
@@ -136,6 +157,9 @@ impl GpuGraph {
     /// lavapipe (most of a one-pair `halflow flow`). Actions keep op order.
     fn record(&mut self, gpu: &Gpu) -> Result<()> {
         let ops = &self.plan.live_ops;
+        for &i in ops {
+            self.graph.ops[i].reserve_scratch(gpu)?;
+        }
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, ops.len().max(1));
         let this = &*self;
         let mut launched: Vec<(usize, Result<Vec<Action>>)> = std::thread::scope(|scope| {

@@ -5,7 +5,7 @@
 
 use wgpu::Buffer;
 
-use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
@@ -86,7 +86,7 @@ impl Op for Attention {
         let out = attention_cpu(v.get(self.logits).f32(), v.get(self.values).f32(), self.g, self.k, self.c);
         Ok(vec![(self.out, Value::F32(out))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let (g, k, c) = (to_u32("attention", "g", self.g)?, to_u32("attention", "k", self.k)?, to_u32("attention", "c", self.c)?);
         Ok(vec![Action::Kernel(attention(gpu, g, k, c, b.get(self.logits), b.get(self.values), b.get(self.out))?)])
     }

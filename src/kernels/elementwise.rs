@@ -3,7 +3,7 @@
 
 use wgpu::Buffer;
 
-use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
@@ -97,7 +97,7 @@ impl Op for Add {
     fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
         Ok(vec![(self.out, Value::F32(add_cpu(&v.get(self.a).f32()[..self.n], &v.get(self.b).f32()[..self.n])))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let step = add(gpu, b.get(self.a), b.get(self.b), b.get(self.out), to_u32("add", "n", self.n)?)?;
         Ok(vec![Action::Kernel(step)])
     }
@@ -142,7 +142,7 @@ impl Op for Concat {
         }
         Ok(vec![(self.out, Value::F32(dst))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let (rows, cd) = (to_u32("concat", "rows", self.rows)?, to_u32("concat", "channels", self.channels())?);
         self.placed()
             .map(|(t, cs, offset)| {

@@ -12,7 +12,7 @@
 
 use wgpu::Buffer;
 
-use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
@@ -149,7 +149,7 @@ impl Op for Fps {
     fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
         Ok(vec![(self.out, Value::U32(fps_cpu(v.get(self.xyz).f32(), self.batch, self.n, self.m)?))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let shape = FpsShape {
             batch: to_u32("fps", "batch", self.batch)?,
             n: to_u32("fps", "n", self.n)?,

@@ -6,7 +6,7 @@
 
 use wgpu::Buffer;
 
-use super::op::{Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
@@ -93,7 +93,7 @@ impl Op for Gather {
     fn run_cpu(&self, v: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>> {
         Ok(vec![(self.out, Value::F32(gather_cpu(self.shape, v.get(self.src).f32(), v.get(self.idx).u32())))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         Ok(vec![Action::Kernel(gather(gpu, self.shape, b.get(self.src), b.get(self.idx), b.get(self.out))?)])
     }
 }

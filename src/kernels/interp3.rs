@@ -6,7 +6,7 @@
 
 use wgpu::Buffer;
 
-use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
@@ -103,7 +103,7 @@ impl Op for Interp3 {
         let (i, d, f) = (v.get(self.idx).u32(), v.get(self.dist2).f32(), v.get(self.feats).f32());
         Ok(vec![(self.out, Value::F32(interp3_cpu(i, d, f, self.batch, self.nq, self.ns, self.c)))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let shape = Interp3Shape {
             batch: to_u32("interp3", "batch", self.batch)?,
             nq: to_u32("interp3", "nq", self.nq)?,

@@ -13,7 +13,7 @@
 
 use wgpu::Buffer;
 
-use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
@@ -200,7 +200,7 @@ impl Op for Knn {
         let (i, d) = knn_cpu(v.get(self.query).f32(), v.get(self.source).f32(), self.batch, self.nq, self.ns, self.k)?;
         Ok(vec![(self.idx, Value::U32(i)), (self.dist2, Value::F32(d))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let shape = KnnShape {
             batch: to_u32("knn", "batch", self.batch)?,
             nq: to_u32("knn", "nq", self.nq)?,

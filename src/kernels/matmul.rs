@@ -6,11 +6,15 @@
 //!
 //! The GPU launcher takes W in the packed layout of [`pack_weights`]:
 //! `[cin][cout4]` with `cout4 = cout` rounded up to a multiple of 4 and zero
-//! padding, so the shader reads whole `vec4` rows. Pack once at load time.
+//! padding, so the shader reads whole `vec4` rows. Pack once at load time;
+//! in a graph, W is uploaded straight into a flat texture where the texture
+//! kernel runs ([`Variant::Texture`]), else into a buffer.
 
 use wgpu::Buffer;
 
-use super::op::{to_u32, Op, TensorId, Tensors, Value};
+use crate::gpu::FlatTexture;
+
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry};
 use crate::{Error, Result};
 
@@ -44,6 +48,9 @@ pub const ENTRIES: &[&ShaderEntry] = &[
 pub const SUBGROUP_LANES: u32 = 8;
 /// Most rows one subgroup tile holds (the shader's private arrays).
 const SUBGROUP_MAX_ROWS: u32 = 16;
+
+/// The device-wide scratch texture x is copied into for the texture kernel.
+const X_TEXTURE: &str = "matmul.x";
 
 /// Rows and output channels one shader invocation computes (register block).
 const BLOCK_ROWS: u32 = 4;
@@ -154,11 +161,21 @@ pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
     out
 }
 
+/// Packed weights ([`pack_weights`]) on the device: a storage buffer, or a
+/// flat texture of the same values (what a graph uploads for the texture
+/// kernel). A buffer given to the texture kernel is copied into a texture at
+/// launch.
+#[derive(Clone, Copy)]
+pub enum Weights<'a> {
+    Buffer(&'a Buffer),
+    Texture(&'a FlatTexture),
+}
+
 /// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
 /// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`. The
 /// actions: the kernel, after a copy of x into a flat texture where the
 /// texture kernel runs (see [`launch`]).
-pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: &Buffer, bias: Option<&Buffer>, y: &Buffer) -> Result<Vec<Action>> {
+pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: Weights, bias: Option<&Buffer>, y: &Buffer) -> Result<Vec<Action>> {
     launch(gpu, false, s, 1, x, w_packed, bias, y)
 }
 
@@ -170,7 +187,7 @@ pub fn matmul_maxpool(
     s: MatmulShape,
     k: u32,
     x: &Buffer,
-    w_packed: &Buffer,
+    w_packed: Weights,
     bias: Option<&Buffer>,
     y: &Buffer,
 ) -> Result<Vec<Action>> {
@@ -230,7 +247,7 @@ fn launch(
     s: MatmulShape,
     k: u32,
     x: &Buffer,
-    w_packed: &Buffer,
+    w_packed: Weights,
     bias: Option<&Buffer>,
     y: &Buffer,
 ) -> Result<Vec<Action>> {
@@ -262,30 +279,35 @@ fn launch(
     };
     let label = if pooled { "matmul_maxpool" } else { "matmul" };
     let (x_texels, w_texels) = (rows * cin / 4, cin * cout4);
-    let textures = match variant {
-        Variant::Texture => {
-            for (name, buffer, texels) in [("x", x, x_texels), ("w", w_packed, w_texels)] {
-                if buffer.size() < texels * 16 {
-                    return Err(Error::invalid(format!(
-                        "{label} {name}: buffer of {} bytes, need {}",
-                        buffer.size(),
-                        texels * 16
-                    )));
-                }
-            }
-            Some((gpu.scratch_texture("matmul.x", x_texels)?, gpu.flat_texture_of("matmul.w", w_packed, w_texels)?))
+    // The x texture, and W's texture where the graph uploaded none.
+    let mut textures = None;
+    if variant == Variant::Texture {
+        if x.size() < x_texels * 16 {
+            return Err(Error::invalid(format!("{label} x: buffer of {} bytes, need {}", x.size(), x_texels * 16)));
         }
-        _ => None,
-    };
+        let w_texture = match w_packed {
+            Weights::Texture(_) => None,
+            Weights::Buffer(b) if b.size() < w_texels * 16 => {
+                return Err(Error::invalid(format!("{label} w: buffer of {} bytes, need {}", b.size(), w_texels * 16)));
+            }
+            Weights::Buffer(b) => Some(gpu.flat_texture_of("matmul.w", b, w_texels)?),
+        };
+        textures = Some((gpu.scratch_texture(X_TEXTURE, x_texels)?, w_texture));
+    }
     let launch = Launch::new(gpu, entry, label);
-    let launch = match &textures {
-        Some((xt, wt)) => launch.bind_texture(xt, x_texels).bind_texture(wt, w_texels),
-        None => launch.bind(x, rows * cin).bind(w_packed, cin * cout4 * 4),
+    let launch = match (&textures, w_packed) {
+        (Some((xt, Some(wt))), _) => launch.bind_texture(xt, x_texels).bind_texture(wt, w_texels),
+        (Some((xt, None)), Weights::Texture(wt)) => launch.bind_texture(xt, x_texels).bind_texture(wt, w_texels),
+        (None, Weights::Buffer(w)) => launch.bind(x, rows * cin).bind(w, cin * cout4 * 4),
+        _ => {
+            return Err(Error::invalid(format!("{label}: weights in a texture, but {:?} runs the {variant:?} kernel", s)));
+        }
     };
-    // Without a bias the shader never reads binding 2; W's buffer stands in.
+    // Without a bias the shader never reads binding 2; x's buffer stands in
+    // (read-only, as binding 0 where x is bound as a buffer).
     let launch = match bias {
         Some(b) => launch.bind(b, cout),
-        None => launch.unused(w_packed),
+        None => launch.unused(x),
     };
     let launch = launch.bind(y, groups as u64 * cout).constant("RELU", s.relu as u32 as f64).params(&params);
     let step = if variant == Variant::Portable {
@@ -356,6 +378,19 @@ pub struct Matmul {
     pub pool_k: Option<usize>,
 }
 
+impl Matmul {
+    /// Whether the launch runs [`Variant::Texture`] on `gpu`.
+    fn texture_kernel(&self, gpu: &Gpu) -> bool {
+        let shape = |v: usize| u32::try_from(v).ok();
+        let (Some(rows), Some(cin), Some(cout)) = (shape(self.rows), shape(self.cin), shape(self.cout)) else {
+            return false;
+        };
+        let s = MatmulShape { rows, cin, cout, relu: self.relu };
+        let k = self.pool_k.map(|k| shape(k).unwrap_or(0));
+        k != Some(0) && variant_for(gpu, s, k) == Variant::Texture
+    }
+}
+
 impl Op for Matmul {
     fn name(&self) -> &'static str {
         if self.pool_k.is_some() {
@@ -380,7 +415,7 @@ impl Op for Matmul {
         };
         Ok(vec![(self.out, Value::F32(out))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let name = self.name();
         let shape = MatmulShape {
             rows: to_u32(name, "rows", self.rows)?,
@@ -388,7 +423,11 @@ impl Op for Matmul {
             cout: to_u32(name, "cout", self.cout)?,
             relu: self.relu,
         };
-        let (x, w, bias, y) = (b.get(self.x), b.get(self.w), self.bias.map(|t| b.get(t)), b.get(self.out));
+        let w = match b.texture(self.w) {
+            Some(t) => Weights::Texture(t),
+            None => Weights::Buffer(b.get(self.w)),
+        };
+        let (x, bias, y) = (b.get(self.x), self.bias.map(|t| b.get(t)), b.get(self.out));
         match self.pool_k {
             None => matmul(gpu, shape, x, w, bias, y),
             Some(k) => matmul_maxpool(gpu, shape, to_u32(name, "k", k)?, x, w, bias, y),
@@ -396,6 +435,15 @@ impl Op for Matmul {
     }
     fn pack_const(&self, t: TensorId, data: &[f32]) -> Option<Vec<f32>> {
         (t == self.w).then(|| pack_weights(data, self.cin, self.cout))
+    }
+    fn const_texture(&self, gpu: &Gpu, t: TensorId) -> bool {
+        t == self.w && self.texture_kernel(gpu)
+    }
+    fn reserve_scratch(&self, gpu: &Gpu) -> Result<()> {
+        if self.texture_kernel(gpu) {
+            gpu.scratch_texture(X_TEXTURE, (self.rows * self.cin / 4) as u64)?;
+        }
+        Ok(())
     }
     fn flops(&self) -> f64 {
         2.0 * (self.rows * self.cin * self.cout) as f64

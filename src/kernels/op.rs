@@ -5,7 +5,7 @@
 use std::any::Any;
 use std::fmt::Debug;
 
-use crate::gpu::{Action, Gpu};
+use crate::gpu::{Action, FlatTexture, Gpu};
 use crate::{Error, Result};
 
 /// Index of a tensor in its graph.
@@ -38,6 +38,13 @@ pub trait Tensors<T> {
     fn get(&self, t: TensorId) -> &T;
 }
 
+/// The GPU executor's tensors: storage buffers, and the constants it
+/// uploaded as flat textures instead (see [`Op::const_texture`]).
+pub trait DeviceTensors: Tensors<wgpu::Buffer> {
+    /// Constant `t` as a flat texture, when it was uploaded as one (then it has no buffer).
+    fn texture(&self, t: TensorId) -> Option<&FlatTexture>;
+}
+
 /// One operation of a graph.
 pub trait Op: Debug + Send + Sync + Any {
     /// Kernel name, for messages.
@@ -49,11 +56,24 @@ pub trait Op: Debug + Send + Sync + Any {
     /// The CPU reference: the values of the outputs.
     fn run_cpu(&self, values: &dyn Tensors<Value>) -> Result<Vec<(TensorId, Value)>>;
     /// The GPU launches (recorded once, replayed every run).
-    fn launch(&self, gpu: &Gpu, buffers: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>>;
+    fn launch(&self, gpu: &Gpu, buffers: &dyn DeviceTensors) -> Result<Vec<Action>>;
     /// The device layout of constant input `t` when it differs from the
     /// host's (packed weights); `None` uploads it as it is.
     fn pack_const(&self, _t: TensorId, _data: &[f32]) -> Option<Vec<f32>> {
         None
+    }
+    /// Whether this op reads constant input `t` (in its packed layout) only
+    /// from a flat texture on `gpu`: the executor then uploads it as one and
+    /// keeps no buffer of it, provided every op reading `t` says so.
+    fn const_texture(&self, _gpu: &Gpu, _t: TensorId) -> bool {
+        false
+    }
+    /// Sizes the device-wide scratch this op's launch takes (see
+    /// [`Gpu::scratch_texture`]): called for every op, one at a time, before
+    /// the launches are recorded in parallel, so that no launch records a
+    /// scratch that a later one outgrows (and keeps alive).
+    fn reserve_scratch(&self, _gpu: &Gpu) -> Result<()> {
+        Ok(())
     }
     /// Floating-point operations of one run (the bench's work figure).
     fn flops(&self) -> f64 {

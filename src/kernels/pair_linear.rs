@@ -14,7 +14,7 @@
 
 use wgpu::Buffer;
 
-use super::op::{Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
@@ -166,7 +166,7 @@ impl Op for PairLinear {
         let out = pair_linear_cpu(self.shape, v.get(self.a).f32(), v.get(self.p).f32(), v.get(self.idx).u32(), norm);
         Ok(vec![(self.out, Value::F32(out))])
     }
-    fn launch(&self, gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let norm = self.norm.map(|(q, s, w)| (b.get(q), b.get(s), b.get(w)));
         let step = pair_linear(gpu, self.shape, b.get(self.a), b.get(self.p), b.get(self.idx), norm, b.get(self.out))?;
         Ok(vec![Action::Kernel(step)])

@@ -2,7 +2,7 @@
 //! inverse: buffer copies on the device (no shader), how a batch-2 tensor is
 //! split into its clouds and put back together.
 
-use super::op::{Op, TensorId, Tensors, Value};
+use super::op::{DeviceTensors, Op, TensorId, Tensors, Value};
 use crate::gpu::{Action, Gpu};
 use crate::Result;
 
@@ -32,7 +32,7 @@ impl Op for Slice {
         };
         Ok(vec![(self.out, out)])
     }
-    fn launch(&self, _gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, _gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         Ok(vec![Action::Copy {
             src: b.get(self.src).clone(),
             src_offset: self.start as u64 * 4,
@@ -72,7 +72,7 @@ impl Op for Stack {
         }
         Ok(vec![(self.out, if u.is_empty() { Value::F32(f) } else { Value::U32(u) })])
     }
-    fn launch(&self, _gpu: &Gpu, b: &dyn Tensors<wgpu::Buffer>) -> Result<Vec<Action>> {
+    fn launch(&self, _gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
         let mut at = 0u64;
         let mut copies = Vec::new();
         for (&t, &len) in self.parts.iter().zip(&self.lens) {

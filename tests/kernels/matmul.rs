@@ -1,5 +1,5 @@
 use halflow::kernels::matmul::{
-    matmul, matmul_cpu, matmul_maxpool, matmul_maxpool_cpu, pack_weights, variant_for, MatmulShape, Variant,
+    matmul, matmul_cpu, matmul_maxpool, matmul_maxpool_cpu, pack_weights, variant_for, MatmulShape, Variant, Weights,
 };
 
 use halflow::gpu::Gpu;
@@ -13,7 +13,7 @@ fn run_matmul(g: &Gpu, s: MatmulShape, x: &[f32], w: &[f32], b: Option<&[f32]>) 
     let bb = b.map(|b| g.upload("b", b));
     let n = s.rows as usize * cout;
     let by = g.upload("y", &vec![f32::NAN; n + cout]);
-    g.run_actions(&matmul(g, s, &bx, &bw, bb.as_ref(), &by).unwrap()).unwrap();
+    g.run_actions(&matmul(g, s, &bx, Weights::Buffer(&bw), bb.as_ref(), &by).unwrap()).unwrap();
     g.read(&by, n + cout).unwrap()
 }
 
@@ -150,7 +150,7 @@ fn matmul_rejects_short_buffers() {
     let g = gpu();
     let small = g.storage("small", 16);
     let s = MatmulShape { rows: 10, cin: 3, cout: 4, relu: false };
-    let err = matmul(g, s, &small, &small, None, &small).err().expect("short buffers must be refused");
+    let err = matmul(g, s, &small, Weights::Buffer(&small), None, &small).err().expect("short buffers must be refused");
     assert!(err.to_string().contains("matmul x"), "{err}");
 }
 
@@ -161,7 +161,7 @@ fn run_pooled(g: &Gpu, s: MatmulShape, k: usize, x: &[f32], w: &[f32], b: Option
     let bb = b.map(|b| g.upload("b", b));
     let n = s.rows as usize / k * cout;
     let by = g.upload("y", &vec![f32::NAN; n + cout]);
-    g.run_actions(&matmul_maxpool(g, s, k as u32, &bx, &bw, bb.as_ref(), &by).unwrap()).unwrap();
+    g.run_actions(&matmul_maxpool(g, s, k as u32, &bx, Weights::Buffer(&bw), bb.as_ref(), &by).unwrap()).unwrap();
     g.read(&by, n + cout).unwrap()
 }
 
@@ -211,5 +211,5 @@ fn matmul_maxpool_rejects_partial_groups() {
     let g = gpu();
     let buf = g.storage("buf", 4096);
     let s = MatmulShape { rows: 10, cin: 1, cout: 1, relu: false };
-    assert!(matmul_maxpool(g, s, 4, &buf, &buf, None, &buf).is_err());
+    assert!(matmul_maxpool(g, s, 4, &buf, Weights::Buffer(&buf), None, &buf).is_err());
 }
