@@ -15,8 +15,8 @@
 @group(0) @binding(0) var x: texture_2d<f32>;
 @group(0) @binding(1) var w: texture_2d<f32>;
 
-var<private> xl: array<vec4<f32>, 16>;
-var<private> xrow: array<u32, 16>;
+var<private> xl: array<vec4<f32>, 32>;
+var<private> xrow: array<u32, 32>;
 
 // Texel t of a flat texture: TEXELS_PER_ROW = 2048 texels per row.
 fn at(t: u32) -> vec2<u32> {

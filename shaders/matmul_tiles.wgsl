@@ -10,11 +10,12 @@
 // per workgroup of WG / 8 subgroups, y = column tiles, so no index needs a
 // runtime division.
 
-// Rows per tile (matmul) or per chunk of a group (matmul_maxpool), <= 16.
+// Rows per tile (matmul) or per chunk of a group (matmul_maxpool): at most
+// 16 (matmul_subgroup.wgsl's arrays) or 32 (matmul_texture.wgsl's).
 override ROWS: u32 = 16u;
 const LANES: u32 = 8u;
 
-var<private> acc: array<vec4<f32>, 16>;
+var<private> acc: array<vec4<f32>, 32>;
 
 // Where an invocation is: its workgroup, its subgroup in it and its lane.
 struct Place {

@@ -46,8 +46,12 @@ pub const ENTRIES: &[&ShaderEntry] = &[
 /// The subgroup size `matmul_subgroup.wgsl` is written for: one lane per
 /// vec4 column of an 8-column tile.
 pub const SUBGROUP_LANES: u32 = 8;
-/// Most rows one subgroup tile holds (the shader's private arrays).
+/// Most rows one subgroup tile holds: the buffer kernel (its private arrays),
+/// and the texture kernel, whose W texel fetches (calls into lavapipe's
+/// sampling code) 32 rows share: 1.05-1.15x over 16 rows on the network's
+/// shapes, alternated in one `cargo bench` run.
 const SUBGROUP_MAX_ROWS: u32 = 16;
+const TEXTURE_MAX_ROWS: u32 = 32;
 
 /// The device-wide scratch texture x is copied into for the texture kernel.
 const X_TEXTURE: &str = "matmul.x";
@@ -93,7 +97,7 @@ pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
 
 // Trusted: every index is clamped to rows / cin / cout4 (checked against the
 // buffers by `Launch::bind`), the private arrays are indexed below ROWS <= 16
-// (set by `launch`), and every loop is bounded by cin, k or ROWS. Naga's
+// (set by `launch`; 32 and 32-long arrays for the texture kernel), and every loop is bounded by cin, k or ROWS. Naga's
 // loop bounding is dropped because it kept LLVM from unrolling the compact
 // loop of the prototype this kernel follows (WGPU-NOTES); it was not timed
 // with and without here, and lavapipe's asm still shows the k-step loop.
@@ -197,10 +201,10 @@ pub fn matmul_maxpool(
     launch(gpu, true, s, k, x, w_packed, bias, y)
 }
 
-/// Rows per subgroup chunk of a `k`-row group: as many as fit in
-/// [`SUBGROUP_MAX_ROWS`], spread evenly over the fewest chunks (k = 24: 2 x 12).
-fn pooled_chunk_rows(k: u32) -> u32 {
-    k.div_ceil(k.div_ceil(SUBGROUP_MAX_ROWS))
+/// Rows per subgroup chunk of a `k`-row group: as many as fit in a tile of
+/// `max_rows`, spread evenly over the fewest chunks (k = 24, 16 rows: 2 x 12).
+fn pooled_chunk_rows(k: u32, max_rows: u32) -> u32 {
+    k.div_ceil(k.div_ceil(max_rows))
 }
 
 /// Which kernel runs a shape.
@@ -220,17 +224,19 @@ pub enum Variant {
 /// workgroup grid of the subgroup kernels.
 fn variant(gpu: &Gpu, pooled: bool, s: MatmulShape, k: u32) -> (Variant, [u32; 3], u32) {
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
+    let texels = (s.rows as u64 * s.cin as u64 / 4).max(s.cin as u64 * cout4);
+    let textures = gpu.textures && s.cin.is_multiple_of(4) && gpu.flat_texture_fits(texels);
+    let max_rows = if textures { TEXTURE_MAX_ROWS } else { SUBGROUP_MAX_ROWS };
     // Subgroup path: row tiles (or groups) of WORKGROUP / 8 subgroups along x, column tiles along y.
-    let tile_rows = if pooled { pooled_chunk_rows(k) } else { SUBGROUP_MAX_ROWS };
+    let tile_rows = if pooled { pooled_chunk_rows(k, max_rows) } else { max_rows };
     let row_items = if pooled { s.rows / k } else { s.rows.div_ceil(tile_rows) };
     let grid = [row_items.div_ceil(WORKGROUP / SUBGROUP_LANES), cout4.div_ceil(SUBGROUP_LANES as u64) as u32, 1];
     let subgroups =
         gpu.subgroup_size == Some(SUBGROUP_LANES) && grid.iter().all(|&g| g <= gpu.limits.max_compute_workgroups_per_dimension);
-    let texels = (s.rows as u64 * s.cin as u64 / 4).max(s.cin as u64 * cout4);
-    let v = match subgroups {
-        false => Variant::Portable,
-        true if gpu.textures && s.cin.is_multiple_of(4) && gpu.flat_texture_fits(texels) => Variant::Texture,
-        true => Variant::Subgroup,
+    let v = match (subgroups, textures) {
+        (false, _) => Variant::Portable,
+        (true, true) => Variant::Texture,
+        (true, false) => Variant::Subgroup,
     };
     (v, grid, tile_rows)
 }

@@ -99,7 +99,7 @@ fn matmul_texture_kernel_shapes() {
         check(rows as usize, cin as usize, cout as usize, i % 2 == 0, i % 3 != 1, 400 + i as u64);
     }
     // Pooled: k within one chunk, over several chunks, with a short last chunk.
-    for (i, &(groups, k, cin, cout)) in [(100, 8, 4, 12), (33, 24, 36, 40), (9, 64, 128, 36)].iter().enumerate() {
+    for (i, &(groups, k, cin, cout)) in [(100, 8, 4, 12), (33, 24, 36, 40), (9, 64, 128, 36), (7, 33, 8, 16)].iter().enumerate() {
         let s = MatmulShape { rows: (groups * k) as u32, cin: cin as u32, cout: cout as u32, relu: true };
         if on {
             assert_eq!(variant_for(gpu(), s, Some(k as u32)), Variant::Texture, "{s:?}");
