@@ -4,11 +4,12 @@
 // coroutines and switches all of them at every barrier, two per sampled point.
 //
 // Lane l owns points l, l + 8, l + 16, ... (slot s is point 8s + l): their
-// coordinates and min squared distances to the chosen set stay in private
-// arrays, read with the loop counter as index, so the 8 lanes' slot s is one
-// vector (no storage-buffer load in the loop). Slots past n hold distance
-// -inf: never below a new distance, never above the running maximum, so
-// never picked, with no branch in the loop. Per sampled point each lane
+// min squared distances to the chosen set stay in workgroup memory (32 KiB
+// for n <= 8192). Private arrays of the points and distances ran 2x faster
+// but took lavapipe about 20 s to compile (its first run on a machine).
+// Slots past n read point n - 1 and hold distance -inf: never below a new
+// distance, never above the running maximum, so never picked, with no branch
+// in the loop. Per sampled point each lane
 // keeps its farthest slot (the first on ties: slots ascend), then the
 // subgroup takes the largest distance and, among lanes holding it, the lowest
 // point index: the same pick as the CPU reference (lowest index on ties).
@@ -23,29 +24,22 @@ struct Params {
     _pad1: u32,
 }
 
-// Slots per lane: ceil(n / 8), at most 1,024 (n <= 8192).
-override SLOTS: u32 = 1024u;
-
 @group(0) @binding(0) var<storage, read> xyz: array<f32>;
 @group(0) @binding(1) var<storage, read_write> idx: array<u32>;
 @group(0) @binding(2) var<uniform> p: Params;
 
-var<private> px: array<f32, 1024>;
-var<private> py: array<f32, 1024>;
-var<private> pz: array<f32, 1024>;
-var<private> best: array<f32, 1024>;
+var<workgroup> best: array<f32, 8192>;
 
 @compute @workgroup_size(8)
 fn main(@builtin(subgroup_invocation_id) lane: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let cloud = wid.x;
     let base = cloud * p.n * 3u;
-    for (var s = 0u; s < SLOTS; s++) {
-        // Slots past n read point n - 1 (valid memory) and are never picked.
-        let j = min(s * 8u + lane, p.n - 1u);
-        px[s] = xyz[base + j * 3u];
-        py[s] = xyz[base + j * 3u + 1u];
-        pz[s] = xyz[base + j * 3u + 2u];
-        best[s] = select(bitcast<f32>(0xff800000u), bitcast<f32>(0x7f800000u), s * 8u + lane < p.n); // -inf / +inf
+    // Slots per lane: ceil(n / 8), at most 1,024 (n <= 8192). A uniform, not
+    // an override constant: a constant trip count let the compiler unroll
+    // these loops, which took seconds to compile per cloud size.
+    let slots = (p.n + 7u) >> 3u;
+    for (var s = 0u; s < slots; s++) {
+        best[s * 8u + lane] = select(bitcast<f32>(0xff800000u), bitcast<f32>(0x7f800000u), s * 8u + lane < p.n); // -inf / +inf
     }
     if (lane == 0u) {
         idx[cloud * p.m] = 0u;
@@ -56,13 +50,17 @@ fn main(@builtin(subgroup_invocation_id) lane: u32, @builtin(workgroup_id) wid: 
         let lp = vec3<f32>(xyz[o], xyz[o + 1u], xyz[o + 2u]);
         var far_d = -1.0;
         var far_s = 0u;
-        for (var s = 0u; s < SLOTS; s++) {
-            let dx = px[s] - lp.x;
-            let dy = py[s] - lp.y;
-            let dz = pz[s] - lp.z;
+        for (var s = 0u; s < slots; s++) {
+            // Slots past n read point n - 1 (valid memory).
+            let j = min(s * 8u + lane, p.n - 1u);
+            let q = base + j * 3u;
+            let dx = xyz[q] - lp.x;
+            let dy = xyz[q + 1u] - lp.y;
+            let dz = xyz[q + 2u] - lp.z;
             let d = dx * dx + dy * dy + dz * dz;
-            let v = select(best[s], d, d < best[s]);
-            best[s] = v;
+            let b = best[s * 8u + lane];
+            let v = select(b, d, d < b);
+            best[s * 8u + lane] = v;
             let farther = v > far_d;
             far_d = select(far_d, v, farther);
             far_s = select(far_s, s, farther);

@@ -51,9 +51,12 @@ pub const SUBGROUP_ENTRY: ShaderEntry = ShaderEntry {
     trusted: false,
 };
 
-/// Whether `gpu` runs `fps_subgroup.wgsl` (its loops pass 65,535 iterations).
+/// Whether `gpu` runs `fps_subgroup.wgsl` (its loops pass 65,535 iterations,
+/// its distances take 32 KiB of workgroup memory).
 pub fn subgroup_kernel(gpu: &Gpu) -> bool {
-    gpu.subgroup_size == Some(SUBGROUP_LANES) && gpu.long_loops()
+    gpu.subgroup_size == Some(SUBGROUP_LANES)
+        && gpu.long_loops()
+        && gpu.limits.max_compute_workgroup_storage_size >= FPS_MAX_POINTS * 4
 }
 
 /// Most points one cloud may have on the GPU: 256 invocations x 32 points each.
@@ -87,8 +90,7 @@ pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
         Launch::new(gpu, entry, "fps").bind(xyz, b * n * 3).bind(idx, b * m).params(&Params { n: s.n, m: s.m, ..Default::default() })
     };
     if subgroup_kernel(gpu) {
-        // Slots (points) per lane.
-        return launch(&SUBGROUP_ENTRY).constant("SLOTS", s.n.div_ceil(SUBGROUP_LANES) as f64).workgroups([s.batch, 1, 1]);
+        return launch(&SUBGROUP_ENTRY).workgroups([s.batch, 1, 1]);
     }
     // Groups of 4 owned points per invocation; a constant lets the driver unroll.
     let chunks = s.n.div_ceil(FPS_WORKGROUP).div_ceil(4);
