@@ -37,12 +37,20 @@ from halflow_ref import network
 from . import checkpoint, data, model
 
 
+def float_list(text):
+    """A comma list of numbers (argparse type: a bad one is a one-line usage error)."""
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
+
+
 def parse_args(argv):
     ap = argparse.ArgumentParser(prog="python -m halflow_train.train", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dir", type=Path, help="checkpoints, log and exported weights go here (resumes if present)")
     ap.add_argument("--data", action="append", required=True, help="KIND:DIR (sim-street, sim-flying, ft3d, kitti); repeatable")
-    ap.add_argument("--data-weights", help="comma list of draw probabilities per --data (default: equal)")
+    ap.add_argument("--data-weights", type=float_list, help="comma list of draw probabilities per --data (default: equal)")
     ap.add_argument("--val", action="append", default=[], help="KIND:DIR held-out pairs for validation; repeatable")
     ap.add_argument("--val-pairs", type=int, default=16, help="pairs per validation source")
     ap.add_argument("--preset", default="ft3d", help="ft3d, kitti or N (points per cloud)")
@@ -74,9 +82,9 @@ def parse_args(argv):
                     help="start a new run from these project-format weights (fresh optimiser) instead of Glorot initialisation")
     ap.add_argument("--ego-yaw", type=float, default=2.0, help="extra PC2 motion: yaw range, +- degrees")
     ap.add_argument("--still-p", type=float, default=0.0, help="probability of no extra PC2 motion")
-    ap.add_argument("--ego-shift", default="0.2,0.05,0.4",
+    ap.add_argument("--ego-shift", type=float_list, default="0.2,0.05,0.4",
                     help="extra PC2 motion: +- range of the shift in net x (left), y (up), z (forward), metres")
-    ap.add_argument("--gap-p", default=None,
+    ap.add_argument("--gap-p", type=float_list, default=None,
                     help=f"sim-seq training pairs: probabilities of the frame gaps {data.SimSequence.GAPS} "
                          f"(comma list; default {','.join(map(str, data.SimSequence.GAP_P))})")
     ap.add_argument("--ckpt-every", type=int, default=200)
@@ -183,12 +191,12 @@ def main(argv=None):
     a.run_dir.mkdir(parents=True, exist_ok=True)
     preset = network.preset(int(a.preset) if a.preset.isdigit() else a.preset)
     freeze_at = a.freeze_bn_at if a.freeze_bn_at is not None else min(500, a.steps)
-    gap_p = [float(x) for x in a.gap_p.split(",")] if a.gap_p else None
+    gap_p = a.gap_p
     try:
         sources = [data.open_source(s, gap_p) for s in a.data]
     except ValueError as e:
         sys.exit(f"error: {e}")
-    weights = [float(x) for x in a.data_weights.split(",")] if a.data_weights else None
+    weights = a.data_weights
     if weights is not None and len(weights) != len(sources):
         sys.exit(f"error: --data-weights has {len(weights)} values for {len(sources)} --data sources")
     mix = data.Mixture(sources, weights)
@@ -200,7 +208,7 @@ def main(argv=None):
         kind, _, path = spec.partition(":")
         val_sets[f"{kind}:{path.rstrip('/').split('/')[-1]}"] = [data.sample(src.load(int(i)), preset.n, vr) for i in idx]
 
-    shift = [float(x) for x in a.ego_shift.split(",")]
+    shift = a.ego_shift
     if len(shift) != 3:
         sys.exit(f"error: --ego-shift {a.ego_shift!r}: expected three comma-separated ranges")
     aug = {"ego_yaw": np.radians(a.ego_yaw), "ego_shift": tuple(shift), "still_p": a.still_p}

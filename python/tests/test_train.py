@@ -231,6 +231,20 @@ def test_warmup_ramps_then_decays():
     assert float(no_warmup(0)) == pytest.approx(2e-4)
 
 
+def test_number_lists_are_parsed_or_refused_in_one_line(capsys):
+    from halflow_train.train import parse_args
+
+    a = parse_args(["run", "--data", "sim-seq:x", "--gap-p", "0.3,0.35,0.25,0.05,0.05", "--ego-shift", "1,2,3"])
+    assert a.gap_p == [0.3, 0.35, 0.25, 0.05, 0.05] and a.ego_shift == [1.0, 2.0, 3.0]
+    assert parse_args(["run", "--data", "sim-seq:x"]).ego_shift == [0.2, 0.05, 0.4]
+    for flag in ("--gap-p", "--ego-shift", "--data-weights"):
+        with pytest.raises(SystemExit) as e:
+            parse_args(["run", "--data", "sim-seq:x", flag, "0.3,x"])
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert flag in err[-1] and "expected comma-separated numbers" in err[-1], err
+
+
 def test_a_run_from_exported_weights_keeps_their_batchnorm_statistics(tmp_path):
     # Their layers were trained against these statistics; re-estimating them on
     # trained layers changes the network (weights/README.md: 0.43 m -> 1.39 m).
