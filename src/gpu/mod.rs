@@ -1,7 +1,9 @@
-//! GPU runtime: adapter and device selection, buffers (with a pool), a
-//! pipeline cache, one launch builder, recorded steps, and one readback path
-//! with a timeout. Device faults (no adapter, validation errors, device
-//! loss, timeouts) come back as [`crate::Error::Gpu`], never as panics.
+//! GPU runtime: adapter and device selection, buffers (with a pool), flat
+//! textures (f32 arrays in rgba32float textures, for kernels that read them
+//! faster than storage buffers on lavapipe), a pipeline cache, one launch
+//! builder, recorded steps, and one readback path with a timeout. Device
+//! faults (no adapter, validation errors, device loss, timeouts) come back as
+//! [`crate::Error::Gpu`], never as panics.
 //!
 //! Nothing here knows about HALFlow or about any particular kernel.
 
