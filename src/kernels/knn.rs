@@ -112,11 +112,16 @@ fn check_k(s: KnnShape) -> Result<()> {
 /// below it, building the grid costs more than it saves.
 pub const GRID_MIN_SOURCES: u32 = 512;
 
+/// Whether [`knn`] runs the grid search for `s` on `gpu`.
+fn grid_search(gpu: &Gpu, s: KnnShape) -> bool {
+    s.ns >= GRID_MIN_SOURCES && super::knn_grid::available(gpu) && super::knn_grid::fits(gpu, s)
+}
+
 /// The `k` nearest of `source [b][ns][3]` for each of `query [b][nq][3]`, into
 /// `idx [b][nq][k]` (u32, local to the cloud) and `dist2 [b][nq][k]`: the
 /// launches, in order.
 pub fn knn(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &Buffer, dist2: &Buffer) -> Result<Vec<Step>> {
-    if s.ns >= GRID_MIN_SOURCES && super::knn_grid::available(gpu) && super::knn_grid::fits(gpu, s) {
+    if grid_search(gpu, s) {
         check_k(s)?;
         return super::knn_grid::knn_grid(gpu, s, query, source, idx, dist2);
     }
@@ -185,6 +190,17 @@ pub struct Knn {
     pub k: usize,
 }
 
+impl Knn {
+    fn shape(&self) -> Result<KnnShape> {
+        Ok(KnnShape {
+            batch: to_u32("knn", "batch", self.batch)?,
+            nq: to_u32("knn", "nq", self.nq)?,
+            ns: to_u32("knn", "ns", self.ns)?,
+            k: to_u32("knn", "k", self.k)?,
+        })
+    }
+}
+
 impl Op for Knn {
     fn name(&self) -> &'static str {
         "knn"
@@ -201,13 +217,15 @@ impl Op for Knn {
         Ok(vec![(self.idx, Value::U32(i)), (self.dist2, Value::F32(d))])
     }
     fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
-        let shape = KnnShape {
-            batch: to_u32("knn", "batch", self.batch)?,
-            nq: to_u32("knn", "nq", self.nq)?,
-            ns: to_u32("knn", "ns", self.ns)?,
-            k: to_u32("knn", "k", self.k)?,
-        };
+        let shape = self.shape()?;
         let steps = knn(gpu, shape, b.get(self.query), b.get(self.source), b.get(self.idx), b.get(self.dist2))?;
         Ok(steps.into_iter().map(Action::Kernel).collect())
+    }
+    fn reserve_scratch(&self, gpu: &Gpu) -> Result<()> {
+        let s = self.shape()?;
+        if grid_search(gpu, s) {
+            super::knn_grid::scratch(gpu, s)?;
+        }
+        Ok(())
     }
 }

@@ -112,6 +112,20 @@ pub fn fits(gpu: &Gpu, s: KnnShape) -> bool {
     most <= gpu.limits.max_compute_workgroups_per_dimension && s.batch <= gpu.limits.max_compute_workgroups_per_dimension
 }
 
+/// The device-wide working buffers of a grid search for `s` (shared by every
+/// knn launch, grown where an earlier shape's were smaller): the grid, cell
+/// counts, cell starts, each source's cell and rank, the sorted sources.
+pub fn scratch(gpu: &Gpu, s: KnnShape) -> Result<[Buffer; 5]> {
+    let (b, ns, c) = (s.batch as u64, s.ns as u64, max_cells(s.ns) as u64);
+    Ok([
+        gpu.scratch("knn.grid", b * GRID_WORDS * 4)?,
+        gpu.scratch("knn.counts", b * c * 4)?,
+        gpu.scratch("knn.starts", b * (c + 1) * 4)?,
+        gpu.scratch("knn.cells", b * ns * 8)?,
+        gpu.scratch("knn.sources", b * ns * 16)?,
+    ])
+}
+
 /// The launches of one grid kNN: `query [b][nq][3]`, `source [b][ns][3]` →
 /// `idx`, `dist2 [b][nq][k]` (the caller, [`super::knn::knn`], has checked K
 /// against ns and the maximum).
@@ -119,11 +133,7 @@ pub fn knn_grid(gpu: &Gpu, s: KnnShape, query: &Buffer, source: &Buffer, idx: &B
     let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
     let cmax = max_cells(s.ns);
     let c = cmax as u64;
-    let grid = gpu.scratch("knn.grid", b * GRID_WORDS * 4)?;
-    let counts = gpu.scratch("knn.counts", b * c * 4)?;
-    let starts = gpu.scratch("knn.starts", b * (c + 1) * 4)?;
-    let cells = gpu.scratch("knn.cells", b * ns * 8)?;
-    let sorted = gpu.scratch("knn.sources", b * ns * 16)?;
+    let [grid, counts, starts, cells, sorted] = scratch(gpu, s)?;
     let params = Params { batch: s.batch, ns: s.ns, nq: s.nq, cmax, cells: target_cells(s.ns), k: s.k };
     let per_source = [s.ns.div_ceil(POINT_WG), s.batch, 1];
     let queries_per_group = POINT_WG / SUBGROUP_LANES;
