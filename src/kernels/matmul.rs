@@ -12,10 +12,8 @@
 
 use wgpu::Buffer;
 
-use crate::gpu::FlatTexture;
-
 use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
-use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry};
+use crate::gpu::{Action, Binding, FlatTexture, Gpu, Launch, ShaderEntry};
 use crate::{Error, Result};
 
 /// The shared part, then the portable tail (register blocks).
@@ -97,8 +95,8 @@ pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
 
 // Trusted: every index is clamped to rows / cin / cout4 (checked against the
 // buffers by `Launch::bind`), the private arrays are indexed below ROWS <= 16
-// (set by `launch`; 32 and 32-long arrays for the texture kernel), and every loop is bounded by cin, k or ROWS. Naga's
-// loop bounding is dropped because it kept LLVM from unrolling the compact
+// (set by `launch`; 32 and 32-long arrays for the texture kernel), and every
+// loop is bounded by cin, k or ROWS. Naga's loop bounding is dropped because it kept LLVM from unrolling the compact
 // loop of the prototype this kernel follows (WGPU-NOTES); it was not timed
 // with and without here, and lavapipe's asm still shows the k-step loop.
 pub const MATMUL_SUBGROUP: ShaderEntry = ShaderEntry {
@@ -178,7 +176,7 @@ pub enum Weights<'a> {
 /// `y = act(x W + bias)` with `w_packed` from [`pack_weights`]. Any `rows`
 /// (2-D dispatch past 65,535 workgroups), any `cin >= 1`, `cout >= 1`. The
 /// actions: the kernel, after a copy of x into a flat texture where the
-/// texture kernel runs (see [`launch`]).
+/// texture kernel runs (see [`Variant`]).
 pub fn matmul(gpu: &Gpu, s: MatmulShape, x: &Buffer, w_packed: Weights, bias: Option<&Buffer>, y: &Buffer) -> Result<Vec<Action>> {
     launch(gpu, false, s, 1, x, w_packed, bias, y)
 }
