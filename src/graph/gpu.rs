@@ -1,7 +1,7 @@
 //! GPU executor: plans a graph once (buffers from the pool, constants
-//! uploaded, every kernel launch recorded as a [`Step`](crate::gpu::Step)), then each run writes
-//! the inputs, replays all steps in one command buffer and reads the
-//! requested outputs back in one copy.
+//! uploaded, every kernel launch recorded as a [`Step`](crate::gpu::Step)),
+//! then each run writes the inputs, replays all steps in one command buffer
+//! and reads the requested outputs back in one copy.
 
 use std::collections::HashMap;
 

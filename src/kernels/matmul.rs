@@ -96,9 +96,10 @@ pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
 // Trusted: every index is clamped to rows / cin / cout4 (checked against the
 // buffers by `Launch::bind`), the private arrays are indexed below ROWS <= 16
 // (set by `launch`; 32 and 32-long arrays for the texture kernel), and every
-// loop is bounded by cin, k or ROWS. Naga's loop bounding is dropped because it kept LLVM from unrolling the compact
-// loop of the prototype this kernel follows (WGPU-NOTES); it was not timed
-// with and without here, and lavapipe's asm still shows the k-step loop.
+// loop is bounded by cin, k or ROWS. Naga's loop bounding is dropped because
+// it kept LLVM from unrolling the compact loop of the prototype this kernel
+// follows (WGPU-NOTES); it was not timed with and without here, and
+// lavapipe's asm still shows the k-step loop.
 pub const MATMUL_SUBGROUP: ShaderEntry = ShaderEntry {
     shader: "matmul_subgroup",
     source: SUBGROUP_SHADER,
@@ -283,28 +284,28 @@ fn launch(
     };
     let label = if pooled { "matmul_maxpool" } else { "matmul" };
     let (x_texels, w_texels) = (rows * cin / 4, cin * cout4);
-    // The x texture, and W's texture where the graph uploaded none.
-    let mut textures = None;
-    if variant == Variant::Texture {
-        if x.size() < x_texels * 16 {
+    let x_texture = match variant {
+        Variant::Texture if x.size() < x_texels * 16 => {
             return Err(Error::invalid(format!("{label} x: buffer of {} bytes, need {}", x.size(), x_texels * 16)));
         }
-        let w_texture = match w_packed {
-            Weights::Texture(_) => None,
-            Weights::Buffer(b) if b.size() < w_texels * 16 => {
-                return Err(Error::invalid(format!("{label} w: buffer of {} bytes, need {}", b.size(), w_texels * 16)));
-            }
-            Weights::Buffer(b) => Some(gpu.flat_texture_of("matmul.w", b, w_texels)?),
-        };
-        textures = Some((gpu.scratch_texture(X_TEXTURE, x_texels)?, w_texture));
-    }
+        Variant::Texture => Some(gpu.scratch_texture(X_TEXTURE, x_texels)?),
+        _ => None,
+    };
+    let w_copy;
     let launch = Launch::new(gpu, entry, label);
-    let launch = match (&textures, w_packed) {
-        (Some((xt, Some(wt))), _) => launch.bind_texture(xt, x_texels).bind_texture(wt, w_texels),
-        (Some((xt, None)), Weights::Texture(wt)) => launch.bind_texture(xt, x_texels).bind_texture(wt, w_texels),
+    let launch = match (&x_texture, w_packed) {
+        (Some(xt), Weights::Texture(wt)) => launch.bind_texture(xt, x_texels).bind_texture(wt, w_texels),
+        // W given as a buffer (tests, benches): copied into a texture of its own, once.
+        (Some(_), Weights::Buffer(b)) if b.size() < w_texels * 16 => {
+            return Err(Error::invalid(format!("{label} w: buffer of {} bytes, need {}", b.size(), w_texels * 16)));
+        }
+        (Some(xt), Weights::Buffer(b)) => {
+            w_copy = gpu.flat_texture_of("matmul.w", b, w_texels)?;
+            launch.bind_texture(xt, x_texels).bind_texture(&w_copy, w_texels)
+        }
         (None, Weights::Buffer(w)) => launch.bind(x, rows * cin).bind(w, cin * cout4 * 4),
-        _ => {
-            return Err(Error::invalid(format!("{label}: weights in a texture, but {:?} runs the {variant:?} kernel", s)));
+        (None, Weights::Texture(_)) => {
+            return Err(Error::invalid(format!("{label}: weights in a texture, but {s:?} runs the {variant:?} kernel")));
         }
     };
     // Without a bias the shader never reads binding 2; x's buffer stands in
@@ -321,8 +322,8 @@ fn launch(
     } else {
         launch.constant("ROWS", tile_rows as f64).workgroups(subgroup_grid)?
     };
-    Ok(match textures {
-        Some((xt, _)) => vec![Action::ToTexture { src: x.clone(), dst: xt, texels: x_texels }, Action::Kernel(step)],
+    Ok(match x_texture {
+        Some(xt) => vec![Action::ToTexture { src: x.clone(), dst: xt, texels: x_texels }, Action::Kernel(step)],
         None => vec![Action::Kernel(step)],
     })
 }
@@ -383,15 +384,21 @@ pub struct Matmul {
 }
 
 impl Matmul {
+    /// The kernels' 32-bit shape and group size, or an error naming the op.
+    fn shape(&self) -> Result<(MatmulShape, Option<u32>)> {
+        let name = self.name();
+        let shape = MatmulShape {
+            rows: to_u32(name, "rows", self.rows)?,
+            cin: to_u32(name, "cin", self.cin)?,
+            cout: to_u32(name, "cout", self.cout)?,
+            relu: self.relu,
+        };
+        Ok((shape, self.pool_k.map(|k| to_u32(name, "k", k)).transpose()?))
+    }
+
     /// Whether the launch runs [`Variant::Texture`] on `gpu`.
     fn texture_kernel(&self, gpu: &Gpu) -> bool {
-        let shape = |v: usize| u32::try_from(v).ok();
-        let (Some(rows), Some(cin), Some(cout)) = (shape(self.rows), shape(self.cin), shape(self.cout)) else {
-            return false;
-        };
-        let s = MatmulShape { rows, cin, cout, relu: self.relu };
-        let k = self.pool_k.map(|k| shape(k).unwrap_or(0));
-        k != Some(0) && variant_for(gpu, s, k) == Variant::Texture
+        self.shape().is_ok_and(|(s, k)| k != Some(0) && variant_for(gpu, s, k) == Variant::Texture)
     }
 }
 
@@ -420,21 +427,15 @@ impl Op for Matmul {
         Ok(vec![(self.out, Value::F32(out))])
     }
     fn launch(&self, gpu: &Gpu, b: &dyn DeviceTensors) -> Result<Vec<Action>> {
-        let name = self.name();
-        let shape = MatmulShape {
-            rows: to_u32(name, "rows", self.rows)?,
-            cin: to_u32(name, "cin", self.cin)?,
-            cout: to_u32(name, "cout", self.cout)?,
-            relu: self.relu,
-        };
+        let (shape, pool_k) = self.shape()?;
         let w = match b.texture(self.w) {
             Some(t) => Weights::Texture(t),
             None => Weights::Buffer(b.get(self.w)),
         };
         let (x, bias, y) = (b.get(self.x), self.bias.map(|t| b.get(t)), b.get(self.out));
-        match self.pool_k {
+        match pool_k {
             None => matmul(gpu, shape, x, w, bias, y),
-            Some(k) => matmul_maxpool(gpu, shape, to_u32(name, "k", k)?, x, w, bias, y),
+            Some(k) => matmul_maxpool(gpu, shape, k, x, w, bias, y),
         }
     }
     fn pack_const(&self, t: TensorId, data: &[f32]) -> Option<Vec<f32>> {
