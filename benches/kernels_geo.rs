@@ -64,6 +64,32 @@ fn bench_knn(gpu: &Gpu, batch: u32, nq: u32, ns: u32, k: u32, runs: usize) {
     }
 }
 
+/// Points of a real KITTI scan (frame 0 of `data/kitti-00`, the paper's
+/// region: the front 35 m without the ground; net frame), shuffled, as
+/// `halflow flow` gives the network: kNN's cost depends on the layout.
+fn kitti_points(n: usize) -> Option<Vec<f32>> {
+    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/data/kitti-00/000000.bin")).ok()?;
+    let raw: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let mut pts: Vec<[f32; 3]> = raw.chunks_exact(4).filter(|p| p[0] > 0.0 && p[0] < 35.0 && p[2] > -1.35).map(|p| [p[1], p[2], p[0]]).collect();
+    let mut r = SplitMix64::new(7);
+    for i in (1..pts.len()).rev() {
+        pts.swap(i, r.below(i as u64 + 1) as usize);
+    }
+    (pts.len() >= n).then(|| pts[..n].iter().flatten().copied().collect())
+}
+
+/// kNN at the kitti preset's layer 0 and 1 (K = 64) on real LiDAR points.
+fn bench_knn_kitti(gpu: &Gpu, nq: u32, ns: u32, runs: usize) {
+    let Some(points) = kitti_points(ns as usize) else { return };
+    let s = KnnShape { batch: 1, nq, ns, k: 64 };
+    let q = gpu.upload("query", &points[..(nq * 3) as usize]);
+    let src = gpu.upload("source", &points);
+    let idx = gpu.storage("idx", (nq * 64) as u64 * 4);
+    let d2 = gpu.storage("dist2", (nq * 64) as u64 * 4);
+    let steps = knn(gpu, s, &q, &src, &idx, &d2).unwrap();
+    report("knn", &format!("KITTI {nq}x{ns} K=64"), time(gpu, &steps, runs), nq as f64 * ns as f64, "pairs");
+}
+
 fn bench_interp3(gpu: &Gpu, batch: u32, nq: u32, ns: u32, c: u32, runs: usize) {
     let s = Interp3Shape { batch, nq, ns, c };
     let mut r = SplitMix64::new(4);
@@ -78,16 +104,29 @@ fn bench_interp3(gpu: &Gpu, batch: u32, nq: u32, ns: u32, c: u32, runs: usize) {
 }
 
 fn main() {
+    // `cargo bench --bench kernels_geo -- WORD`: only the groups whose name holds WORD (fps, knn, kitti, interp3).
+    let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let run = |group: &str| filter.is_empty() || filter.iter().any(|f| group.contains(f.as_str()));
     let gpu = Gpu::new(&GpuOptions::default()).expect("a GPU adapter");
     println!("adapter: {}", gpu.describe());
-    bench_fps(&gpu, 2, 2048, 1024, 5);
-    bench_fps(&gpu, 2, 4096, 1024, 5);
-    bench_fps(&gpu, 2, 1024, 256, 5);
-    bench_knn(&gpu, 2, 2048, 8192, 32, 5);
-    bench_knn(&gpu, 2, 1024, 2048, 24, 5);
-    bench_knn(&gpu, 2, 256, 1024, 16, 5);
-    bench_knn(&gpu, 2, 8192, 8192, 16, 3);
-    bench_knn(&gpu, 1, 16384, 16384, 64, 1);
-    bench_interp3(&gpu, 2, 2048, 1024, 128, 5);
-    bench_interp3(&gpu, 1, 1024, 256, 3, 5);
+    if run("fps") {
+        bench_fps(&gpu, 2, 2048, 1024, 5);
+        bench_fps(&gpu, 2, 4096, 1024, 5);
+        bench_fps(&gpu, 2, 1024, 256, 5);
+    }
+    if run("knn") {
+        bench_knn(&gpu, 2, 2048, 8192, 32, 5);
+        bench_knn(&gpu, 2, 1024, 2048, 24, 5);
+        bench_knn(&gpu, 2, 256, 1024, 16, 5);
+        bench_knn(&gpu, 2, 8192, 8192, 16, 3);
+        bench_knn(&gpu, 1, 16384, 16384, 64, 1);
+    }
+    if run("knn-kitti") {
+        bench_knn_kitti(&gpu, 4096, 16384, 7);
+        bench_knn_kitti(&gpu, 1024, 4096, 7);
+    }
+    if run("interp3") {
+        bench_interp3(&gpu, 2, 2048, 1024, 128, 5);
+        bench_interp3(&gpu, 1, 1024, 256, 3, 5);
+    }
 }

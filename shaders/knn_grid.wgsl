@@ -15,15 +15,17 @@
 //   knn_grid      one query per subgroup of 8: the cells around the query's
 //                 in rings of growing Chebyshev distance, each row of a ring
 //                 one run of sources that the 8 lanes share out (lane l takes
-//                 every 8th from the l-th), each lane keeping a sorted list,
+//                 the slots j with j % 8 == l), each lane keeping a sorted list,
 //                 ring after ring until K listed sources are nearer than every
 //                 cell not yet searched (less a margin for the rounding of the
 //                 cell assignment) or the rings cover the grid. At large K a
 //                 first pass only counts the sources into distance bins with
 //                 the same stopping rule, and a second pass over the same
 //                 cells lists only those under the first bin edge with K below
-//                 it (insertions are what costs on SIMD lanes). The 8 sorted
-//                 lists are then merged by subgroup minima.
+//                 it (insertions are what costs on SIMD lanes), each lane
+//                 sweeping only as much of its list as the most any lane
+//                 counted there. The 8 sorted lists are then merged by
+//                 subgroup minima.
 // Results do not depend on the grid: it only decides which sources are
 // skipped, and only sources that cannot be in the list are.
 // Non-finite coordinates cannot make it read out of range or loop without
@@ -312,10 +314,11 @@ fn count_below(b: u32) -> u32 {
 }
 
 // This lane's share of the sources in slots [a, e) of the cloud's sorted
-// sources (a + lane, a + lane + 8, ...): counted into the bins (first pass)
-// or listed when nearer than the threshold (second pass).
+// sources (the slots j with j % 8 == lane, so a source has the same lane in
+// both passes, whatever runs the block is cut into): counted into the bins
+// (first pass) or listed when nearer than the threshold (second pass).
 fn scan_run(sbase: u32, a: u32, e: u32, lane: u32, counting: bool) {
-    for (var j = a + lane; j < e; j += LANES) {
+    for (var j = a + ((lane - a) & (LANES - 1u)); j < e; j += LANES) {
         let v = knn_sources[sbase + j];
         let d = dist2_between(qp, vec3<f32>(bitcast<f32>(v.x), bitcast<f32>(v.y), bitcast<f32>(v.z)));
         if (counting) {
@@ -460,6 +463,11 @@ fn knn_grid(
         for (var b = 0u; b < BINS; b++) {
             if (count_below(b) >= KQ) {
                 threshold = edge2[b / 4u][b % 4u];
+                // No lane lists more than its count under the threshold (the
+                // same sources and distances as the count): the insertions
+                // need only sweep that far (a quarter of K = 64 on LiDAR).
+                let most = subgroupMax(below[b / 4u][b % 4u]);
+                sweep_end = min((most + 7u) & ~7u, K);
                 break;
             }
         }

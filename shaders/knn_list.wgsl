@@ -9,6 +9,10 @@ var<private> ld: array<f32, 64>;
 var<private> li: array<u32, 64>;
 // From this K up insertions sweep the whole list (see insert_sweep).
 override SWEEP_MIN_K: u32 = 48u;
+// The sweep's end (a multiple of 8, at most K): K unless a kernel knows that
+// no invocation will list more entries than a smaller bound (knn_grid's second
+// pass), and entries from there on are never needed.
+var<private> sweep_end: u32;
 
 // (da, ia) comes before (db, ib): nearer, or as near with a lower index.
 fn before(da: f32, ia: u32, db: f32, ib: u32) -> bool {
@@ -34,6 +38,7 @@ fn dist2_between(qp: vec3<f32>, sp: vec3<f32>) -> f32 {
 }
 
 fn list_clear() {
+    sweep_end = K;
     for (var r = 0u; r < K; r++) {
         ld[r] = bitcast<f32>(0x7f800000u);
         li[r] = NONE;
@@ -84,15 +89,15 @@ fn place(r: u32, cd: ptr<function, f32>, ci: ptr<function, u32>, placed: ptr<fun
     *placed = take;
 }
 
-// Insert by sweeping the whole list in blocks of 8 (ceil(K / 8) loop iterations;
-// entries from K on are scratch). Always K steps, but uniform ones: on lavapipe
+// Insert by sweeping the list in blocks of 8 up to sweep_end (entries from KQ
+// on are scratch). Always K steps, but uniform ones: on lavapipe
 // this beats the divergent shift at K = 64 (16384 x 16384: 2.9 -> 1.3 s) and
 // loses at K = 32 (2048 x 8192: 143 -> 220 ms) and K = 16.
 fn insert_sweep(d: f32, j: u32) {
     var cd = d;
     var ci = j;
     var placed = false;
-    for (var r = 0u; r < K; r += 8u) {
+    for (var r = 0u; r < sweep_end; r += 8u) {
         place(r, &cd, &ci, &placed);
         place(r + 1u, &cd, &ci, &placed);
         place(r + 2u, &cd, &ci, &placed);

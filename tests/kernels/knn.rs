@@ -268,6 +268,27 @@ fn knn_grid_agrees_on_uneven_and_degenerate_clouds() {
 }
 
 #[test]
+fn knn_grid_counting_pass_lists_the_same_at_large_k() {
+    // K >= 48 counts first and then sweeps each lane's list only as far as the
+    // most any lane counted under the threshold: ties everywhere (every source
+    // at one point), clumps of duplicates of uneven size (lanes with uneven
+    // shares), and K at the counting pass's lower edge.
+    let same = vec![3.25f32; 1000 * 3];
+    check(KnnShape { batch: 1, nq: 50, ns: 1000, k: 64 }, &random_f32(120, 150, 0.0, 5.0), &same, None);
+    let centres = random_f32(121, 60 * 3, -10.0, 10.0);
+    let clumps: Vec<f32> = (0..3000)
+        .flat_map(|i| {
+            let c = (i * i + 7 * i) % 60;
+            [centres[3 * c], centres[3 * c + 1], centres[3 * c + 2]]
+        })
+        .collect();
+    check(KnnShape { batch: 1, nq: 300, ns: 3000, k: 64 }, &random_f32(122, 900, -10.0, 10.0), &clumps, None);
+    check(KnnShape { batch: 1, nq: 300, ns: 3000, k: 48 }, &clumps[..900], &clumps, None);
+    let lidar = lidar_like(123, 4096, [0.0; 3]);
+    check(KnnShape { batch: 1, nq: 1024, ns: 4096, k: 48 }, &lidar[..1024 * 3], &lidar, None);
+}
+
+#[test]
 fn knn_grid_survives_non_finite_sources() {
     // A NaN and an infinite source in a cloud big enough for the grid: the grid
     // falls back to one cell, and both kernels give the same finite lists.
