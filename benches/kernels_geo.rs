@@ -78,16 +78,16 @@ fn kitti_points(n: usize) -> Option<Vec<f32>> {
     (pts.len() >= n).then(|| pts[..n].iter().flatten().copied().collect())
 }
 
-/// kNN at the kitti preset's layer 0 and 1 (K = 64) on real LiDAR points.
-fn bench_knn_kitti(gpu: &Gpu, nq: u32, ns: u32, runs: usize) {
+/// kNN at the presets' layer-0 and layer-1 shapes on real LiDAR points.
+fn bench_knn_kitti(gpu: &Gpu, nq: u32, ns: u32, k: u32, runs: usize) {
     let Some(points) = kitti_points(ns as usize) else { return };
-    let s = KnnShape { batch: 1, nq, ns, k: 64 };
+    let s = KnnShape { batch: 1, nq, ns, k };
     let q = gpu.upload("query", &points[..(nq * 3) as usize]);
     let src = gpu.upload("source", &points);
-    let idx = gpu.storage("idx", (nq * 64) as u64 * 4);
-    let d2 = gpu.storage("dist2", (nq * 64) as u64 * 4);
+    let idx = gpu.storage("idx", (nq * k) as u64 * 4);
+    let d2 = gpu.storage("dist2", (nq * k) as u64 * 4);
     let steps = knn(gpu, s, &q, &src, &idx, &d2).unwrap();
-    report("knn", &format!("KITTI {nq}x{ns} K=64"), time(gpu, &steps, runs), nq as f64 * ns as f64, "pairs");
+    report("knn", &format!("KITTI {nq}x{ns} K={k}"), time(gpu, &steps, runs), nq as f64 * ns as f64, "pairs");
 }
 
 fn bench_interp3(gpu: &Gpu, batch: u32, nq: u32, ns: u32, c: u32, runs: usize) {
@@ -122,8 +122,10 @@ fn main() {
         bench_knn(&gpu, 1, 16384, 16384, 64, 1);
     }
     if run("knn-kitti") {
-        bench_knn_kitti(&gpu, 4096, 16384, 7);
-        bench_knn_kitti(&gpu, 1024, 4096, 7);
+        bench_knn_kitti(&gpu, 4096, 16384, 64, 7);
+        bench_knn_kitti(&gpu, 1024, 4096, 64, 7);
+        bench_knn_kitti(&gpu, 2048, 8192, 32, 7);
+        bench_knn_kitti(&gpu, 1024, 2048, 24, 7);
     }
     if run("interp3") {
         bench_interp3(&gpu, 2, 2048, 1024, 128, 5);
