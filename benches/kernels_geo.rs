@@ -70,7 +70,8 @@ fn bench_knn(gpu: &Gpu, batch: u32, nq: u32, ns: u32, k: u32, runs: usize) {
 fn kitti_points(n: usize) -> Option<Vec<f32>> {
     let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/data/kitti-00/000000.bin")).ok()?;
     let raw: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-    let mut pts: Vec<[f32; 3]> = raw.chunks_exact(4).filter(|p| p[0] > 0.0 && p[0] < 35.0 && p[2] > -1.35).map(|p| [p[1], p[2], p[0]]).collect();
+    let mut pts: Vec<[f32; 3]> =
+        raw.chunks_exact(4).filter(|p| p[0] > 0.0 && p[0] < 35.0 && p[2] > -1.35).map(|p| [p[1], p[2], p[0]]).collect();
     let mut r = SplitMix64::new(7);
     for i in (1..pts.len()).rev() {
         pts.swap(i, r.below(i as u64 + 1) as usize);

@@ -1,7 +1,9 @@
 // pair_linear: out[b][q][j][ch] = act(a[b][q][ch] + p[b][idx[b][q][j]][ch] + n_qj * wn[ch]),
 // n_qj = sqrt(|xs[b][idx] - xq[b][q]|^2 + 1e-20) when with_norm.
 // One invocation per pair (q, j): the index and norm are computed once for all
-// c channels. Dispatch is 2-D (x: pairs of one cloud, y: the cloud) and K is
+// c channels. `main4` (c a multiple of 4, every layer of the network) moves
+// four channels per load and store: lavapipe loads storage buffers lane by
+// lane, so a vec4 costs about what one f32 does. Dispatch is 2-D (x: pairs of one cloud, y: the cloud) and K is
 // an override constant, so no index needs a runtime division. Sum order
 // a + p + n*wn (as the CPU reference).
 
@@ -65,5 +67,44 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             v = v + n * wn[ch];
         }
         out[oo + ch] = act(v);
+    }
+}
+
+@group(0) @binding(0) var<storage, read> a4: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read> ps4: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> wn4: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> out4: array<vec4<f32>>;
+
+// main with four channels at a time (p.groups = c / 4); the same sums per channel.
+@compute @workgroup_size(WG)
+fn main4(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let b = gid.y;
+    let local = gid.x;
+    if (local >= p.nq * K) {
+        return;
+    }
+    let pair = b * p.nq * K + local;
+    let bq = b * p.nq + local / K;
+    let src = b * p.ns + idx[pair];
+    var n = 0.0;
+    if (p.with_norm != 0u) {
+        let dx = xs[src * 3u] - xq[bq * 3u];
+        let dy = xs[src * 3u + 1u] - xq[bq * 3u + 1u];
+        let dz = xs[src * 3u + 2u] - xq[bq * 3u + 2u];
+        n = sqrt(dx * dx + dy * dy + dz * dz + 1e-20);
+    }
+    let g = p.groups;
+    let ao = bq * g;
+    let po = src * g;
+    let oo = pair * g;
+    for (var ch = 0u; ch < g; ch++) {
+        var v = a4[ao + ch] + ps4[po + ch];
+        if (p.with_norm != 0u) {
+            v = v + n * wn4[ch];
+        }
+        if (RELU) {
+            v = max(v, vec4<f32>(0.0));
+        }
+        out4[oo + ch] = v;
     }
 }

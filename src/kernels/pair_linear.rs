@@ -21,7 +21,7 @@ use crate::{Error, Result};
 pub const SHADER: &str = include_str!("../../shaders/pair_linear.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
-pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
+pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY, &ENTRY4];
 
 crate::params_struct!(Params { batch, nq, ns, k, c, groups, with_norm, _pad });
 
@@ -39,6 +39,25 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
         Binding::read("xs"),
         Binding::read("wn"),
         Binding::write("out"),
+    ],
+    params: Params::LAYOUT,
+    workgroup: Some(WORKGROUP),
+    trusted: false,
+};
+
+/// Four channels per load and store, where `c` is a multiple of 4.
+pub const ENTRY4: ShaderEntry = ShaderEntry {
+    shader: "pair_linear",
+    source: SHADER,
+    entry: "main4",
+    bindings: &[
+        Binding::read("a4"),
+        Binding::read("ps4"),
+        Binding::read("idx"),
+        Binding::read("xq"),
+        Binding::read("xs"),
+        Binding::read("wn4"),
+        Binding::write("out4"),
     ],
     params: Params::LAYOUT,
     workgroup: Some(WORKGROUP),
@@ -69,7 +88,8 @@ pub fn pair_linear(
     let (b, nq, ns, k, c) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64, s.c as u64);
     let groups = s.c.div_ceil(4);
     let params = Params { batch: s.batch, nq: s.nq, ns: s.ns, k: s.k, c: s.c, groups, with_norm: s.with_norm as u32, _pad: 0 };
-    let launch = Launch::new(gpu, &ENTRY, "pair_linear").bind(a, b * nq * c).bind(p, b * ns * c).bind(idx, b * nq * k);
+    let entry = if s.c.is_multiple_of(4) { &ENTRY4 } else { &ENTRY };
+    let launch = Launch::new(gpu, entry, "pair_linear").bind(a, b * nq * c).bind(p, b * ns * c).bind(idx, b * nq * k);
     // Without the norm term the shader never reads bindings 3..5; `a` stands in.
     let launch = match norm {
         Some((xq, xs, wn)) => launch.bind(xq, b * nq * 3).bind(xs, b * ns * 3).bind(wn, c),
