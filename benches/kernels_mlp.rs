@@ -76,6 +76,11 @@ fn bench_matmul(gpu: &Gpu, buffers: Option<&Gpu>, portable: Option<&Gpu>) {
         (8192, 256, 256),
         (1536, 512, 256),
         (2048, 160, 256),
+        // Odd cin (buffer kernel): up_sa_layer1_folw and sa1.layer1 at the kitti preset, and cin + 1.
+        (8192, 131, 256),
+        (8192, 132, 256),
+        (131072, 35, 32),
+        (131072, 36, 32),
     ];
     println!(
         "matmul (relu, bias)        GPU ms  GFLOP/s |  buffers ms GFLOP/s | portable ms GFLOP/s | CPU rayon ms  GFLOP/s ({} threads)",
@@ -164,9 +169,13 @@ fn bench_others(gpu: &Gpu) {
 /// The last layer of a set conv + max over k: matmul then maxpool vs matmul_maxpool.
 fn bench_fused(gpu: &Gpu) {
     println!("\nlast MLP layer + maxpool            matmul+maxpool ms   matmul_maxpool ms");
-    for &(groups, k, cin, cout) in
-        &[(4096usize, 32usize, 16usize, 32usize), (2048, 24, 32, 64), (512, 16, 64, 128), (128, 16, 128, 256)]
-    {
+    for &(groups, k, cin, cout) in &[
+        (4096usize, 32usize, 16usize, 32usize),
+        (2048, 24, 32, 64),
+        (512, 16, 64, 128),
+        (128, 16, 128, 256),
+        (1024, 8, 128, 128),
+    ] {
         let rows = groups * k;
         let x = gpu.upload("x", &random(700, rows * cin));
         let w = gpu.upload("w", &matmul::pack_weights(&random(701, cin * cout), cin, cout));
@@ -195,7 +204,16 @@ fn main() {
     let other = |opts: GpuOptions| Gpu::new(&opts).expect("a GPU adapter");
     let buffers = gpu.textures.then(|| other(GpuOptions { textures: false, ..Default::default() }));
     let portable = gpu.subgroup_size.is_some().then(|| other(GpuOptions { subgroups: false, ..Default::default() }));
-    bench_matmul(&gpu, buffers.as_ref(), portable.as_ref());
-    bench_others(&gpu);
-    bench_fused(&gpu);
+    // `cargo bench --bench kernels_mlp -- WORD`: only the groups whose name holds WORD (matmul, others, fused).
+    let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let run = |group: &str| filter.is_empty() || filter.iter().any(|f| group.contains(f.as_str()));
+    if run("matmul") {
+        bench_matmul(&gpu, buffers.as_ref(), portable.as_ref());
+    }
+    if run("others") {
+        bench_others(&gpu);
+    }
+    if run("fused") {
+        bench_fused(&gpu);
+    }
 }

@@ -41,25 +41,48 @@ fn main(at: Place) {
     }
 }
 
+// Groups per subgroup tile (matmul_maxpool): where a group is shorter than a
+// tile, a tile holds GROUPS_PER_TILE whole groups (ROWS = GROUPS_PER_TILE * k,
+// set by the launcher), so W's fetches feed ROWS rows, not k; else 1, and a
+// group is cut into chunks of ROWS rows.
+override GROUPS_PER_TILE: u32 = 1u;
+
 @compute @workgroup_size(WG)
 fn matmul_maxpool(at: Place) {
     let lane = at.lane;
-    let g = at.wid.x * at.nsg + at.sg;
     let c = at.wid.y * LANES + lane;
     let col = min(c, p.cout4 - 1u);
-    // Groups past the end compute the last group again; nothing is stored.
-    let first = min(g, p.groups - 1u) * p.k;
-    let last = first + p.k - 1u;
-    var m = vec4<f32>(bitcast<f32>(0xff800000u));
-    // Chunks of ROWS rows; a short last chunk repeats the group's last row,
-    // which leaves the maximum unchanged.
-    for (var j = 0u; j < p.k; j += ROWS) {
-        tile(first + j, last, col, lane);
-        for (var r = 0u; r < ROWS; r++) {
-            m = max(m, acc[r]);
+    if (GROUPS_PER_TILE > 1u) {
+        // Groups g0 .. g0 + GROUPS_PER_TILE - 1: rows past the end repeat the
+        // last row (valid memory); the groups they fall in are not stored.
+        let g0 = (at.wid.x * at.nsg + at.sg) * GROUPS_PER_TILE;
+        let k = ROWS / GROUPS_PER_TILE;
+        tile(min(g0 * k, p.rows - 1u), p.rows - 1u, col, lane);
+        for (var j = 0u; j < GROUPS_PER_TILE; j++) {
+            var m = vec4<f32>(bitcast<f32>(0xff800000u));
+            for (var r = 0u; r < k; r++) {
+                m = max(m, acc[j * k + r]);
+            }
+            if (g0 + j < p.groups && c < p.cout4) {
+                store4(g0 + j, c, m);
+            }
         }
-    }
-    if (g < p.groups && c < p.cout4) {
-        store4(g, c, m);
+    } else {
+        let g = at.wid.x * at.nsg + at.sg;
+        // Groups past the end compute the last group again; nothing is stored.
+        let first = min(g, p.groups - 1u) * p.k;
+        let last = first + p.k - 1u;
+        var m = vec4<f32>(bitcast<f32>(0xff800000u));
+        // Chunks of ROWS rows; a short last chunk repeats the group's last row,
+        // which leaves the maximum unchanged.
+        for (var j = 0u; j < p.k; j += ROWS) {
+            tile(first + j, last, col, lane);
+            for (var r = 0u; r < ROWS; r++) {
+                m = max(m, acc[r]);
+            }
+        }
+        if (g < p.groups && c < p.cout4) {
+            store4(g, c, m);
+        }
     }
 }

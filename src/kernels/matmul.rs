@@ -200,10 +200,21 @@ pub fn matmul_maxpool(
     launch(gpu, true, s, k, x, w_packed, bias, y)
 }
 
-/// Rows per subgroup chunk of a `k`-row group: as many as fit in a tile of
-/// `max_rows`, spread evenly over the fewest chunks (k = 24, 16 rows: 2 x 12).
-fn pooled_chunk_rows(k: u32, max_rows: u32) -> u32 {
-    k.div_ceil(k.div_ceil(max_rows))
+/// Tile rows and groups per tile for `k`-row groups: a power-of-two `k` up to
+/// half a tile of `max_rows` shares the tile with other groups (k = 8, 32
+/// rows: 4 groups); else one group per subgroup in chunks of a power of two
+/// rows, the largest that wastes under a quarter of the rows computed (k =
+/// 24: 3 x 8). Other tile heights compile to much slower code on lavapipe
+/// (24 rows ran 3x slower than 3 x 8 in `cargo bench --bench kernels_mlp`).
+fn pooled_tile(k: u32, max_rows: u32) -> (u32, u32) {
+    if k.is_power_of_two() && k <= max_rows / 2 {
+        return (max_rows, max_rows / k);
+    }
+    let mut rows = max_rows;
+    while rows > 8 && (k.div_ceil(rows) * rows - k) * 4 >= k.div_ceil(rows) * rows {
+        rows /= 2;
+    }
+    (rows, 1)
 }
 
 /// Which kernel runs a shape.
@@ -219,16 +230,17 @@ pub enum Variant {
     Texture,
 }
 
-/// The kernel [`matmul`] / [`matmul_maxpool`] run for `s` on `gpu`, and the
-/// workgroup grid of the subgroup kernels.
-fn variant(gpu: &Gpu, pooled: bool, s: MatmulShape, k: u32) -> (Variant, [u32; 3], u32) {
+/// The kernel [`matmul`] / [`matmul_maxpool`] run for `s` on `gpu`, the
+/// workgroup grid of the subgroup kernels, and their tile rows and groups per
+/// tile ([`pooled_tile`]).
+fn variant(gpu: &Gpu, pooled: bool, s: MatmulShape, k: u32) -> (Variant, [u32; 3], (u32, u32)) {
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
     let texels = (s.rows as u64 * s.cin as u64 / 4).max(s.cin as u64 * cout4);
     let textures = gpu.textures && s.cin.is_multiple_of(4) && gpu.flat_texture_fits(texels);
     let max_rows = if textures { TEXTURE_MAX_ROWS } else { SUBGROUP_MAX_ROWS };
     // Subgroup path: row tiles (or groups) of WORKGROUP / 8 subgroups along x, column tiles along y.
-    let tile_rows = if pooled { pooled_chunk_rows(k, max_rows) } else { max_rows };
-    let row_items = if pooled { s.rows / k } else { s.rows.div_ceil(tile_rows) };
+    let (tile_rows, per_tile) = if pooled { pooled_tile(k, max_rows) } else { (max_rows, 1) };
+    let row_items = if pooled { (s.rows / k).div_ceil(per_tile) } else { s.rows.div_ceil(tile_rows) };
     let grid = [row_items.div_ceil(WORKGROUP / SUBGROUP_LANES), cout4.div_ceil(SUBGROUP_LANES as u64) as u32, 1];
     let subgroups =
         gpu.subgroup_size == Some(SUBGROUP_LANES) && grid.iter().all(|&g| g <= gpu.limits.max_compute_workgroups_per_dimension);
@@ -237,7 +249,7 @@ fn variant(gpu: &Gpu, pooled: bool, s: MatmulShape, k: u32) -> (Variant, [u32; 3
         (true, true) => Variant::Texture,
         (true, false) => Variant::Subgroup,
     };
-    (v, grid, tile_rows)
+    (v, grid, (tile_rows, per_tile))
 }
 
 /// The kernel that runs shape `s` (the tests check every variant they reach).
@@ -262,7 +274,7 @@ fn launch(
     let (rows, cin, cout) = (s.rows as u64, s.cin as u64, s.cout as u64);
     let groups = s.rows / k;
     let cout4 = padded_cout(s.cout as usize) as u64 / 4;
-    let (variant, subgroup_grid, tile_rows) = variant(gpu, pooled, s, k);
+    let (variant, subgroup_grid, (tile_rows, groups_per_tile)) = variant(gpu, pooled, s, k);
     let entry = match (variant, pooled) {
         (Variant::Texture, false) => &MATMUL_TEXTURE,
         (Variant::Texture, true) => &MATMUL_MAXPOOL_TEXTURE,
@@ -320,7 +332,9 @@ fn launch(
         let row_items = if pooled { groups } else { s.rows.div_ceil(BLOCK_ROWS) };
         launch.invocations(row_items as u64 * col_blocks as u64)?
     } else {
-        launch.constant("ROWS", tile_rows as f64).workgroups(subgroup_grid)?
+        let launch = launch.constant("ROWS", tile_rows as f64);
+        let launch = if pooled { launch.constant("GROUPS_PER_TILE", groups_per_tile as f64) } else { launch };
+        launch.workgroups(subgroup_grid)?
     };
     Ok(match x_texture {
         Some(xt) => vec![Action::ToTexture { src: x.clone(), dst: xt, texels: x_texels }, Action::Kernel(step)],
@@ -452,5 +466,28 @@ impl Op for Matmul {
     }
     fn flops(&self) -> f64 {
         2.0 * (self.rows * self.cin * self.cout) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pooled_tiles_are_powers_of_two_holding_whole_groups_or_even_chunks() {
+        assert_eq!(pooled_tile(8, 32), (32, 4));
+        assert_eq!(pooled_tile(16, 32), (32, 2));
+        assert_eq!(pooled_tile(32, 32), (32, 1));
+        assert_eq!(pooled_tile(64, 32), (32, 1));
+        assert_eq!(pooled_tile(24, 32), (8, 1));
+        assert_eq!(pooled_tile(24, 16), (8, 1));
+        assert_eq!(pooled_tile(8, 16), (16, 2));
+        for k in 1..=70 {
+            for max_rows in [16, 32] {
+                let (rows, per_tile) = pooled_tile(k, max_rows);
+                assert!(rows.is_power_of_two() && rows <= max_rows && per_tile >= 1, "k = {k}: {rows} x {per_tile}");
+                assert!(per_tile == 1 || rows == per_tile * k, "k = {k}: groups must fill the tile");
+            }
+        }
     }
 }

@@ -204,6 +204,13 @@ fn matmul_maxpool_matches_matmul_then_maxpool() {
     check_pooled(16, 8, 256, 512, false, false, 306); // layer 4
     check_pooled(5, 17, 9, 40, true, true, 307); // k just past one 16-row chunk, cin past a chunk of 8
     check_pooled(9, 64, 19, 36, false, true, 308); // kitti's K = 64: four chunks
+                                                   // Several whole groups per tile, the last tile short (groups past the end not stored).
+    check_pooled(7, 8, 64, 40, true, true, 309); // 4 per 32-row tile
+    check_pooled(13, 16, 32, 16, true, true, 310); // 2 per tile
+    check_pooled(10, 4, 12, 8, false, true, 311); // 8 per tile
+    check_pooled(5, 12, 20, 36, true, false, 312); // two chunks of 8 rows, the second short
+    check_pooled(300, 24, 32, 64, true, true, 314); // layer 1 (K = 24): three chunks of 8
+    check_pooled(1023, 8, 128, 128, true, true, 313); // up_sa_layer1_folw's last layer, one group short
 }
 
 #[test]
