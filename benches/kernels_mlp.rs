@@ -164,6 +164,8 @@ fn bench_others(gpu: &Gpu) {
     let dst = gpu.storage("dst", (rows * cd * 4) as u64);
     let step = elementwise::copy_channels(gpu, &src, &dst, rows as u32, cs as u32, cd as u32, 131).unwrap();
     report(&format!("copy_channels {rows} x {cs} into {cd}"), gpu_secs(gpu, &step), 8 * rows * cs);
+    let step = elementwise::copy_channels(gpu, &src, &dst, rows as u32, cs as u32, 384, 128).unwrap();
+    report(&format!("copy_channels {rows} x {cs} into 384 (vec4)"), gpu_secs(gpu, &step), 8 * rows * cs);
 }
 
 /// The last layer of a set conv + max over k: matmul then maxpool vs matmul_maxpool.

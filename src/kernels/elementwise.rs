@@ -10,7 +10,7 @@ use crate::{Error, Result};
 pub const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
-pub const ENTRIES: &[&ShaderEntry] = &[&ADD, &COPY_CHANNELS];
+pub const ENTRIES: &[&ShaderEntry] = &[&ADD, &COPY_CHANNELS, &COPY_CHANNELS4];
 
 crate::params_struct!(Params { n, cs, cd, offset });
 
@@ -29,6 +29,17 @@ pub const COPY_CHANNELS: ShaderEntry = ShaderEntry {
     source: SHADER,
     entry: "copy_channels",
     bindings: &[Binding::read("src"), Binding::write("dst")],
+    params: Params::LAYOUT,
+    workgroup: Some(256),
+    trusted: false,
+};
+
+/// `copy_channels` four channels at a time (cs, cd and offset multiples of 4).
+pub const COPY_CHANNELS4: ShaderEntry = ShaderEntry {
+    shader: "elementwise",
+    source: SHADER,
+    entry: "copy_channels4",
+    bindings: &[Binding::read("src4"), Binding::write("dst4")],
     params: Params::LAYOUT,
     workgroup: Some(256),
     trusted: false,
@@ -55,10 +66,15 @@ pub fn copy_channels(gpu: &Gpu, src: &Buffer, dst: &Buffer, rows: u32, cs: u32, 
     }
     let n = rows as u64 * cd as u64;
     u32::try_from(n).map_err(|_| Error::invalid(format!("copy_channels: {rows} x {cd} too large")))?;
-    Launch::new(gpu, &COPY_CHANNELS, "copy_channels")
+    let (entry, params) = if [cs, cd, offset].iter().all(|v| v.is_multiple_of(4)) {
+        (&COPY_CHANNELS4, Params { n: rows, cs: cs / 4, cd: cd / 4, offset: offset / 4 })
+    } else {
+        (&COPY_CHANNELS, Params { n: rows, cs, cd, offset })
+    };
+    Launch::new(gpu, entry, "copy_channels")
         .bind(src, rows as u64 * cs as u64)
         .bind(dst, n)
-        .params(&Params { n: rows, cs, cd, offset })
+        .params(&params)
         .invocations(rows as u64)
 }
 

@@ -40,7 +40,11 @@ fn copy_channels_builds_a_concatenation() {
     check_copy(64, 3, 515, 0, 2); // coarse flow at the front of l3_finer's input
     check_copy(64, 256, 515, 3, 3);
     check_copy(64, 256, 515, 259, 4);
-    check_copy(2048, 32, 160, 128, 5);
+    check_copy(2048, 32, 160, 128, 5); // aligned: four channels at a time
+    check_copy(8192, 128, 256, 0, 7);
+    check_copy(3, 4, 12, 8, 8);
+    check_copy(5, 8, 12, 2, 9); // cs and cd multiples of 4, offset not
+    check_copy(2 * 8192 * 32, 4, 8, 4, 10);
     // 2 x 8192 x 32 x 35 = 18M elements: 2-D dispatch.
     check_copy(2 * 8192 * 32, 32, 35, 3, 6);
 }
