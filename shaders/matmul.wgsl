@@ -18,7 +18,7 @@ struct Params {
     cin: u32,
     cout: u32,
     cout4: u32,      // vec4 columns per W row (cout rounded up to 4, / 4)
-    col_blocks: u32, // column blocks: ceil(cout4 / 2) (matmul_blocks), ceil(cout4 / 8) (matmul_subgroup)
+    col_blocks: u32, // column blocks: ceil(cout4 / 2) (matmul_blocks), ceil(cout4 / COLS) (the subgroup tails)
     has_bias: u32,   // a uniform, not an override: binding 2 must stay in the layout
     k: u32,          // matmul_maxpool: rows per group (rows = groups * k)
     groups: u32,     // matmul_maxpool: output rows

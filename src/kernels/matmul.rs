@@ -217,6 +217,18 @@ fn pooled_tile(k: u32, max_rows: u32) -> (u32, u32) {
     (rows, 1)
 }
 
+/// Lanes of a subgroup that share rows (`COLS` in `matmul_tiles.wgsl`): 8, or
+/// for a matmul narrower than 8 vec4 columns the power of two that covers
+/// them, the other lanes taking other rows (16 channels: 2 sets of 4 lanes)
+/// instead of repeating the last column.
+fn lanes_per_row_set(pooled: bool, cout4: u32) -> u32 {
+    if pooled {
+        SUBGROUP_LANES
+    } else {
+        cout4.next_power_of_two().min(SUBGROUP_LANES)
+    }
+}
+
 /// Which kernel runs a shape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Variant {
@@ -240,8 +252,9 @@ fn variant(gpu: &Gpu, pooled: bool, s: MatmulShape, k: u32) -> (Variant, [u32; 3
     let max_rows = if textures { TEXTURE_MAX_ROWS } else { SUBGROUP_MAX_ROWS };
     // Subgroup path: row tiles (or groups) of WORKGROUP / 8 subgroups along x, column tiles along y.
     let (tile_rows, per_tile) = if pooled { pooled_tile(k, max_rows) } else { (max_rows, 1) };
-    let row_items = if pooled { (s.rows / k).div_ceil(per_tile) } else { s.rows.div_ceil(tile_rows) };
-    let grid = [row_items.div_ceil(WORKGROUP / SUBGROUP_LANES), cout4.div_ceil(SUBGROUP_LANES as u64) as u32, 1];
+    let cols = lanes_per_row_set(pooled, cout4 as u32);
+    let row_items = if pooled { (s.rows / k).div_ceil(per_tile) } else { s.rows.div_ceil(tile_rows * (SUBGROUP_LANES / cols)) };
+    let grid = [row_items.div_ceil(WORKGROUP / SUBGROUP_LANES), (cout4 as u32).div_ceil(cols), 1];
     let subgroups =
         gpu.subgroup_size == Some(SUBGROUP_LANES) && grid.iter().all(|&g| g <= gpu.limits.max_compute_workgroups_per_dimension);
     let v = match (subgroups, textures) {
@@ -332,7 +345,7 @@ fn launch(
         let row_items = if pooled { groups } else { s.rows.div_ceil(BLOCK_ROWS) };
         launch.invocations(row_items as u64 * col_blocks as u64)?
     } else {
-        let launch = launch.constant("ROWS", tile_rows as f64);
+        let launch = launch.constant("ROWS", tile_rows as f64).constant("COLS", lanes_per_row_set(pooled, cout4 as u32) as f64);
         let launch = if pooled { launch.constant("GROUPS_PER_TILE", groups_per_tile as f64) } else { launch };
         launch.workgroups(subgroup_grid)?
     };

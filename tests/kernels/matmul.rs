@@ -82,14 +82,27 @@ fn matmul_awkward_shapes() {
 /// Where the default device reads operands from textures (lavapipe), the
 /// shapes that reach the texture kernel do: cin of one texel, a round of 8
 /// texels plus a remainder, whole rounds; x and W over several texture rows,
-/// ending inside a row and exactly at its end.
+/// ending inside a row and exactly at its end; layers narrower than 8 vec4
+/// columns, whose lanes split into row sets (16 channels: 2 sets of 4, 8: 4 of
+/// 2, 3: 8 of 1), with the last tile's sets partly or wholly past the end.
 #[test]
 fn matmul_texture_kernel_shapes() {
     let on = gpu().textures && gpu().subgroup_size == Some(8);
-    for (i, &(rows, cin, cout)) in
-        [(5, 4, 3), (1000, 36, 20), (256, 32, 64), (777, 64, 129), (300, 512, 256), (70, 260, 8), (17, 1028, 7)]
-            .iter()
-            .enumerate()
+    for (i, &(rows, cin, cout)) in [
+        (5, 4, 3),
+        (1000, 36, 20),
+        (256, 32, 64),
+        (777, 64, 129),
+        (300, 512, 256),
+        (70, 260, 8),
+        (17, 1028, 7),
+        (4099, 16, 16),
+        (333, 128, 3),
+        (1000, 64, 8),
+        (97, 48, 13),
+    ]
+    .iter()
+    .enumerate()
     {
         let s = MatmulShape { rows, cin, cout, relu: i % 2 == 0 };
         if on {
