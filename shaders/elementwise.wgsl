@@ -34,31 +34,27 @@ fn add(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<uniform> q: Params;
 
+// Row r of a copy (2-D dispatch past 65,535 workgroups): rows past q.n get q.n.
+fn copy_row(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return min(gid.x + gid.y * nwg.x * WG, q.n);
+}
+
 @compute @workgroup_size(WG)
 fn copy_channels(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let r = gid.x + gid.y * nwg.x * WG;
-    if (r >= q.n) {
-        return;
-    }
-    let read_at = r * q.cs;
-    let write_at = r * q.cd + q.offset;
-    for (var ch = 0u; ch < q.cs; ch++) {
-        dst[write_at + ch] = src[read_at + ch];
+    let r = copy_row(gid, nwg);
+    for (var ch = 0u; ch < select(q.cs, 0u, r == q.n); ch++) {
+        dst[r * q.cd + q.offset + ch] = src[r * q.cs + ch];
     }
 }
 
 @group(0) @binding(0) var<storage, read> src4: array<vec4<f32>>;
 @group(0) @binding(1) var<storage, read_write> dst4: array<vec4<f32>>;
 
+// copy_channels in vec4s (q.cs, q.cd and q.offset counted in vec4s).
 @compute @workgroup_size(WG)
 fn copy_channels4(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let r = gid.x + gid.y * nwg.x * WG;
-    if (r >= q.n) {
-        return;
-    }
-    let read_at = r * q.cs;
-    let write_at = r * q.cd + q.offset;
-    for (var ch = 0u; ch < q.cs; ch++) {
-        dst4[write_at + ch] = src4[read_at + ch];
+    let r = copy_row(gid, nwg);
+    for (var ch = 0u; ch < select(q.cs, 0u, r == q.n); ch++) {
+        dst4[r * q.cd + q.offset + ch] = src4[r * q.cs + ch];
     }
 }

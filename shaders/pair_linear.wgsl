@@ -41,13 +41,16 @@ fn act(v: f32) -> f32 {
     return v;
 }
 
-@compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let b = gid.y;
-    let local = gid.x;            // q * K + j within cloud b
-    if (local >= p.nq * K) {
-        return;
-    }
+// One pair (q, j) of cloud b, `local` = q * K + j: its row, its query's row,
+// its source's row and the norm term (0 without with_norm).
+struct Pair {
+    pair: u32,
+    query: u32,
+    source: u32,
+    norm: f32,
+}
+
+fn pair_at(b: u32, local: u32) -> Pair {
     let pair = b * p.nq * K + local;
     let bq = b * p.nq + local / K;
     let src = b * p.ns + idx[pair];
@@ -58,13 +61,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let dz = xs[src * 3u + 2u] - xq[bq * 3u + 2u];
         n = sqrt(dx * dx + dy * dy + dz * dz + 1e-20);
     }
-    let ao = bq * p.c;
-    let po = src * p.c;
-    let oo = pair * p.c;
+    return Pair(pair, bq, src, n);
+}
+
+@compute @workgroup_size(WG)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    // gid.x = q * K + j within cloud gid.y.
+    if (gid.x >= p.nq * K) {
+        return;
+    }
+    let at = pair_at(gid.y, gid.x);
+    let ao = at.query * p.c;
+    let po = at.source * p.c;
+    let oo = at.pair * p.c;
     for (var ch = 0u; ch < p.c; ch++) {
         var v = a[ao + ch] + ps[po + ch];
         if (p.with_norm != 0u) {
-            v = v + n * wn[ch];
+            v = v + at.norm * wn[ch];
         }
         out[oo + ch] = act(v);
     }
@@ -78,29 +91,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 // main with four channels at a time (p.groups = c / 4); the same sums per channel.
 @compute @workgroup_size(WG)
 fn main4(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let b = gid.y;
-    let local = gid.x;
-    if (local >= p.nq * K) {
+    if (gid.x >= p.nq * K) {
         return;
     }
-    let pair = b * p.nq * K + local;
-    let bq = b * p.nq + local / K;
-    let src = b * p.ns + idx[pair];
-    var n = 0.0;
-    if (p.with_norm != 0u) {
-        let dx = xs[src * 3u] - xq[bq * 3u];
-        let dy = xs[src * 3u + 1u] - xq[bq * 3u + 1u];
-        let dz = xs[src * 3u + 2u] - xq[bq * 3u + 2u];
-        n = sqrt(dx * dx + dy * dy + dz * dz + 1e-20);
-    }
+    let at = pair_at(gid.y, gid.x);
     let g = p.groups;
-    let ao = bq * g;
-    let po = src * g;
-    let oo = pair * g;
+    let ao = at.query * g;
+    let po = at.source * g;
+    let oo = at.pair * g;
     for (var ch = 0u; ch < g; ch++) {
         var v = a4[ao + ch] + ps4[po + ch];
         if (p.with_norm != 0u) {
-            v = v + n * wn4[ch];
+            v = v + at.norm * wn4[ch];
         }
         if (RELU) {
             v = max(v, vec4<f32>(0.0));
