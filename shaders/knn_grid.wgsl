@@ -24,8 +24,10 @@
 //                 cells lists only those under the first bin edge with K below
 //                 it (insertions are what costs on SIMD lanes), each lane
 //                 sweeping only as much of its list as the most any lane
-//                 counted there. The 8 sorted lists are then merged by
-//                 subgroup minima.
+//                 counted there, and holding its candidates back (up to 8)
+//                 until one lane's are full, so that one sweep of the SIMD
+//                 lanes inserts for every lane with one waiting. The 8
+//                 sorted lists are then merged by subgroup minima.
 // Results do not depend on the grid: it only decides which sources are
 // skipped, and only sources that cannot be in the list are.
 // Non-finite coordinates cannot make it read out of range or loop without
@@ -329,11 +331,59 @@ fn scan_run(sbase: u32, a: u32, e: u32, lane: u32, counting: bool) {
             below[3] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[3]);
             below[4] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[4]);
             below[5] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[5]);
+        } else if (COUNT_FIRST) {
+            // Buffered: a lane's candidates wait in `pending` until some lane
+            // has PENDING of them; then every lane with one inserts its
+            // oldest, so one sweep of the SIMD lanes serves several lanes.
+            if (d < threshold && before(d, v.w, worst_d, worst_i)) {
+                push_pending(d, v.w);
+            }
+            if (subgroupAny(n_pending == PENDING)) {
+                insert_pending();
+            }
         } else if (d < threshold && before(d, v.w, worst_d, worst_i)) {
             insert(d, v.w);
             worst_d = ld[KQ - 1u];
             worst_i = li[KQ - 1u];
         }
+    }
+}
+
+// The second pass's candidates not yet inserted, oldest first: slot s of
+// the 8 is component s % 4 of pend_d0 (s < 4) or pend_d1; registers, not an
+// array, so no lane indexes memory by its own count.
+const PENDING: u32 = 8u;
+var<private> n_pending: u32;
+var<private> pend_d0: vec4<f32>;
+var<private> pend_d1: vec4<f32>;
+var<private> pend_i0: vec4<u32>;
+var<private> pend_i1: vec4<u32>;
+
+fn push_pending(d: f32, j: u32) {
+    let n = vec4<u32>(n_pending);
+    let at0 = n == vec4<u32>(0u, 1u, 2u, 3u);
+    let at1 = n == vec4<u32>(4u, 5u, 6u, 7u);
+    pend_d0 = select(pend_d0, vec4<f32>(d), at0);
+    pend_i0 = select(pend_i0, vec4<u32>(j), at0);
+    pend_d1 = select(pend_d1, vec4<f32>(d), at1);
+    pend_i1 = select(pend_i1, vec4<u32>(j), at1);
+    n_pending += 1u;
+}
+
+// Lanes with a pending candidate insert their oldest (if it still beats
+// their K-th: the list may have filled since it was found).
+fn insert_pending() {
+    if (n_pending > 0u) {
+        if (before(pend_d0.x, pend_i0.x, worst_d, worst_i)) {
+            insert(pend_d0.x, pend_i0.x);
+            worst_d = ld[KQ - 1u];
+            worst_i = li[KQ - 1u];
+        }
+        pend_d0 = vec4<f32>(pend_d0.yzw, pend_d1.x);
+        pend_i0 = vec4<u32>(pend_i0.yzw, pend_i1.x);
+        pend_d1 = vec4<f32>(pend_d1.yzw, 0.0);
+        pend_i1 = vec4<u32>(pend_i1.yzw, 0u);
+        n_pending -= 1u;
     }
 }
 
@@ -472,7 +522,11 @@ fn knn_grid(
             }
         }
         // Second pass: the block again, listing only sources under the threshold.
+        n_pending = 0u;
         scan_shell(g, sbase, cbase, lo, hi, lo, hi, false, lane, false);
+        while (subgroupAny(n_pending > 0u)) {
+            insert_pending();
+        }
     }
     // Merge the 8 sorted lists: K rounds of the smallest head by (dist2, index).
     var head = 0u;
