@@ -40,8 +40,8 @@ fn bench_fps(gpu: &Gpu, batch: u32, n: u32, m: u32, runs: usize) {
     let s = FpsShape { batch, n, m };
     let xyz = gpu.upload("xyz", &random(1, (batch * n * 3) as usize, 20.0));
     let idx = gpu.storage("idx", (batch * m) as u64 * 4);
-    let step = fps(gpu, s, &xyz, &idx).unwrap();
-    let t = time(gpu, std::slice::from_ref(&step), runs);
+    let steps = fps(gpu, s, &xyz, &idx).unwrap();
+    let t = time(gpu, &steps, runs);
     report("fps", &format!("b={batch} {n}->{m}"), t, (batch * n) as f64, "points");
 }
 

@@ -24,7 +24,9 @@ struct Params {
     _pad1: u32,
 }
 
-@group(0) @binding(0) var<storage, read> xyz: array<f32>;
+// The points padded to vec4s (the launcher's copy; w unused): one 16-byte
+// load per point, where lavapipe loads a storage buffer lane by lane.
+@group(0) @binding(0) var<storage, read> xyz4: array<vec4<f32>>;
 @group(0) @binding(1) var<storage, read_write> idx: array<u32>;
 @group(0) @binding(2) var<uniform> p: Params;
 
@@ -33,7 +35,7 @@ var<workgroup> best: array<f32, 8192>;
 @compute @workgroup_size(8)
 fn main(@builtin(subgroup_invocation_id) lane: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let cloud = wid.x;
-    let base = cloud * p.n * 3u;
+    let base = cloud * p.n;
     // Slots per lane: ceil(n / 8), at most 1,024 (n <= 8192). A uniform, not
     // an override constant: a constant trip count let the compiler unroll
     // these loops, which took seconds to compile per cloud size.
@@ -46,17 +48,16 @@ fn main(@builtin(subgroup_invocation_id) lane: u32, @builtin(workgroup_id) wid: 
     }
     var last = 0u;
     for (var it = 1u; it < p.m; it++) {
-        let o = base + last * 3u;
-        let lp = vec3<f32>(xyz[o], xyz[o + 1u], xyz[o + 2u]);
+        let lp = xyz4[base + last].xyz;
         var far_d = -1.0;
         var far_s = 0u;
         for (var s = 0u; s < slots; s++) {
             // Slots past n read point n - 1 (valid memory).
             let j = min(s * 8u + lane, p.n - 1u);
-            let q = base + j * 3u;
-            let dx = xyz[q] - lp.x;
-            let dy = xyz[q + 1u] - lp.y;
-            let dz = xyz[q + 2u] - lp.z;
+            let q = xyz4[base + j];
+            let dx = q.x - lp.x;
+            let dy = q.y - lp.y;
+            let dz = q.z - lp.z;
             let d = dx * dx + dy * dy + dz * dz;
             let b = best[s * 8u + lane];
             let v = select(b, d, d < b);

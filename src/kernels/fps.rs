@@ -8,7 +8,11 @@
 //! two barriers per sampled point. Loop iterations per invocation are at most
 //! `(m - 1) * 17` (34,799 for 8192 -> 2048), under Mesa 22.3's silent 65,535 cut.
 //! Where subgroups are 8 wide and loops unbounded (lavapipe on Mesa 25), one
-//! subgroup per cloud and no barrier instead (`fps_subgroup.wgsl`); the same picks.
+//! subgroup per cloud and no barrier instead (`fps_subgroup.wgsl`); the same
+//! picks. That kernel reads the points as vec4s from a padded copy (made by
+//! `copy_channels` into a device scratch buffer just before): lavapipe loads
+//! a storage buffer lane by lane with a bounds check each, so one 16-byte
+//! load per point beats three 4-byte ones.
 
 use wgpu::Buffer;
 
@@ -40,12 +44,15 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
 };
 
 const BINDINGS: &[Binding] = &[Binding::read("xyz"), Binding::write("idx")];
+const SUBGROUP_BINDINGS: &[Binding] = &[Binding::read("xyz4"), Binding::write("idx")];
+/// The device scratch buffer of the padded points (`[b][n][4]`, the fourth unused).
+const XYZ4_SCRATCH: &str = "fps.xyz4";
 
 pub const SUBGROUP_ENTRY: ShaderEntry = ShaderEntry {
     shader: "fps_subgroup",
     source: SUBGROUP_SHADER,
     entry: "main",
-    bindings: BINDINGS,
+    bindings: SUBGROUP_BINDINGS,
     params: Params::LAYOUT,
     workgroup: None,
     trusted: false,
@@ -74,8 +81,10 @@ pub struct FpsShape {
 
 crate::params_struct!(Params { n, m, _pad0, _pad1 });
 
-/// Farthest point sampling of `xyz [b][n][3]` into `idx [b][m]` (u32, local to each cloud).
-pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
+/// Farthest point sampling of `xyz [b][n][3]` into `idx [b][m]` (u32, local
+/// to each cloud): the steps to run in order (the subgroup kernel's first
+/// pads the points to vec4s).
+pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Vec<Step>> {
     if s.m == 0 || s.m > s.n {
         return Err(Error::invalid(format!("fps: cannot sample {} of {} points", s.m, s.n)));
     }
@@ -86,15 +95,21 @@ pub fn fps(gpu: &Gpu, s: FpsShape, xyz: &Buffer, idx: &Buffer) -> Result<Step> {
         return Err(Error::invalid("fps: batch of 0 clouds"));
     }
     let (b, n, m) = (s.batch as u64, s.n as u64, s.m as u64);
-    let launch = |entry| {
-        Launch::new(gpu, entry, "fps").bind(xyz, b * n * 3).bind(idx, b * m).params(&Params { n: s.n, m: s.m, ..Default::default() })
-    };
+    let params = Params { n: s.n, m: s.m, ..Default::default() };
     if subgroup_kernel(gpu) {
-        return launch(&SUBGROUP_ENTRY).workgroups([s.batch, 1, 1]);
+        // Checked here, not only by the copy's binding, so the error names this op.
+        if xyz.size() < b * n * 12 {
+            return Err(Error::invalid(format!("fps xyz: buffer of {} bytes, need {} ({} elements)", xyz.size(), b * n * 12, b * n * 3)));
+        }
+        let xyz4 = gpu.scratch(XYZ4_SCRATCH, b * n * 16)?;
+        let pad = super::elementwise::copy_channels(gpu, xyz, &xyz4, s.batch * s.n, 3, 4, 0)?;
+        let launch = Launch::new(gpu, &SUBGROUP_ENTRY, "fps").bind(&xyz4, b * n * 4).bind(idx, b * m).params(&params);
+        return Ok(vec![pad, launch.workgroups([s.batch, 1, 1])?]);
     }
     // Groups of 4 owned points per invocation; a constant lets the driver unroll.
     let chunks = s.n.div_ceil(FPS_WORKGROUP).div_ceil(4);
-    launch(&ENTRY).constant("CHUNKS", chunks as f64).workgroups([s.batch, 1, 1])
+    let launch = Launch::new(gpu, &ENTRY, "fps").bind(xyz, b * n * 3).bind(idx, b * m).params(&params);
+    Ok(vec![launch.constant("CHUNKS", chunks as f64).workgroups([s.batch, 1, 1])?])
 }
 
 /// CPU reference.
@@ -157,6 +172,12 @@ impl Op for Fps {
             n: to_u32("fps", "n", self.n)?,
             m: to_u32("fps", "m", self.m)?,
         };
-        Ok(vec![Action::Kernel(fps(gpu, shape, b.get(self.xyz), b.get(self.out))?)])
+        Ok(fps(gpu, shape, b.get(self.xyz), b.get(self.out))?.into_iter().map(Action::Kernel).collect())
+    }
+    fn reserve_scratch(&self, gpu: &Gpu) -> Result<()> {
+        if subgroup_kernel(gpu) {
+            gpu.scratch(XYZ4_SCRATCH, (self.batch * self.n * 16) as u64)?;
+        }
+        Ok(())
     }
 }

@@ -86,7 +86,7 @@ fn a_run_past_the_timeout_is_an_error() {
     let xyz = hurried.upload("xyz", &random_f32(2, 64 * n * 3, -10.0, 10.0));
     let idx = hurried.storage("idx", 64 * 2048 * 4);
     // 64 clouds of 8192 points to 2048 each: far longer than no time at all.
-    let step = fps(&hurried, FpsShape { batch: 64, n: n as u32, m: 2048 }, &xyz, &idx).unwrap();
-    let err = hurried.run(&[&step]).expect_err("no time allowed");
+    let steps = fps(&hurried, FpsShape { batch: 64, n: n as u32, m: 2048 }, &xyz, &idx).unwrap();
+    let err = hurried.run(&steps.iter().collect::<Vec<_>>()).expect_err("no time allowed");
     assert_one_line(&err, "timeout");
 }

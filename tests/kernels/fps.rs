@@ -12,8 +12,8 @@ fn run_fps(g: &Gpu, s: FpsShape, xyz: &[f32]) -> Vec<u32> {
     let bx = g.upload("xyz", xyz);
     // A sentinel fill: an index the kernel never wrote cannot pass for a real one.
     let bi = g.upload("idx", &vec![0xDEAD_BEEFu32; (s.batch * s.m) as usize]);
-    let step = fps(g, s, &bx, &bi).unwrap();
-    g.run(&[&step]).unwrap();
+    let steps = fps(g, s, &bx, &bi).unwrap();
+    g.run(&steps.iter().collect::<Vec<_>>()).unwrap();
     g.read(&bi, (s.batch * s.m) as usize).unwrap()
 }
 
