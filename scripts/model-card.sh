@@ -3,8 +3,9 @@
 #   bash scripts/model-card.sh [WEIGHTS] [OUT]
 # WEIGHTS defaults to the built-in weights, OUT to card/. Held-out simulator
 # data (seeds 901, 902, 903: never used in training) is generated under
-# $SIM (default sim-heldout/) when missing. Takes about 40 minutes on 2 CPU
-# cores (lavapipe), most of it the 1,100-frame odometry.
+# $SIM (default sim-heldout/) when missing. Takes about 80 minutes on 2 CPU
+# cores (lavapipe), most of it the odometry over 1,400 frames (1.1 km: the
+# issue asks for at least 1 km) and the ICP baselines on the same frames.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WEIGHTS="${1:-}"
@@ -18,7 +19,9 @@ W=()
 
 [ -d "$SIM/street-901" ] || $H simulate "$SIM/street-901" --frames 101 --seed 901 -q
 [ -d "$SIM/flying-902" ] || $H simulate "$SIM/flying-902" --mode flying --frames 100 --seed 902 -q
-[ -d "$SIM/street-903" ] || $H simulate "$SIM/street-903" --frames 1101 --seed 903 -q
+# The odometry sequence: 1,400 frames, 1,109 m (a folder of its own: the 1,101-frame one was 860 m).
+SEQ="$SIM/street-903-1400"
+[ -d "$SEQ" ] || $H simulate "$SEQ" --frames 1400 --seed 903 -q
 
 echo "== scene flow, held-out simulated LiDAR pairs (seed 901), KITTI protocol"
 $H eval "$SIM/street-901" "${W[@]}" --protocol kitti --baselines --json "$OUT/eval-street-901.json" | tee "$OUT/eval-street-901.txt"
@@ -29,13 +32,13 @@ $H eval data/kitti-00 "${W[@]}" --baselines --per-pair --json "$OUT/eval-kitti-0
 echo "== real KITTI frames: odometry over the 4 frames"
 $H odometry data/kitti-00 "${W[@]}" --solver plain,cauchy --calib data/kitti-00/calib.txt --gt data/kitti-00/poses.txt \
     -o "$OUT/kitti-00.txt" | tee "$OUT/odometry-kitti-00.txt"
-echo "== odometry, held-out simulated sequence (seed 903, 1,100 frames)"
-$H odometry "$SIM/street-903/velodyne" "${W[@]}" --solver plain,cauchy --gt "$SIM/street-903/poses.txt" \
+echo "== odometry, held-out simulated sequence (seed 903, 1,400 frames)"
+$H odometry "$SEQ/velodyne" "${W[@]}" --solver plain,cauchy --gt "$SEQ/poses.txt" \
     -o "$OUT/street-903.txt" --resume | tee "$OUT/odometry-street-903.txt"
 # street-903.txt is the plain solver's, street-903-cauchy.txt the robust one's.
-$H score-poses "$OUT/street-903.txt" --gt "$SIM/street-903/poses.txt" --json "$OUT/score-903-plain.json"
-$H score-poses "$OUT/street-903-cauchy.txt" --gt "$SIM/street-903/poses.txt" --json "$OUT/score-903-cauchy.json"
+$H score-poses "$OUT/street-903.txt" --gt "$SEQ/poses.txt" --json "$OUT/score-903-plain.json"
+$H score-poses "$OUT/street-903-cauchy.txt" --gt "$SEQ/poses.txt" --json "$OUT/score-903-cauchy.json"
 echo "== baselines on the same sequence: point-to-point ICP, point-to-plane ICP, KISS-ICP"
 python3 -m pip install -q scipy kiss-icp
-python3 python/scripts/baseline_odometry.py "$SIM/street-903/velodyne" --out-dir "$OUT/baselines" \
-    --gt "$SIM/street-903/poses.txt" --halflow "$H" | tee "$OUT/baselines.txt"
+python3 python/scripts/baseline_odometry.py "$SEQ/velodyne" --out-dir "$OUT/baselines" \
+    --gt "$SEQ/poses.txt" --halflow "$H" | tee "$OUT/baselines.txt"
