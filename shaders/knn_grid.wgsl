@@ -331,22 +331,30 @@ fn scan_run(sbase: u32, a: u32, e: u32, lane: u32, counting: bool) {
             below[3] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[3]);
             below[4] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[4]);
             below[5] += select(vec4<u32>(0u), vec4<u32>(1u), dv < edge2[5]);
-        } else if (COUNT_FIRST) {
-            // Buffered: a lane's candidates wait in `pending` until some lane
-            // has PENDING of them; then every lane with one inserts its
-            // oldest, so one sweep of the SIMD lanes serves several lanes.
-            if (d < threshold && before(d, v.w, worst_d, worst_i)) {
-                push_pending(d, v.w);
+        } else {
+            let candidate = d < threshold && before(d, v.w, worst_d, worst_i);
+            if (COUNT_FIRST) {
+                // Buffered: a lane's candidates wait in `pending` until some
+                // lane has PENDING of them; then every lane with one inserts
+                // its oldest, so one sweep of the SIMD lanes serves several.
+                if (candidate) {
+                    push_pending(d, v.w);
+                }
+                if (subgroupAny(n_pending == PENDING)) {
+                    insert_pending();
+                }
+            } else if (candidate) {
+                list(d, v.w);
             }
-            if (subgroupAny(n_pending == PENDING)) {
-                insert_pending();
-            }
-        } else if (d < threshold && before(d, v.w, worst_d, worst_i)) {
-            insert(d, v.w);
-            worst_d = ld[KQ - 1u];
-            worst_i = li[KQ - 1u];
         }
     }
+}
+
+// Insert (d, j), known to come before this lane's K-th entry, and update the K-th.
+fn list(d: f32, j: u32) {
+    insert(d, j);
+    worst_d = ld[KQ - 1u];
+    worst_i = li[KQ - 1u];
 }
 
 // The second pass's candidates not yet inserted, oldest first: slot s of
@@ -375,9 +383,7 @@ fn push_pending(d: f32, j: u32) {
 fn insert_pending() {
     if (n_pending > 0u) {
         if (before(pend_d0.x, pend_i0.x, worst_d, worst_i)) {
-            insert(pend_d0.x, pend_i0.x);
-            worst_d = ld[KQ - 1u];
-            worst_i = li[KQ - 1u];
+            list(pend_d0.x, pend_i0.x);
         }
         pend_d0 = vec4<f32>(pend_d0.yzw, pend_d1.x);
         pend_i0 = vec4<u32>(pend_i0.yzw, pend_i1.x);

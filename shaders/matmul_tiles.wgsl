@@ -11,9 +11,9 @@
 // would recompute the last row 192 times); no lane leaves its subgroup, as a
 // shuffle needs all of them, and no workgroup barrier is used. Columns past
 // cout4 read column cout4 - 1 and rows past the end of a tile read the last
-// row (valid memory); their results are never stored. Dispatch is 2-D, x = row tiles (matmul) or groups (matmul_maxpool)
-// per workgroup of WG / 8 subgroups, y = column tiles, so no index needs a
-// runtime division.
+// row (valid memory); their results are never stored. Dispatch is 2-D, x =
+// row tiles (matmul) or groups (matmul_maxpool) per workgroup of WG / 8
+// subgroups, y = column tiles, so no index needs a runtime division.
 
 // Rows per tile (matmul) or per chunk of a group (matmul_maxpool): at most
 // 16 (matmul_subgroup.wgsl's arrays) or 32 (matmul_texture.wgsl's).
@@ -87,7 +87,7 @@ fn matmul_maxpool(at: Place) {
         if (g >= p.groups) {
             return;
         }
-        let first = min(g, p.groups - 1u) * p.k;
+        let first = g * p.k;
         let last = first + p.k - 1u;
         var m = vec4<f32>(bitcast<f32>(0xff800000u));
         // Chunks of ROWS rows; a short last chunk repeats the group's last row,
@@ -98,7 +98,7 @@ fn matmul_maxpool(at: Place) {
                 m = max(m, acc[r]);
             }
         }
-        if (g < p.groups && c < p.cout4) {
+        if (c < p.cout4) {
             store4(g, c, m);
         }
     }
