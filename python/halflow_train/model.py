@@ -63,17 +63,27 @@ def level_targets(r, gt0):
     return gt0, g1, g2, g3
 
 
-def multiscale_loss(r, gt0):
-    """sum_l w_l * mean over level-l points of |pred - gt|^2 / 2."""
-    terms = [jnp.mean(jnp.sum(jnp.square(r[f"flow_l{l}"] - g), -1)) / 2
-             for l, g in enumerate(level_targets(r, gt0))]
+def multiscale_loss(r, gt0, mean_weight=0.0):
+    """sum_l w_l * (mean over level-l points of |pred - gt|^2 / 2
+    + mean_weight * |mean over level-l points of (pred - gt)|^2 / 2).
+
+    The second term weighs the error every point shares (the pair's common
+    motion, what a rigid fit and odometry integrate) `mean_weight` times more:
+    per-point squared error alone let the network shrink the whole flow."""
+    terms = []
+    for l, g in enumerate(level_targets(r, gt0)):
+        d = r[f"flow_l{l}"] - g
+        t = jnp.mean(jnp.sum(jnp.square(d), -1)) / 2
+        if mean_weight:
+            t = t + mean_weight * jnp.sum(jnp.square(jnp.mean(d, 0))) / 2
+        terms.append(t)
     return sum(w * t for w, t in zip(LEVEL_WEIGHTS, terms)), terms
 
 
-def make_loss(preset, train_bn):
+def make_loss(preset, train_bn, mean_weight=0.0):
     def loss_fn(params, state, pc1, pc2, flow, nn0=None):
         r, stats = run(params, state, pc1, pc2, preset, train_bn, nn0)
-        total, terms = multiscale_loss(r, flow[: preset.n0])
+        total, terms = multiscale_loss(r, flow[: preset.n0], mean_weight)
         epe = jnp.mean(jnp.linalg.norm(r["flow_l0"] - flow[: preset.n0], axis=-1))
         return total, (stats, jnp.stack(terms), epe)
     return loss_fn

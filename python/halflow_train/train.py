@@ -66,6 +66,8 @@ def parse_args(argv):
     ap.add_argument("--warmup-steps", type=int, default=0,
                     help="lr ramps linearly from 0 over this many steps (a fresh Adam on trained weights: "
                          "its first full-size steps undo part of the training)")
+    ap.add_argument("--mean-weight", type=float, default=0.0,
+                    help="extra weight of each level's mean error (the pair's common motion) in the loss")
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
     ap.add_argument("--ema", type=float, default=0.0,
                     help="keep a moving average of the parameters with this decay per step (e.g. 0.999), "
@@ -106,11 +108,11 @@ def schedule(a):
     return lr
 
 
-def make_step(preset, opt, train_bn, batch=1):
+def make_step(preset, opt, train_bn, batch=1, mean_weight=0.0):
     """One Adam step on one pair, or (batch > 1) on the mean loss of `batch` pairs
     stacked on a leading axis (vmapped; BatchNorm batch statistics are then
     averaged over the pairs)."""
-    loss_fn = model.make_loss(preset, train_bn)
+    loss_fn = model.make_loss(preset, train_bn, mean_weight)
     if batch > 1:
         per_pair = jax.vmap(loss_fn, in_axes=(None, None, 0, 0, 0, 0))
 
@@ -156,11 +158,12 @@ def draw_batch(mix, preset, rng, augment, batch, knn=True, pool=None):
 
 
 def validate(params, state, predict, val_sets, preset):
-    """EPE3D and Acc3D Relax at the layer-0 points, inference-mode BatchNorm,
-    fixed samples (seed 0 per pair)."""
+    """EPE3D, Acc3D Relax and the mean-motion error (distance between the
+    predicted and true mean flow of a pair: the bias odometry integrates) at
+    the layer-0 points, inference-mode BatchNorm, fixed samples (seed 0 per pair)."""
     out = {}
     for name, pairs in val_sets.items():
-        epe, acc = [], []
+        epe, acc, bias = [], [], []
         for pc1, pc2, flow in pairs:
             pred = np.asarray(predict(params, state, pc1, pc2))
             gt = flow[: preset.n0]
@@ -168,7 +171,8 @@ def validate(params, state, predict, val_sets, preset):
             rel = e / np.maximum(np.linalg.norm(gt, axis=1), 1e-20)
             epe.append(e.mean())
             acc.append(np.mean((e < 0.1) | (rel < 0.1)))
-        out[name] = {"epe3d": float(np.mean(epe)), "acc3d_relax": float(np.mean(acc))}
+            bias.append(np.linalg.norm(pred.mean(0) - gt.mean(0)))
+        out[name] = {"epe3d": float(np.mean(epe)), "acc3d_relax": float(np.mean(acc)), "mean_err": float(np.mean(bias))}
     return out
 
 
@@ -237,8 +241,8 @@ def main(argv=None):
 
     ema = (ema or dict(params)) if a.ema > 0 else None  # a resumed run without --ema drops the average
     ema_update = jax.jit(lambda e, p: jax.tree_util.tree_map(lambda x, y: a.ema * x + (1 - a.ema) * y, e, p))
-    train_step = make_step(preset, opt, train_bn=True, batch=a.batch)
-    frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch)
+    train_step = make_step(preset, opt, train_bn=True, batch=a.batch, mean_weight=a.mean_weight)
+    frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch, mean_weight=a.mean_weight)
     predict, stats_fn = model.make_predict(preset), model.make_stats_fn(preset)
     log = open(a.run_dir / "log.jsonl", "a")
     stop = {"now": False}

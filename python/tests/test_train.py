@@ -279,3 +279,26 @@ def test_a_run_from_exported_weights_keeps_their_batchnorm_statistics(tmp_path):
     checkpoint.export_checkpoint(ckpt, raw, PRESET.name, "test", raw=True)
     for k, v in load_weights(raw)[0].items():
         np.testing.assert_array_equal(v, last[k] if k in last else w[k], err_msg=k)
+
+
+def test_mean_weight_adds_each_levels_common_error():
+    # Fake intermediates: level l has 8 >> l points, an FPS pick of the level above.
+    rng = np.random.default_rng(5)
+    gt0 = rng.normal(size=(8, 3)).astype(np.float32)
+    r = {"fps.pc1.l1": np.arange(0, 8, 2), "fps.pc1.l2": np.arange(0, 4, 2), "fps.l3_flow": np.array([1])}
+    shift = np.array([0.5, -0.2, 1.0], np.float32)
+    noise = [rng.normal(0, 0.1, (n, 3)).astype(np.float32) for n in (8, 4, 2, 1)]
+    targets = model.level_targets(r, gt0)
+    for l, (g, e) in enumerate(zip(targets, noise)):
+        r[f"flow_l{l}"] = g + e + shift
+    plain, plain_terms = model.multiscale_loss(r, gt0)
+    both, terms = model.multiscale_loss(r, gt0, mean_weight=2.0)
+    for t0, t, e in zip(plain_terms, terms, noise):
+        d = e + shift
+        np.testing.assert_allclose(float(t0), np.mean(np.sum(d ** 2, 1)) / 2, rtol=1e-5)
+        np.testing.assert_allclose(float(t) - float(t0), 2.0 * np.sum(d.mean(0) ** 2) / 2, rtol=1e-5)
+    assert float(both) > float(plain)
+    # A flow off by noise alone (no common part) costs little more.
+    for l, (g, e) in enumerate(zip(targets, noise)):
+        r[f"flow_l{l}"] = g + (e - e.mean(0))
+    np.testing.assert_allclose(float(model.multiscale_loss(r, gt0, 2.0)[0]), float(model.multiscale_loss(r, gt0)[0]), rtol=1e-5)
