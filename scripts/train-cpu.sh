@@ -3,15 +3,16 @@
 #   nohup bash scripts/train-cpu.sh [MINUTES] [INIT_WEIGHTS] > train.log 2>&1 &
 # Resumes RUN (default runs/sim-seq) when its checkpoint exists; otherwise starts
 # a new run from INIT_WEIGHTS (default: the latest exported in-progress weights,
-# weights/training/, fresh optimiser). Simulates its data under SIM (default
+# weights/training/, else the default weights; fresh optimiser). Simulates its data under SIM (default
 # sim/, deterministic from the seeds, never committed) when missing. Export and
 # commit at every stopping point:
-#   python -m halflow_train.export runs/sim-seq/checkpoint.npz -o weights/training/halflow-sim-seq-stepN.safetensors
+#   mkdir -p weights/training && python -m halflow_train.export runs/sim-seq/checkpoint.npz -o weights/training/halflow-sim-seq-stepN.safetensors
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/artifacts.sh
 MIN="${1:-120}"
 INIT="${2:-$(latest_training_weights)}"
+INIT="${INIT:-weights/halflow-sim.safetensors}"
 SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
 # The learning rate halves every DECAY steps: size it to the steps the session allows.
@@ -27,10 +28,10 @@ EMA="${EMA:-0.999}"
 H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
 [ -x "$H" ] || cargo build --release -q
 source scripts/training-data.sh
-[ -z "$INIT" ] || INIT="$(realpath "$INIT")"
+INIT="$(realpath "$INIT")"
 cd python
 exec nice -n 10 python3 -m halflow_train.train "$RUN" "${DATA[@]}" \
   "${VAL[@]}" --data-weights "$WEIGHTS" \
-  ${INIT:+--init-weights "$INIT"} --freeze-bn-at 0 \
+  --init-weights "$INIT" --freeze-bn-at 0 \
   --lr "$LR" --decay-steps "$DECAY" --warmup-steps "$WARMUP" --ema "$EMA" --steps 100000 --val-every 500 --ckpt-every 100 \
   "${MOTION[@]}" --time-budget "$MIN"
