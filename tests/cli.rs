@@ -96,6 +96,30 @@ fn flow_unknown_input_extension_fails_cleanly() {
 }
 
 #[test]
+fn flow_on_a_cloud_outside_the_region_names_it_and_the_options() {
+    // PCL's car6.pcd: every point at z -7..-5 (behind the sensor when read in
+    // the network frame, below the ground when read as Velodyne).
+    let dir = tempfile::tempdir().unwrap();
+    let car = fixture("peer-formats/pcl-car6.pcd");
+    std::fs::copy(&car, dir.path().join("car6.pcd")).unwrap();
+    for frame in ["net", "velodyne"] {
+        let args = ["flow", &kitti(0), "car6.pcd", "--frame", frame, "-o", "out.npy"];
+        assert_clean_failure(dir.path(), &args, "out.npy", "car6.pcd", "only 0 of 10031 points are inside the region");
+        let err = stderr(&halflow(&args, dir.path()));
+        assert!(err.contains(&format!("read as --frame {frame}")) && err.contains("--no-region"), "{err}");
+    }
+    // The first file is checked first, and each is named.
+    let args = ["flow", "car6.pcd", "car6.pcd", "-o", "out.npy"];
+    assert_clean_failure(dir.path(), &args, "out.npy", "car6.pcd", "z -7.0..-5.4 m");
+    // What the message suggests works.
+    let o = halflow(&["flow", "car6.pcd", "car6.pcd", "--no-region", "-o", "out.npy"], dir.path());
+    assert_ok(&o, "flow --no-region");
+    let (shape, flow) = read_npy(&dir.path().join("out.npy"));
+    assert_eq!(shape, [10031, 3]);
+    assert_eq!(finite_rows(&flow), 10031);
+}
+
+#[test]
 fn flow_output_in_missing_folder_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     assert_clean_failure(

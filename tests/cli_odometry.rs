@@ -98,6 +98,30 @@ fn odometry_fits_several_solvers_from_one_pass() {
 }
 
 /// KITTI pose lines of a straight drive along x, `step_m` per frame.
+/// A scan in the middle of a folder with no point in front of the sensor
+/// fails before any pose is written, naming that scan.
+#[test]
+fn odometry_names_a_scan_outside_the_region_before_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let seq = fixture("kitti-odometry-00");
+    std::fs::create_dir(d.join("seq")).unwrap();
+    for n in 0..3 {
+        let name = format!("{n:06}.bin");
+        std::fs::copy(seq.join(&name), d.join("seq").join(&name)).unwrap();
+    }
+    // Scan 1 turned around: every point behind the sensor (Velodyne x < 0).
+    let bytes = std::fs::read(d.join("seq/000001.bin")).unwrap();
+    let mut rec: Vec<f32> = bytemuck::cast_slice::<u8, f32>(&bytes).to_vec();
+    for r in rec.chunks_exact_mut(4) {
+        r[0] = -r[0].abs() - 0.1;
+    }
+    std::fs::write(d.join("seq/000001.bin"), bytemuck::cast_slice(&rec)).unwrap();
+    assert_clean_failure(d, &["odometry", "seq", "-o", "poses.txt"], "poses.txt", "000001.bin", "inside the region");
+    let o = halflow(&["odometry", "seq", "-o", "poses.txt"], d);
+    assert!(stderr(&o).contains("--no-region"), "{}", stderr(&o));
+}
+
 fn write_straight(path: &Path, n: usize, step_m: f64) {
     let lines: String = (0..n).map(|i| format!("1 0 0 {} 0 1 0 0 0 0 1 0\n", i as f64 * step_m)).collect();
     std::fs::write(path, lines).unwrap();

@@ -8,7 +8,7 @@ use halflow::scan_flow::{dense_flow, GROUND_Y, MAX_DEPTH};
 use halflow::scan_pipeline::RegionRules;
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
-use super::common::{EngineArgs, FrameArg};
+use super::common::{check_region, EngineArgs, FrameArg};
 use super::outputs::check_outputs;
 
 #[derive(clap::Args)]
@@ -131,6 +131,13 @@ fn finite_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
 }
 
 /// The bird's-eye picture is always PNG.
+fn frame_name(f: Frame) -> &'static str {
+    match f {
+        Frame::Velodyne => "velodyne",
+        Frame::Net => "net",
+    }
+}
+
 fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if allowed.contains(&ext.as_str()) {
@@ -169,9 +176,6 @@ pub fn run(a: Args) -> Result<()> {
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
-    let t = Instant::now();
-    let engine = a.engine.engine()?;
-    eprintln!("engine on {} ready in {:.2?}", engine.gpu().describe(), t.elapsed());
     let region = RegionRules {
         max_depth: a.max_depth,
         keep_behind: a.keep_behind,
@@ -181,6 +185,14 @@ pub fn run(a: Args) -> Result<()> {
         everything: a.no_region || a.as_given,
     }
     .region(frame1);
+    if !(a.no_region || a.as_given) {
+        const HINTS: &str = "--frame, --keep-behind, --keep-ground, --max-depth or --no-region";
+        check_region(&name1, &pc1, region, &format!("read as --frame {}", frame_name(frame1)), HINTS)?;
+        check_region(&name2, &pc2, region, &format!("read as --frame {}", frame_name(frame2)), HINTS)?;
+    }
+    let t = Instant::now();
+    let engine = a.engine.engine()?;
+    eprintln!("engine on {} ready in {:.2?}", engine.gpu().describe(), t.elapsed());
     let t = Instant::now();
     let (mut flow, passes) = if a.as_given {
         let r = engine.flow(&pc1, &pc2, &FlowOptions { sampling: Sampling::AsGiven, all_levels: false })?;

@@ -8,6 +8,9 @@ use halflow::scan_flow::{net_to_velodyne, pair_increments, Region};
 use halflow::{Error, Result};
 
 use super::common::EngineArgs;
+
+/// How the scans are read, for messages.
+const READ_AS: &str = "read as Velodyne scans (x forward, y left, z up)";
 use super::outputs::check_outputs;
 use super::resume;
 
@@ -151,10 +154,13 @@ pub fn run(a: Args) -> Result<()> {
     let solvers: Vec<Solver> = a.solver.iter().map(|s| s.solver()).collect();
     let mut all_poses: Vec<Vec<Rigid>> =
         if a.resume { resume::poses_done(&outputs, files.len(), &a.dir)? } else { vec![vec![Rigid::identity()]; solvers.len()] };
+    let region = if a.no_region { Region::ALL } else { Region::LIDAR };
+    // Every scan read and checked before any pose is written: a bad scan in
+    // the middle fails now, leaving no poses behind.
+    files.check_all(all_poses[0].len() - 1, region, READ_AS, "--no-region")?;
     let engine = a.engine.engine()?;
     let frame_name = if tr.is_some() { "camera 0" } else { "Velodyne" };
     eprintln!("{} scans, engine on {}; poses in the {frame_name} frame", files.len(), engine.gpu().describe());
-    let region = if a.no_region { Region::ALL } else { Region::LIDAR };
     let bar = indicatif::ProgressBar::new((files.len() - 1) as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs, {elapsed} elapsed, ETA {eta}").unwrap());
     let start = all_poses[0].len() - 1;

@@ -7,9 +7,11 @@ use std::path::{Path, PathBuf};
 
 use halflow::io::{self, Cloud, Frame};
 use halflow::recording::{describe_topics, PointCloud2, Recording, Stamp};
+use halflow::scan_flow::Region;
 use halflow::{Error, Result};
+use rayon::prelude::*;
 
-use super::common::FrameArg;
+use super::common::{check_region, FrameArg};
 
 /// What recordings look like, for the error messages.
 const KINDS: &str = "a ROS 1 .bag, a ROS 2 bag folder or its .db3/.mcap file, or an .mcap";
@@ -68,6 +70,33 @@ impl Scans {
         match self {
             Scans::Folder(files) => files.len(),
             Scans::Recording { stamps, .. } => stamps.len(),
+        }
+    }
+
+    /// Scan `i`'s name for messages: its file, or `recording[topic #i]`.
+    pub fn name(&self, i: usize) -> PathBuf {
+        match self {
+            Scans::Folder(files) => files[i].clone(),
+            Scans::Recording { rec, topic, .. } => PathBuf::from(format!("{}[{topic} #{i}]", rec.path().display())),
+        }
+    }
+
+    /// Reads every scan from `start` on and checks each has at least 3 points
+    /// in `region` ([`check_region`]); the first bad one (in order) is the error.
+    pub fn check_all(&self, start: usize, region: Region, read_as: &str, hints: &str) -> Result<()> {
+        let check = |i: usize, scan: Result<Vec<[f32; 3]>>| check_region(&self.name(i), &scan?, region, read_as, hints);
+        match self {
+            Scans::Folder(files) => {
+                let results: Vec<Result<()>> = (start..files.len())
+                    .into_par_iter()
+                    .map(|i| check(i, halflow::scan_flow::read_velodyne_scan(&files[i])))
+                    .collect();
+                results.into_iter().collect()
+            }
+            Scans::Recording { .. } => {
+                let mut reader = self.reader(start);
+                (start..self.len()).try_for_each(|i| check(i, reader.next_scan()))
+            }
         }
     }
 

@@ -39,6 +39,26 @@ impl Region {
             && self.ground_y.is_none_or(|g| y >= g)
             && self.max_radius.is_none_or(|r| x * x + z * z <= r * r)
     }
+
+    /// The rules in words (network frame), for messages: "0 < depth z < 35 m, y >= -1.35 m".
+    pub fn describe(&self) -> String {
+        let depth = match (self.min_depth, self.max_depth) {
+            (Some(a), Some(b)) => Some(format!("{a} < depth z < {b} m")),
+            (Some(a), None) => Some(format!("depth z > {a} m")),
+            (None, Some(b)) => Some(format!("depth z < {b} m")),
+            (None, None) => None,
+        };
+        let rules: Vec<String> = depth
+            .into_iter()
+            .chain(self.ground_y.map(|g| format!("y >= {g} m (ground removed)")))
+            .chain(self.max_radius.map(|r| format!("sqrt(x² + z²) <= {r} m")))
+            .collect();
+        if rules.is_empty() {
+            "every point".into()
+        } else {
+            rules.join(", ")
+        }
+    }
 }
 
 #[cfg(test)]
@@ -53,5 +73,7 @@ mod tests {
         assert!(!r.keeps([0.0, 0.0, -5.0]));
         assert!(!r.keeps([0.0, -1.5, 10.0]));
         assert!(Region::ALL.keeps([0.0, -100.0, -100.0]));
+        assert_eq!(r.describe(), "0 < depth z < 35 m, y >= -1.35 m (ground removed)");
+        assert_eq!(Region::ALL.describe(), "every point");
     }
 }
