@@ -3,7 +3,9 @@
 //! and seed, against the ground-truth ego-motion of `data/kitti-00/poses.txt`.
 //! Weights that learned a prior of the training streets instead (the first
 //! shipped weights: 0.82 m for the same scan twice, the reversed pair given
-//! the forward flow) fail all three.
+//! the forward flow) fail all three; so, by less, do today's defaults (the
+//! matching recipe's step 14,127: 0.081 m, 0.19 m off, static median 0.150 m).
+//! `cargo test --release --test default_weights -- --ignored`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
