@@ -147,6 +147,11 @@ pub fn scan_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], opts: &Sca
     let Prepared { net: net1, rows: rows1 } = prepared("PC1", pc1, opts.frame)?;
     let net2 = prepared("PC2", pc2, opts.frame)?.net;
     let region = opts.region.region(opts.frame);
+    for (name, net) in [("PC1", &net1), ("PC2", &net2)] {
+        if let Some(why) = region.shortfall(net, opts.frame) {
+            return Err(Error::invalid(format!("{name}: {why}")));
+        }
+    }
     let dense = dense_flow(engine, &net1, &net2, region, opts.passes, opts.seed)?;
     let mut flow = dense.flow;
     Frame::Net.convert_all(opts.frame, &mut flow);
@@ -235,6 +240,9 @@ impl ScanOdometry {
         }
         let mut points: Vec<[f32; 3]> = scan.iter().copied().filter(|p| p.iter().all(|v| v.is_finite())).collect();
         Frame::Velodyne.convert_all(Frame::Net, &mut points);
+        if let Some(why) = self.opts.region.shortfall(&points, Frame::Velodyne) {
+            return Err(Error::invalid(format!("scan {}: {why}", self.poses.len())));
+        }
         let Some(previous) = &self.previous else {
             self.previous = Some(points);
             self.poses.push(Rigid::identity());

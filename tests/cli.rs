@@ -106,7 +106,7 @@ fn flow_on_a_cloud_outside_the_region_names_it_and_the_options() {
         let args = ["flow", &kitti(0), "car6.pcd", "--frame", frame, "-o", "out.npy"];
         assert_clean_failure(dir.path(), &args, "out.npy", "car6.pcd", "only 0 of 10031 points are inside the region");
         let err = stderr(&halflow(&args, dir.path()));
-        assert!(err.contains(&format!("read as --frame {frame}")) && err.contains("--no-region"), "{err}");
+        assert!(err.contains(&format!("read in the {frame} frame")) && err.contains("--no-region"), "{err}");
     }
     // The first file is checked first, and each is named.
     let args = ["flow", "car6.pcd", "car6.pcd", "-o", "out.npy"];

@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use halflow::io::{self, Frame};
+use halflow::scan_flow::Region;
 use std::path::PathBuf;
 
 use halflow::kernels::fps::FPS_MAX_POINTS;
@@ -160,30 +161,12 @@ fn magnitude_color(m: f32) -> [u8; 3] {
     [lerp(68.0, 253.0), lerp(1.0, 231.0), lerp(84.0, 37.0)]
 }
 
-/// A cloud with fewer than 3 points inside the region is an error naming
-/// the file, where its points lie and the options (`hints`) that move or
-/// widen the region: such a file is usually in another frame (a PCD with
-/// depth along its x, a survey with z up) rather than empty. `net`: the
-/// points in the network frame; `read_as`: how the file was read.
-pub fn check_region(name: &Path, net: &[[f32; 3]], region: halflow::scan_flow::Region, read_as: &str, hints: &str) -> Result<()> {
-    let kept = net.iter().filter(|p| region.keeps(**p)).count();
-    if kept >= 3 {
-        return Ok(());
+/// A cloud with fewer than 3 points inside the region ([`Region::shortfall`])
+/// is an error naming the file, and the options (`hints`) that move or widen
+/// the region. `net`: its points in the network frame, read in `frame`.
+pub fn check_region(name: &Path, net: &[[f32; 3]], frame: Frame, region: Region, hints: &str) -> Result<()> {
+    match region.shortfall(net, frame) {
+        None => Ok(()),
+        Some(why) => Err(Error::file(name, format!("{why}: try {hints}"))),
     }
-    let span = |k: usize| {
-        let (lo, hi) = net.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| (lo.min(p[k]), hi.max(p[k])));
-        format!("{lo:.1}..{hi:.1}")
-    };
-    Err(Error::file(
-        name,
-        format!(
-            "only {kept} of {} points are inside the region the network sees ({}; network frame: x left, y up, \
-             z forward); {read_as}, they span x {}, y {}, z {} m there: try {hints}",
-            net.len(),
-            region.describe(),
-            span(0),
-            span(1),
-            span(2)
-        ),
-    ))
 }

@@ -131,13 +131,6 @@ fn finite_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
 }
 
 /// The bird's-eye picture is always PNG.
-fn frame_name(f: Frame) -> &'static str {
-    match f {
-        Frame::Velodyne => "velodyne",
-        Frame::Net => "net",
-    }
-}
-
 fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if allowed.contains(&ext.as_str()) {
@@ -187,8 +180,8 @@ pub fn run(a: Args) -> Result<()> {
     .region(frame1);
     if !(a.no_region || a.as_given) {
         const HINTS: &str = "--frame, --keep-behind, --keep-ground, --max-depth or --no-region";
-        check_region(&name1, &pc1, region, &format!("read as --frame {}", frame_name(frame1)), HINTS)?;
-        check_region(&name2, &pc2, region, &format!("read as --frame {}", frame_name(frame2)), HINTS)?;
+        check_region(&name1, &pc1, frame1, region, HINTS)?;
+        check_region(&name2, &pc2, frame2, region, HINTS)?;
     }
     let t = Instant::now();
     let engine = a.engine.engine()?;

@@ -8,9 +8,6 @@ use halflow::scan_flow::{net_to_velodyne, pair_increments, Region};
 use halflow::{Error, Result};
 
 use super::common::EngineArgs;
-
-/// How the scans are read, for messages.
-const READ_AS: &str = "read as Velodyne scans (x forward, y left, z up)";
 use super::outputs::check_outputs;
 use super::resume;
 
@@ -157,7 +154,7 @@ pub fn run(a: Args) -> Result<()> {
     let region = if a.no_region { Region::ALL } else { Region::LIDAR };
     // Every scan read and checked before any pose is written: a bad scan in
     // the middle fails now, leaving no poses behind.
-    files.check_all(all_poses[0].len() - 1, region, READ_AS, "--no-region")?;
+    files.check_all(all_poses[0].len() - 1, region, "--no-region")?;
     let engine = a.engine.engine()?;
     let frame_name = if tr.is_some() { "camera 0" } else { "Velodyne" };
     eprintln!("{} scans, engine on {}; poses in the {frame_name} frame", files.len(), engine.gpu().describe());

@@ -83,8 +83,9 @@ impl Scans {
 
     /// Reads every scan from `start` on and checks each has at least 3 points
     /// in `region` ([`check_region`]); the first bad one (in order) is the error.
-    pub fn check_all(&self, start: usize, region: Region, read_as: &str, hints: &str) -> Result<()> {
-        let check = |i: usize, scan: Result<Vec<[f32; 3]>>| check_region(&self.name(i), &scan?, region, read_as, hints);
+    /// (Scans are Velodyne-frame, converted to the network frame as read.)
+    pub fn check_all(&self, start: usize, region: Region, hints: &str) -> Result<()> {
+        let check = |i: usize, scan: Result<Vec<[f32; 3]>>| check_region(&self.name(i), &scan?, Frame::Velodyne, region, hints);
         match self {
             Scans::Folder(files) => {
                 let results: Vec<Result<()>> = (start..files.len())

@@ -15,6 +15,14 @@ pub enum Frame {
 }
 
 impl Frame {
+    /// The name `--frame` takes: `velodyne` or `net`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Frame::Velodyne => "velodyne",
+            Frame::Net => "net",
+        }
+    }
+
     /// Expresses the vector `v` (point or flow) given in `self` in `target`.
     pub fn convert(self, target: Frame, v: [f32; 3]) -> [f32; 3] {
         match (self, target) {

@@ -40,6 +40,32 @@ impl Region {
             && self.max_radius.is_none_or(|r| x * x + z * z <= r * r)
     }
 
+    /// Why `net` (network-frame points of a cloud read in `frame`) cannot be
+    /// used: fewer than 3 of its points inside the region. The text says the
+    /// rules and where the points lie, for an error; `None` when enough are in.
+    /// Such a cloud is usually in another frame (a PCD with depth along its x,
+    /// a survey with z up) rather than empty.
+    pub fn shortfall(&self, net: &[[f32; 3]], frame: crate::io::Frame) -> Option<String> {
+        let kept = net.iter().filter(|p| self.keeps(**p)).count();
+        if kept >= 3 {
+            return None;
+        }
+        let span = |k: usize| {
+            let (lo, hi) = net.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| (lo.min(p[k]), hi.max(p[k])));
+            format!("{lo:.1}..{hi:.1}")
+        };
+        Some(format!(
+            "only {kept} of {} points are inside the region the network sees ({}; network frame: x left, y up, z \
+             forward); read in the {} frame, they span x {}, y {}, z {} m there",
+            net.len(),
+            self.describe(),
+            frame.name(),
+            span(0),
+            span(1),
+            span(2)
+        ))
+    }
+
     /// The rules in words (network frame), for messages: "0 < depth z < 35 m, y >= -1.35 m".
     pub fn describe(&self) -> String {
         let depth = match (self.min_depth, self.max_depth) {
@@ -75,5 +101,16 @@ mod tests {
         assert!(Region::ALL.keeps([0.0, -100.0, -100.0]));
         assert_eq!(r.describe(), "0 < depth z < 35 m, y >= -1.35 m (ground removed)");
         assert_eq!(Region::ALL.describe(), "every point");
+    }
+
+    #[test]
+    fn shortfall_says_where_the_points_are() {
+        let behind: Vec<[f32; 3]> = (0..10).map(|i| [i as f32, 0.0, -1.0 - i as f32]).collect();
+        let why = Region::LIDAR.shortfall(&behind, crate::io::Frame::Net).unwrap();
+        assert!(why.starts_with("only 0 of 10 points are inside the region the network sees (0 < depth z"), "{why}");
+        assert!(why.ends_with("read in the net frame, they span x 0.0..9.0, y 0.0..0.0, z -10.0..-1.0 m there"), "{why}");
+        let front = [[0.0, 0.0, 5.0]; 3];
+        assert_eq!(Region::LIDAR.shortfall(&front, crate::io::Frame::Velodyne), None);
+        assert!(Region::LIDAR.shortfall(&front[..2], crate::io::Frame::Velodyne).unwrap().starts_with("only 2 of 2"));
     }
 }

@@ -70,8 +70,12 @@ def test_a_region_with_too_few_points_gives_the_cli_text(small_engine, cli, tmp_
     np.save(tmp_path / "a.npy", behind)
     with pytest.raises(ValueError) as e:
         small_engine.scan_flow(behind, behind, frame="net")
-    assert str(e.value) == cli_error(cli, "flow", tmp_path / "a.npy", tmp_path / "a.npy", "--preset", "4096", "-o",
-                                     tmp_path / "o.npy")
+    ours = str(e.value)
+    assert ours.startswith("PC1: only 0 of 500 points are inside the region"), ours
+    assert "read in the net frame, they span" in ours and "z -11.0..-1.0 m" in ours, ours
+    # The CLI says the same of the file, then its options.
+    line = cli_error(cli, "flow", tmp_path / "a.npy", tmp_path / "a.npy", "--preset", "4096", "-o", tmp_path / "o.npy")
+    assert line.startswith(f"{tmp_path / 'a.npy'}: {ours.removeprefix('PC1: ')}: try --frame"), line
 
 
 def test_wrong_arrays_are_refused_with_a_message(small_engine):
