@@ -308,6 +308,37 @@ fn flow_with_fewer_points_than_the_preset_warns() {
     assert_eq!(finite_rows(&flow), 3000);
 }
 
+/// A LiDAR half a metre up (the KITTI pair raised by 1.2 m): the default
+/// threshold keeps its ground, and says so; `--ground-height auto` finds it.
+#[test]
+fn flow_notes_a_ground_the_default_threshold_misses_and_auto_finds_it() {
+    let dir = tempfile::tempdir().unwrap();
+    for n in [0, 1] {
+        let raised: Vec<[f32; 3]> = read_bin_points(&kitti(n)).iter().map(|p| [p[0], p[1], p[2] + 1.2]).collect();
+        write_bin(&dir.path().join(format!("{n}.bin")), &raised);
+    }
+    let o = halflow(&["flow", "0.bin", "1.bin", "-o", "out.npy"], dir.path());
+    assert_ok(&o, "flow on a raised scan");
+    let err = stderr(&o);
+    let note = err.lines().find(|l| l.starts_with("note: 0.bin: the ground is 0.5")).unwrap_or_else(|| panic!("{err}"));
+    assert!(note.contains("keeps the ground") && note.contains("--ground-height auto"), "{note}");
+    let kept_default = kept_count(&err);
+    let o = halflow(&["flow", "0.bin", "1.bin", "--ground-height", "auto", "-o", "out.npy"], dir.path());
+    assert_ok(&o, "flow --ground-height auto");
+    let err = stderr(&o);
+    assert!(err.lines().any(|l| l.starts_with("ground of 0.bin at -0.5")), "{err}");
+    assert!(!err.contains("note:"), "{err}");
+    // About half of the kept points were ground.
+    assert!(kept_count(&err) * 10 < kept_default * 6, "{} of {kept_default}", kept_count(&err));
+    // KITTI itself: no note, and auto lands within 5 cm of the paper's threshold.
+    let o = halflow(&["flow", &kitti(0), &kitti(1), "-o", "out.npy"], dir.path());
+    assert!(!stderr(&o).contains("note:"), "{}", stderr(&o));
+    let o = halflow(&["flow", &kitti(0), &kitti(1), "--ground-height", "auto", "-o", "out.npy"], dir.path());
+    let line = stderr(&o).lines().find(|l| l.starts_with("ground of")).map(str::to_owned).unwrap_or_default();
+    let below: f32 = line.rsplit("below ").next().unwrap().trim_end_matches(" m").parse().unwrap();
+    assert!((below + 1.35).abs() <= 0.05, "{line}");
+}
+
 /// CLI + convert + engine: the official graph's flow, fed as given.
 #[test]
 fn flow_as_given_matches_the_official_graph() {

@@ -4,7 +4,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use halflow::io::{self, Frame};
-use halflow::scan_flow::{dense_flow, GROUND_Y, MAX_DEPTH};
+use halflow::scan_flow::ground::{threshold_for, KITTI_GROUND};
+use halflow::scan_flow::{dense_flow, ground_height, GROUND_Y, MAX_DEPTH};
 use halflow::scan_pipeline::RegionRules;
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
@@ -82,9 +83,12 @@ pub struct Args {
     #[arg(long)]
     keep_behind: bool,
     /// Ground removal for LiDAR (Velodyne-frame) input: drop points lower than this
-    /// (net y, metres; the sensor is at 0). Network-frame input keeps its ground.
-    #[arg(long, default_value_t = GROUND_Y as f32, allow_hyphen_values = true)]
-    ground_height: f32,
+    /// (net y, metres; the sensor is at 0; default -1.35, KITTI's: its sensor is
+    /// 1.73 m up), or `auto`: 0.38 m above the ground found in PC1 (the most
+    /// populated height band 0.2-4 m below the sensor, 3-25 m away). A note says
+    /// when the default does not fit the scan. Network-frame input keeps its ground.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_ground)]
+    ground_height: Option<GroundArg>,
     /// Keep ground points.
     #[arg(long)]
     keep_ground: bool,
@@ -131,6 +135,59 @@ fn finite_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
 }
 
 /// The bird's-eye picture is always PNG.
+/// `--ground-height`: a height in metres or `auto`.
+#[derive(Clone, Copy, Debug)]
+enum GroundArg {
+    Auto,
+    At(f32),
+}
+
+fn parse_ground(s: &str) -> std::result::Result<GroundArg, String> {
+    if s == "auto" {
+        return Ok(GroundArg::Auto);
+    }
+    match s.parse::<f32>() {
+        Ok(h) if h.is_finite() => Ok(GroundArg::At(h)),
+        _ => Err(format!("{s:?}: expected a height in metres (e.g. -1.35) or auto")),
+    }
+}
+
+/// The ground threshold for PC1 (network frame): the given one, KITTI's by
+/// default (with a note when PC1's ground is elsewhere), or `auto`'s.
+fn ground_threshold(name: &Path, pc1: &[[f32; 3]], arg: Option<GroundArg>) -> Result<f32> {
+    let found = ground_height(pc1);
+    let kitti = GROUND_Y as f32;
+    match (arg, found) {
+        (Some(GroundArg::At(h)), _) => Ok(h),
+        (Some(GroundArg::Auto), Some(g)) => {
+            eprintln!("ground of {} at {g:.2} m: dropping points below {:.2} m", name.display(), threshold_for(g));
+            Ok(threshold_for(g))
+        }
+        (Some(GroundArg::Auto), None) => Err(Error::file(
+            name,
+            "--ground-height auto found no ground (no 5 cm band of heights 0.2-4 m below the sensor holds 5 % of the \
+             points 3-25 m away): give the height",
+        )),
+        (None, Some(g)) if (threshold_for(g) - kitti).abs() > 0.3 => {
+            let what = if threshold_for(g) > kitti {
+                "keeps the ground".to_string()
+            } else {
+                format!("also drops what stands up to {:.2} m on it", kitti - g)
+            };
+            eprintln!(
+                "note: {}: the ground is {:.2} m below the sensor (KITTI's: {:.2}), so the default --ground-height {kitti} \
+                 {what}; --ground-height auto drops below {:.2} m",
+                name.display(),
+                -g,
+                -KITTI_GROUND,
+                threshold_for(g)
+            );
+            Ok(kitti)
+        }
+        (None, _) => Ok(kitti),
+    }
+}
+
 fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if allowed.contains(&ext.as_str()) {
@@ -169,10 +226,12 @@ pub fn run(a: Args) -> Result<()> {
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
+    let removes_ground = frame1 == Frame::Velodyne && !(a.keep_ground || a.no_region || a.as_given);
+    let ground_height = if removes_ground { ground_threshold(&name1, &pc1, a.ground_height)? } else { GROUND_Y as f32 };
     let region = RegionRules {
         max_depth: a.max_depth,
         keep_behind: a.keep_behind,
-        ground_height: a.ground_height,
+        ground_height,
         keep_ground: a.keep_ground,
         max_radius: a.max_radius,
         everything: a.no_region || a.as_given,

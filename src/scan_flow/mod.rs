@@ -6,12 +6,14 @@
 //! re-exported here, so `halflow::scan_flow::X` paths stay as they were.
 
 pub mod dense;
+pub mod ground;
 pub mod nearest3;
 pub mod odometry;
 pub mod region;
 pub mod scan;
 
 pub use dense::{dense_flow, DenseFlow};
+pub use ground::ground_height;
 pub use nearest3::{interpolate3, Nearest3};
 pub use odometry::{net_to_velodyne, pair_flow, pair_increments};
 pub use region::{Region, GROUND_Y, MAX_DEPTH, MIN_DEPTH};
