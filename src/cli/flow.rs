@@ -134,7 +134,6 @@ fn finite_points(path: &Path, cloud: io::Cloud) -> Result<Points> {
     Ok(Points { points, file_rows, rows: Some(rows) })
 }
 
-/// The bird's-eye picture is always PNG.
 /// `--ground-height`: a height in metres or `auto`.
 #[derive(Clone, Copy, Debug)]
 enum GroundArg {
@@ -155,39 +154,42 @@ fn parse_ground(s: &str) -> std::result::Result<GroundArg, String> {
 /// The ground threshold for PC1 (network frame): the given one, KITTI's by
 /// default (with a note when PC1's ground is elsewhere), or `auto`'s.
 fn ground_threshold(name: &Path, pc1: &[[f32; 3]], arg: Option<GroundArg>) -> Result<f32> {
-    let found = ground_height(pc1);
     let kitti = GROUND_Y as f32;
-    match (arg, found) {
-        (Some(GroundArg::At(h)), _) => Ok(h),
-        (Some(GroundArg::Auto), Some(g)) => {
-            eprintln!("ground of {} at {g:.2} m: dropping points below {:.2} m", name.display(), threshold_for(g));
-            Ok(threshold_for(g))
-        }
-        (Some(GroundArg::Auto), None) => Err(Error::file(
-            name,
-            "--ground-height auto found no ground (no 5 cm band of heights 0.2-4 m below the sensor holds 5 % of the \
-             points 3-25 m away): give the height",
-        )),
-        (None, Some(g)) if (threshold_for(g) - kitti).abs() > 0.3 => {
-            let what = if threshold_for(g) > kitti {
-                "keeps the ground".to_string()
-            } else {
-                format!("also drops what stands up to {:.2} m on it", kitti - g)
-            };
-            eprintln!(
-                "note: {}: the ground is {:.2} m below the sensor (KITTI's: {:.2}), so the default --ground-height {kitti} \
-                 {what}; --ground-height auto drops below {:.2} m",
-                name.display(),
-                -g,
-                -KITTI_GROUND,
-                threshold_for(g)
-            );
+    match arg {
+        Some(GroundArg::At(h)) => Ok(h),
+        Some(GroundArg::Auto) => match ground_height(pc1) {
+            Some(g) => {
+                eprintln!("ground of {} at {g:.2} m: dropping points below {:.2} m", name.display(), threshold_for(g));
+                Ok(threshold_for(g))
+            }
+            None => Err(Error::file(
+                name,
+                "--ground-height auto found no ground (no 5 cm band of heights 0.2-4 m below the sensor holds 5 % of \
+                 the points 3-25 m away): give the height",
+            )),
+        },
+        None => {
+            if let Some(g) = ground_height(pc1).filter(|&g| (threshold_for(g) - kitti).abs() > 0.3) {
+                let what = if threshold_for(g) > kitti {
+                    "keeps the ground".to_string()
+                } else {
+                    format!("also drops what stands up to {:.2} m on it", kitti - g)
+                };
+                eprintln!(
+                    "note: {}: the ground is {:.2} m below the sensor (KITTI's: {:.2}), so the default --ground-height \
+                     {kitti} {what}; --ground-height auto drops below {:.2} m",
+                    name.display(),
+                    -g,
+                    -KITTI_GROUND,
+                    threshold_for(g)
+                );
+            }
             Ok(kitti)
         }
-        (None, _) => Ok(kitti),
     }
 }
 
+/// The bird's-eye picture is always PNG.
 fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if allowed.contains(&ext.as_str()) {
@@ -226,17 +228,19 @@ pub fn run(a: Args) -> Result<()> {
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
-    let removes_ground = frame1 == Frame::Velodyne && !(a.keep_ground || a.no_region || a.as_given);
-    let ground_height = if removes_ground { ground_threshold(&name1, &pc1, a.ground_height)? } else { GROUND_Y as f32 };
-    let region = RegionRules {
+    let mut region = RegionRules {
         max_depth: a.max_depth,
         keep_behind: a.keep_behind,
-        ground_height,
+        ground_height: GROUND_Y as f32,
         keep_ground: a.keep_ground,
         max_radius: a.max_radius,
         everything: a.no_region || a.as_given,
     }
     .region(frame1);
+    // Where the region removes ground (LiDAR input), the threshold is chosen for PC1.
+    if region.ground_y.is_some() {
+        region.ground_y = Some(ground_threshold(&name1, &pc1, a.ground_height)?);
+    }
     if !(a.no_region || a.as_given) {
         const HINTS: &str = "--frame, --keep-behind, --keep-ground, --max-depth or --no-region";
         check_region(&name1, &pc1, frame1, region, HINTS)?;

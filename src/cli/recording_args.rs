@@ -73,11 +73,11 @@ impl Scans {
         }
     }
 
-    /// Scan `i`'s name for messages: its file, or `recording[topic #i]`.
+    /// Scan `i`'s name for messages: its file, or its [`message_name`].
     pub fn name(&self, i: usize) -> PathBuf {
         match self {
             Scans::Folder(files) => files[i].clone(),
-            Scans::Recording { rec, topic, .. } => PathBuf::from(format!("{}[{topic} #{i}]", rec.path().display())),
+            Scans::Recording { rec, topic, .. } => message_name(rec.path(), topic, i),
         }
     }
 
@@ -106,8 +106,7 @@ impl Scans {
         match self {
             Scans::Folder(files) => ScanReader::Folder(files[start.min(files.len())..].iter()),
             Scans::Recording { rec, topic, .. } => {
-                let name = format!("{}[{topic} #", rec.path().display());
-                ScanReader::Recording { stream: rec.stream(topic, start), name, next: start }
+                ScanReader::Recording { stream: rec.stream(topic, start), path: rec.path(), topic, next: start }
             }
         }
     }
@@ -135,6 +134,11 @@ impl Scans {
     }
 }
 
+/// Message `k` of `topic` in the recording at `path`, as messages name it: `path[topic #k]`.
+fn message_name(path: &Path, topic: &str, k: usize) -> PathBuf {
+    PathBuf::from(format!("{}[{topic} #{k}]", path.display()))
+}
+
 /// `poses.txt` -> `poses.times.txt`.
 pub fn times_path(poses: &Path) -> PathBuf {
     let stem = poses.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -144,7 +148,7 @@ pub fn times_path(poses: &Path) -> PathBuf {
 /// Sequential network-frame scans; see [`Scans::reader`].
 pub enum ScanReader<'a> {
     Folder(std::slice::Iter<'a, PathBuf>),
-    Recording { stream: halflow::recording::CloudStream, name: String, next: usize },
+    Recording { stream: halflow::recording::CloudStream, path: &'a Path, topic: &'a str, next: usize },
 }
 
 impl ScanReader<'_> {
@@ -154,8 +158,8 @@ impl ScanReader<'_> {
                 let path = files.next().ok_or_else(|| Error::invalid("no scan left"))?;
                 halflow::scan_flow::read_velodyne_scan(path)
             }
-            ScanReader::Recording { stream, name, next } => {
-                let name = PathBuf::from(format!("{name}{next}]"));
+            ScanReader::Recording { stream, path, topic, next } => {
+                let name = message_name(path, topic, *next);
                 *next += 1;
                 let cloud = stream.next().ok_or_else(|| Error::file(&name, "fewer messages than the first pass counted"))??;
                 let points = velodyne_scan(cloud_of(cloud));
@@ -223,7 +227,7 @@ pub fn flow_inputs(pc1: &Path, pc2: Option<&Path>, r: &FlowRecordingArgs) -> Res
         }
         Ok(if k >= i.max(j) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) })
     })?;
-    let name = |k: usize| PathBuf::from(format!("{}[{topic} #{k}]", pc1.display()));
+    let name = |k: usize| message_name(pc1, &topic, k);
     for (k, c) in [(i, &clouds[0]), (j, &clouds[1])] {
         if c.as_ref().is_some_and(|c| c.is_empty()) {
             return Err(Error::file(name(k), "no points (empty point cloud)"));
