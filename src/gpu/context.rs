@@ -147,7 +147,7 @@ pub struct Gpu {
     pub pool: BufferPool,
     timeout: Duration,
     pipelines: OnceMap<String, wgpu::ComputePipeline>,
-    modules: OnceMap<&'static str, wgpu::ShaderModule>,
+    modules: OnceMap<(&'static str, String), wgpu::ShaderModule>,
     staging: Mutex<Option<wgpu::Buffer>>,
     scratch: Mutex<HashMap<&'static str, wgpu::Buffer>>,
     pub(super) scratch_textures: Mutex<HashMap<&'static str, super::FlatTexture>>,
@@ -270,12 +270,41 @@ impl Gpu {
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<Arc<wgpu::ComputePipeline>> {
-        let key = format!("{shader}:{entry}:{constants:?}");
-        self.pipelines.get_or_build(key.clone(), || {
-            let module = self.module(shader, source, trusted)?;
+        self.pipeline_of(shader, String::new(), source, trusted, entry, constants)
+    }
+
+    /// [`pipeline`](Self::pipeline) for a source the launcher generated
+    /// (e.g. with constants written into the code): cached per source text.
+    pub fn pipeline_generated(
+        &self,
+        shader: &'static str,
+        source: String,
+        trusted: bool,
+        entry: &str,
+        constants: &[(&str, f64)],
+    ) -> Result<Arc<wgpu::ComputePipeline>> {
+        let text = source.clone();
+        self.pipeline_of(shader, source, &text, trusted, entry, constants)
+    }
+
+    /// Cached by shader name, `variant` (a generated source's text, else
+    /// empty), entry and constants.
+    fn pipeline_of(
+        &self,
+        shader: &'static str,
+        variant: String,
+        source: &str,
+        trusted: bool,
+        entry: &str,
+        constants: &[(&str, f64)],
+    ) -> Result<Arc<wgpu::ComputePipeline>> {
+        let label = format!("{shader}:{entry}:{constants:?}");
+        let key = format!("{label}\n{variant}");
+        self.pipelines.get_or_build(key, || {
+            let module = self.module(shader, variant, source, trusted)?;
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(&key),
+                label: Some(&label),
                 layout: None,
                 module: &module,
                 entry_point: Some(entry),
@@ -283,17 +312,18 @@ impl Gpu {
                 cache: None,
             });
             match pollster::block_on(scope.pop()) {
-                Some(err) => Err(Error::Gpu(format!("pipeline {key}: {err}"))),
+                Some(err) => Err(Error::Gpu(format!("pipeline {label}: {err}"))),
                 None => Ok(pipeline),
             }
         })
     }
 
-    /// The shader module of `shader`; `trusted` modules are compiled without
+    /// The shader module of `shader` (and `variant`, see [`Self::pipeline_of`]);
+    /// `trusted` modules are compiled without
     /// naga's runtime checks (index clamping, loop bounding), for shaders
     /// whose launcher proves every index in range and every loop bounded.
-    fn module(&self, shader: &'static str, source: &'static str, trusted: bool) -> Result<Arc<wgpu::ShaderModule>> {
-        self.modules.get_or_build(shader, || {
+    fn module(&self, shader: &'static str, variant: String, source: &str, trusted: bool) -> Result<Arc<wgpu::ShaderModule>> {
+        self.modules.get_or_build((shader, variant), || {
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let desc = wgpu::ShaderModuleDescriptor { label: Some(shader), source: wgpu::ShaderSource::Wgsl(source.into()) };
             let module = if trusted {

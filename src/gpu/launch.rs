@@ -115,12 +115,14 @@ pub struct Launch<'a> {
     resources: Vec<Resource<'a>>,
     constants: Vec<(&'static str, f64)>,
     params: Vec<u8>,
+    /// A generated source replacing the entry's (see [`Launch::generated`]).
+    source: Option<String>,
     error: Option<Error>,
 }
 
 impl<'a> Launch<'a> {
     pub fn new(gpu: &'a Gpu, entry: &'static ShaderEntry, label: &'static str) -> Self {
-        Launch { gpu, entry, label, resources: Vec::new(), constants: Vec::new(), params: Vec::new(), error: None }
+        Launch { gpu, entry, label, resources: Vec::new(), constants: Vec::new(), params: Vec::new(), source: None, error: None }
     }
 
     fn fail(&mut self, e: Error) {
@@ -172,6 +174,13 @@ impl<'a> Launch<'a> {
 
     pub fn constant(mut self, name: &'static str, value: f64) -> Self {
         self.constants.push((name, value));
+        self
+    }
+
+    /// Compiles `source` (the entry's shader as the launcher generated it:
+    /// same entry point and bindings) instead of the entry's own.
+    pub fn generated(mut self, source: String) -> Self {
+        self.source = Some(source);
         self
     }
 
@@ -236,7 +245,10 @@ impl<'a> Launch<'a> {
             constants.push(("WG", wg as f64));
         }
         let e = self.entry;
-        let pipeline: Arc<wgpu::ComputePipeline> = gpu.pipeline(e.shader, e.source, e.trusted, e.entry, &constants)?;
+        let pipeline: Arc<wgpu::ComputePipeline> = match self.source {
+            Some(source) => gpu.pipeline_generated(e.shader, source, e.trusted, e.entry, &constants)?,
+            None => gpu.pipeline(e.shader, e.source, e.trusted, e.entry, &constants)?,
+        };
         let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let params = (!e.params.is_empty()).then(|| {
             let mut bytes = self.params;

@@ -39,7 +39,7 @@ macro_rules! kernels {
     };
 }
 
-kernels!(attention, elementwise, fps, gather, interp3, knn, knn_grid, matmul, maxpool, pair_linear);
+kernels!(attention, elementwise, fps, gather, interp3, knn, knn_grid, matmul, maxpool, pair_linear, pair_mlp_pool);
 
 /// Storage buffers the widest kernel binds at once: what a device must offer.
 pub const STORAGE_BUFFERS: u32 = {

@@ -17,6 +17,7 @@ use crate::kernels::interp3::Interp3;
 use crate::kernels::knn::Knn;
 use crate::kernels::matmul::Matmul;
 use crate::kernels::pair_linear::{PairLinear, PairLinearShape};
+use crate::kernels::pair_mlp_pool::{self, PairMlpPool};
 use crate::kernels::slice::{Slice, Stack};
 use crate::{Error, Result};
 
@@ -222,6 +223,8 @@ impl<'w> Net<'w> {
 
     /// Set conv layer: for each centre its K nearest source points,
     /// `MLP((x_k - x_c) ⊕ f_k)`, max-pooled over K. `feat = None`: zero features.
+    /// Narrow MLPs run as one `pair_mlp_pool`, others as `pair_linear` and
+    /// matmuls, the last fused with the pooling.
     pub fn set_conv(&mut self, scope: &str, xyz: T, feat: Option<T>, centres: T, k: usize, name: &str) -> Result<T> {
         let fc = feat.map_or(3, |f| self.ch(f));
         let c0 = self.conv(&format!("{scope}.conv0"), 3 + fc)?;
@@ -237,6 +240,18 @@ impl<'w> Net<'w> {
         let neg_wx: Vec<f32> = rows(&c0, 0..3).iter().map(|v| -v).collect();
         let a = self.matmul(centres, neg_wx, None, c0.cout, false, &format!("{scope}.a"));
         let [batch, nq, _] = self.shape(centres);
+        let c1 = self.conv(&format!("{scope}.conv1"), c0.cout)?;
+        let c2 = self.conv(&format!("{scope}.conv2"), c1.cout)?;
+        if pair_mlp_pool::fits(c0.cout, c1.cout, c2.cout) {
+            // Narrow layers (sa1 layers 0 and 1): the whole MLP and the pooling
+            // in one kernel, no per-neighbour tensor (same values).
+            let out = self.f32(name, [batch, nq, c2.cout]);
+            let ns = self.points(xyz);
+            let weights = pair_mlp_pool::pack(&c1.w, &c1.b, &c2.w, &c2.b);
+            let widths = [c0.cout, c1.cout, c2.cout];
+            self.push(PairMlpPool { a, p, idx, out, batch, nq, ns, k, widths, weights });
+            return Ok(out);
+        }
         let pair_bytes = batch * nq * k * c0.cout * 4;
         if batch == 2 && pair_bytes > SPLIT_PAIR_BYTES && !self.debug {
             // One cloud at a time: the per-neighbour tensors of the second

@@ -16,6 +16,7 @@ mod knn;
 mod matmul;
 mod maxpool;
 mod pair_linear;
+mod pair_mlp_pool;
 
 pub fn gpu() -> &'static Gpu {
     static GPU: OnceLock<Gpu> = OnceLock::new();
