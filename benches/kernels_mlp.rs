@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use halflow::gpu::{Action, Gpu, GpuOptions, Step};
-use halflow::kernels::{attention, elementwise, matmul, maxpool, pair_linear};
+use halflow::kernels::{attention, elementwise, matmul, maxpool, pair_linear, pair_mlp_pool};
 use halflow::rng::SplitMix64;
 use rayon::prelude::*;
 
@@ -64,23 +64,20 @@ fn column(t: Option<f64>, flop: f64) -> String {
 }
 
 fn bench_matmul(gpu: &Gpu, buffers: Option<&Gpu>, portable: Option<&Gpu>) {
+    // The network's largest matmuls (kitti; ft3d's are the same or smaller).
+    // The narrow sa1 layers run in `pair_mlp_pool` (its own group below).
     let shapes = [
-        (65536, 16, 16),
-        (65536, 16, 32),
-        (24576, 32, 32),
-        (24576, 32, 64),
-        (4096, 64, 64),
-        (8192, 266, 256),
+        (8192, 256, 256),
         (8192, 256, 128),
         (8192, 128, 128),
-        (8192, 256, 256),
-        (1536, 512, 256),
-        (2048, 160, 256),
-        // Odd cin (buffer kernel): up_sa_layer1_folw and sa1.layer1 at the kitti preset, and cin + 1.
-        (8192, 131, 256),
-        (8192, 132, 256),
-        (131072, 35, 32),
-        (131072, 36, 32),
+        (8192, 64, 64),
+        (6144, 128, 128),
+        (4096, 256, 256),
+        (4096, 160, 256),
+        (4096, 256, 128),
+        (1536, 256, 256),
+        (1024, 384, 256),
+        (256, 768, 512),
     ];
     println!(
         "matmul (relu, bias)        GPU ms  GFLOP/s |  buffers ms GFLOP/s | portable ms GFLOP/s | CPU rayon ms  GFLOP/s ({} threads)",
@@ -206,7 +203,7 @@ fn main() {
     let other = |opts: GpuOptions| Gpu::new(&opts).expect("a GPU adapter");
     let buffers = gpu.textures.then(|| other(GpuOptions { textures: false, ..Default::default() }));
     let portable = gpu.subgroup_size.is_some().then(|| other(GpuOptions { subgroups: false, ..Default::default() }));
-    // `cargo bench --bench kernels_mlp -- WORD`: only the groups whose name holds WORD (matmul, others, fused).
+    // `cargo bench --bench kernels_mlp -- WORD`: only the groups whose name holds WORD (matmul, others, fused, pair_mlp_pool).
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     let run = |group: &str| filter.is_empty() || filter.iter().any(|f| group.contains(f.as_str()));
     if run("matmul") {
@@ -217,5 +214,94 @@ fn main() {
     }
     if run("fused") {
         bench_fused(&gpu);
+    }
+    if run("pair_mlp_pool") {
+        bench_pair_mlp_pool(&gpu);
+    }
+}
+
+/// The sa1 layers' whole MLP: `pair_mlp_pool` against the three kernels it
+/// replaces (pair_linear, matmul, matmul_maxpool) and its CPU reference on
+/// every rayon thread (blocks of centres).
+fn bench_pair_mlp_pool(gpu: &Gpu) {
+    println!(
+        "\npair_mlp_pool (b x centres x K, widths)   fused ms  GFLOP/s | 3 kernels ms | CPU rayon ms GFLOP/s ({} threads)",
+        rayon::current_num_threads()
+    );
+    // kitti layers 0 and 1, ft3d layers 0 and 1.
+    for &(b, nq, ns, k, [c0, c1, c2]) in &[
+        (2usize, 4096usize, 16384usize, 64usize, [16usize, 16, 32]),
+        (2, 1024, 4096, 64, [32, 32, 64]),
+        (2, 2048, 8192, 32, [16, 16, 32]),
+        (2, 1024, 2048, 24, [32, 32, 64]),
+    ] {
+        let a = random(800, b * nq * c0);
+        let p = random(801, b * ns * c0);
+        let mut r = SplitMix64::new(802);
+        let idx: Vec<u32> = (0..b * nq * k).map(|_| r.below(ns as u64) as u32).collect();
+        let (w1, b1, w2, b2) = (random(803, c0 * c1), random(804, c1), random(805, c1 * c2), random(806, c2));
+        let weights = pair_mlp_pool::pack(&w1, &b1, &w2, &b2);
+        let (ba, bp, bidx) = (gpu.upload("a", &a), gpu.upload("p", &p), gpu.upload("idx", &idx));
+        let out = gpu.storage("out", (b * nq * c2 * 4) as u64);
+        let s = pair_mlp_pool::PairMlpPoolShape {
+            batch: b as u32,
+            nq: nq as u32,
+            ns: ns as u32,
+            k: k as u32,
+            c0: c0 as u32,
+            c1: c1 as u32,
+            c2: c2 as u32,
+        };
+        let t_fused = gpu_secs(gpu, &pair_mlp_pool::pair_mlp_pool(gpu, s, &ba, &bp, &bidx, &weights, &out).unwrap());
+        // The three kernels, on the same buffers.
+        let rows = (b * nq * k) as u32;
+        let ps = pair_linear::PairLinearShape {
+            batch: b as u32,
+            nq: nq as u32,
+            ns: ns as u32,
+            k: k as u32,
+            c: c0 as u32,
+            relu: true,
+            with_norm: false,
+        };
+        let h0 = gpu.storage("h0", rows as u64 * c0 as u64 * 4);
+        let h1 = gpu.storage("h1", rows as u64 * c1 as u64 * 4);
+        let (bw1, bb1) = (gpu.upload("w1", &matmul::pack_weights(&w1, c0, c1)), gpu.upload("b1", &b1));
+        let (bw2, bb2) = (gpu.upload("w2", &matmul::pack_weights(&w2, c1, c2)), gpu.upload("b2", &b2));
+        let mut three = vec![Action::Kernel(pair_linear::pair_linear(gpu, ps, &ba, &bp, &bidx, None, &h0).unwrap())];
+        let s1 = matmul::MatmulShape { rows, cin: c0 as u32, cout: c1 as u32, relu: true };
+        three.extend(matmul::matmul(gpu, s1, &h0, matmul::Weights::Buffer(&bw1), Some(&bb1), &h1).unwrap());
+        let s2 = matmul::MatmulShape { rows, cin: c1 as u32, cout: c2 as u32, relu: true };
+        three.extend(matmul::matmul_maxpool(gpu, s2, k as u32, &h1, matmul::Weights::Buffer(&bw2), Some(&bb2), &out).unwrap());
+        let t_three = actions_secs(gpu, &three);
+        const BLOCK: usize = 16;
+        let t_cpu = median_secs(|| {
+            let blocks: Vec<Vec<f32>> = (0..b * nq)
+                .into_par_iter()
+                .step_by(BLOCK)
+                .map(|q0| {
+                    let (cloud, n) = (q0 / nq, BLOCK.min(nq - q0 % nq));
+                    let sub = pair_mlp_pool::PairMlpPoolShape { batch: 1, nq: n as u32, ..s };
+                    let p_cloud = &p[cloud * ns * c0..(cloud + 1) * ns * c0];
+                    pair_mlp_pool::pair_mlp_pool_cpu(
+                        sub,
+                        &a[q0 * c0..(q0 + n) * c0],
+                        p_cloud,
+                        &idx[q0 * k..(q0 + n) * k],
+                        &weights,
+                    )
+                })
+                .collect();
+            std::hint::black_box(blocks);
+        });
+        let flop = 2.0 * (b * nq * k * (c0 * c1 + c1 * c2)) as f64;
+        println!(
+            "{b} x {nq:>4} x {k:>2}, {c0} -> {c1} -> {c2}      {:>10.2} {:>8.2} | {:>12.2} | {:>12.2} {:>7.2}",
+            t_fused * 1e3,
+            flop / t_fused * 1e-9,
+            t_three * 1e3,
+            t_cpu * 1e3,
+            flop / t_cpu * 1e-9
+        );
     }
 }
