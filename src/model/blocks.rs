@@ -249,7 +249,8 @@ impl<'w> Net<'w> {
             let ns = self.points(xyz);
             let weights = pair_mlp_pool::pack(&c1.w, &c1.b, &c2.w, &c2.b);
             let widths = [c0.cout, c1.cout, c2.cout];
-            self.push(PairMlpPool { a, p, idx, out, batch, nq, ns, k, widths, weights });
+            // Profiled as the layer (its output is named for the next level).
+            self.g.push(scope.to_string(), PairMlpPool { a, p, idx, out, batch, nq, ns, k, widths, weights });
             return Ok(out);
         }
         let pair_bytes = batch * nq * k * c0.cout * 4;
