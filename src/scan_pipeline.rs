@@ -18,6 +18,7 @@
 
 use crate::io::Frame;
 use crate::odometry::{Rigid, Solver};
+use crate::scan_flow::ground::{ground_height, threshold_for};
 use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, Region, GROUND_Y, MAX_DEPTH};
 use crate::{Engine, Error, Result};
 
@@ -29,7 +30,7 @@ pub struct RegionRules {
     /// Keep points behind the sensor too (default: only depth > 0, as the paper).
     pub keep_behind: bool,
     /// Drop points lower than this (net y, metres); applied to Velodyne-frame input only.
-    pub ground_height: f32,
+    pub ground_height: GroundHeight,
     /// Keep ground points.
     pub keep_ground: bool,
     /// Keep points within this horizontal radius (metres).
@@ -43,7 +44,7 @@ impl Default for RegionRules {
         Self {
             max_depth: MAX_DEPTH as f32,
             keep_behind: false,
-            ground_height: GROUND_Y as f32,
+            ground_height: GroundHeight::At(GROUND_Y as f32),
             keep_ground: false,
             max_radius: None,
             everything: false,
@@ -51,27 +52,67 @@ impl Default for RegionRules {
     }
 }
 
+/// Where [`RegionRules`] drops the ground (network y, metres): a fixed
+/// height, or `Auto` (`--ground-height auto`): 0.38 m above the ground found
+/// in PC1 ([`ground_height`], [`threshold_for`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GroundHeight {
+    At(f32),
+    Auto,
+}
+
+/// Why an automatic ground height failed (the CLI and the binding say the same).
+pub const NO_GROUND: &str = "the automatic ground height found no ground (no 5 cm band of heights 0.2-4 m below \
+                             the sensor holds 5 % of the points 3-25 m away): give the height";
+
 impl RegionRules {
     /// Every point, as `--no-region`.
     pub const EVERYTHING: RegionRules = RegionRules {
         max_depth: MAX_DEPTH as f32,
         keep_behind: false,
-        ground_height: GROUND_Y as f32,
+        ground_height: GroundHeight::At(GROUND_Y as f32),
         keep_ground: false,
         max_radius: None,
         everything: true,
     };
 
-    /// The network-frame region for input given in `frame`: the paper removes
-    /// ground on LiDAR (Velodyne-frame) input only, as `halflow flow` does.
-    pub fn region(&self, frame: Frame) -> Region {
+    /// Whether the region drops ground for input given in `frame`: the paper
+    /// removes it on LiDAR (Velodyne-frame) input only, as `halflow flow` does.
+    pub fn removes_ground(&self, frame: Frame) -> bool {
+        !self.everything && !self.keep_ground && frame == Frame::Velodyne
+    }
+
+    /// The network-frame region for input given in `frame`, with PC1
+    /// (`pc1_net`, network frame) deciding an automatic ground height; the
+    /// error is [`NO_GROUND`].
+    pub fn region(&self, frame: Frame, pc1_net: &[[f32; 3]]) -> std::result::Result<Region, String> {
+        let ground = match self.ground_height {
+            GroundHeight::Auto if self.removes_ground(frame) => {
+                threshold_for(ground_height(pc1_net).ok_or_else(|| NO_GROUND.to_string())?)
+            }
+            GroundHeight::Auto => 0.0, // unused
+            GroundHeight::At(h) => h,
+        };
+        Ok(self.region_at(frame, ground))
+    }
+
+    /// The region with a fixed ground height: `None` for an automatic one
+    /// (it needs a scan: [`region`](Self::region)).
+    pub fn fixed_region(&self, frame: Frame) -> Option<Region> {
+        match self.ground_height {
+            GroundHeight::At(h) => Some(self.region_at(frame, h)),
+            GroundHeight::Auto => (!self.removes_ground(frame)).then(|| self.region_at(frame, 0.0)),
+        }
+    }
+
+    fn region_at(&self, frame: Frame, ground: f32) -> Region {
         if self.everything {
             return Region::ALL;
         }
         Region {
             min_depth: (!self.keep_behind).then_some(0.0),
             max_depth: Some(self.max_depth),
-            ground_y: (!self.keep_ground && frame == Frame::Velodyne).then_some(self.ground_height),
+            ground_y: self.removes_ground(frame).then_some(ground),
             max_radius: self.max_radius,
         }
     }
@@ -146,7 +187,7 @@ fn prepared(name: &str, points: &[[f32; 3]], frame: Frame) -> Result<Prepared> {
 pub fn scan_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], opts: &ScanFlowOptions) -> Result<ScanFlow> {
     let Prepared { net: net1, rows: rows1 } = prepared("PC1", pc1, opts.frame)?;
     let net2 = prepared("PC2", pc2, opts.frame)?.net;
-    let region = opts.region.region(opts.frame);
+    let region = opts.region.region(opts.frame, &net1).map_err(|why| Error::invalid(format!("PC1: {why}")))?;
     for (name, net) in [("PC1", &net1), ("PC2", &net2)] {
         if let Some(why) = region.shortfall(net, opts.frame) {
             return Err(Error::invalid(format!("{name}: {why}")));
@@ -269,12 +310,29 @@ mod tests {
     #[test]
     fn region_rules_follow_the_cli() {
         let r = RegionRules::default();
-        assert_eq!(r.region(Frame::Velodyne), Region::LIDAR);
-        assert_eq!(r.region(Frame::Net).ground_y, None, "network-frame input keeps its ground");
-        assert_eq!(RegionRules::EVERYTHING.region(Frame::Velodyne), Region::ALL);
+        let fixed = |r: &RegionRules, frame| r.region(frame, &[]).unwrap();
+        assert_eq!(fixed(&r, Frame::Velodyne), Region::LIDAR);
+        assert_eq!(fixed(&r, Frame::Net).ground_y, None, "network-frame input keeps its ground");
+        assert_eq!(fixed(&RegionRules::EVERYTHING, Frame::Velodyne), Region::ALL);
         let wide = RegionRules { keep_behind: true, max_radius: Some(20.0), ..Default::default() };
-        assert_eq!(wide.region(Frame::Velodyne).min_depth, None);
-        assert_eq!(wide.region(Frame::Velodyne).max_radius, Some(20.0));
+        assert_eq!(fixed(&wide, Frame::Velodyne).min_depth, None);
+        assert_eq!(fixed(&wide, Frame::Velodyne).max_radius, Some(20.0));
+        assert_eq!(wide.fixed_region(Frame::Velodyne), Some(fixed(&wide, Frame::Velodyne)));
+    }
+
+    #[test]
+    fn an_automatic_ground_is_pc1s() {
+        // A flat ground 0.55 m below the sensor, 3-25 m away.
+        let pc1: Vec<[f32; 3]> = (0..400).map(|i| [(i % 20) as f32 - 10.0, -0.55, 4.0 + (i / 20) as f32]).collect();
+        let auto = RegionRules { ground_height: GroundHeight::Auto, ..Default::default() };
+        let got = auto.region(Frame::Velodyne, &pc1).unwrap().ground_y.unwrap();
+        assert!((got - threshold_for(-0.55)).abs() < 0.03, "{got}");
+        assert_eq!(auto.region(Frame::Velodyne, &[]).unwrap_err(), NO_GROUND);
+        assert_eq!(auto.fixed_region(Frame::Velodyne), None, "it needs a scan");
+        // Nothing to find where the ground stays (keep_ground, network-frame input).
+        let kept = RegionRules { keep_ground: true, ..auto };
+        assert_eq!(kept.region(Frame::Velodyne, &[]).unwrap().ground_y, None);
+        assert_eq!(auto.region(Frame::Net, &[]).unwrap().ground_y, None);
     }
 
     #[test]

@@ -339,6 +339,27 @@ fn flow_notes_a_ground_the_default_threshold_misses_and_auto_finds_it() {
     assert!((below + 1.35).abs() <= 0.05, "{line}");
 }
 
+/// `--ground-height auto` on a scan with no ground to find: one line naming
+/// the file, nothing written.
+#[test]
+fn flow_ground_height_auto_without_a_ground_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // Points spread over every height in front of the sensor: no band holds 5 % of them.
+    let mut r = halflow::rng::SplitMix64::new(5);
+    let mut u = |lo: f64, hi: f64| (lo + (hi - lo) * r.next_f64()) as f32;
+    let spread: Vec<[f32; 3]> = (0..20000).map(|_| [u(3.0, 25.0), u(-10.0, 10.0), u(-4.0, 3.0)]).collect();
+    write_bin(&dir.path().join("air.bin"), &spread);
+    let o = halflow(&["flow", "air.bin", "air.bin", "--ground-height", "auto", "-o", "out.npy"], dir.path());
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("error: air.bin: the automatic ground height found no ground") && err.contains("give the height"),
+        "{err}"
+    );
+    assert!(!dir.path().join("out.npy").exists());
+}
+
 /// CLI + convert + engine: the official graph's flow, fed as given.
 #[test]
 fn flow_as_given_matches_the_official_graph() {

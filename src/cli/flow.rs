@@ -6,7 +6,7 @@ use std::time::Instant;
 use halflow::io::{self, Frame};
 use halflow::scan_flow::ground::{threshold_for, KITTI_GROUND};
 use halflow::scan_flow::{dense_flow, ground_height, GROUND_Y, MAX_DEPTH};
-use halflow::scan_pipeline::RegionRules;
+use halflow::scan_pipeline::{GroundHeight, RegionRules};
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
 use super::common::{check_region, EngineArgs, FrameArg};
@@ -151,41 +151,39 @@ fn parse_ground(s: &str) -> std::result::Result<GroundArg, String> {
     }
 }
 
-/// The ground threshold for PC1 (network frame): the given one, KITTI's by
-/// default (with a note when PC1's ground is elsewhere), or `auto`'s.
-fn ground_threshold(name: &Path, pc1: &[[f32; 3]], arg: Option<GroundArg>) -> Result<f32> {
-    let kitti = GROUND_Y as f32;
+/// `--ground-height` as the region's rule (KITTI's by default).
+fn ground_rule(arg: Option<GroundArg>) -> GroundHeight {
     match arg {
-        Some(GroundArg::At(h)) => Ok(h),
-        Some(GroundArg::Auto) => match ground_height(pc1) {
-            Some(g) => {
-                eprintln!("ground of {} at {g:.2} m: dropping points below {:.2} m", name.display(), threshold_for(g));
-                Ok(threshold_for(g))
-            }
-            None => Err(Error::file(
-                name,
-                "--ground-height auto found no ground (no 5 cm band of heights 0.2-4 m below the sensor holds 5 % of \
-                 the points 3-25 m away): give the height",
-            )),
-        },
-        None => {
-            if let Some(g) = ground_height(pc1).filter(|&g| (threshold_for(g) - kitti).abs() > 0.3) {
-                let what = if threshold_for(g) > kitti {
-                    "keeps the ground".to_string()
-                } else {
-                    format!("also drops what stands up to {:.2} m on it", kitti - g)
-                };
-                eprintln!(
-                    "note: {}: the ground is {:.2} m below the sensor (KITTI's: {:.2}), so the default --ground-height \
-                     {kitti} {what}; --ground-height auto drops below {:.2} m",
-                    name.display(),
-                    -g,
-                    -KITTI_GROUND,
-                    threshold_for(g)
-                );
-            }
-            Ok(kitti)
+        Some(GroundArg::Auto) => GroundHeight::Auto,
+        Some(GroundArg::At(h)) => GroundHeight::At(h),
+        None => GroundHeight::At(GROUND_Y as f32),
+    }
+}
+
+/// What the ground rule does to PC1 (network frame), on stderr: where
+/// `auto` found the ground, or a note when KITTI's default does not fit it.
+fn tell_ground(name: &Path, pc1: &[[f32; 3]], arg: Option<GroundArg>) {
+    let kitti = GROUND_Y as f32;
+    match (arg, ground_height(pc1)) {
+        (Some(GroundArg::Auto), Some(g)) => {
+            eprintln!("ground of {} at {g:.2} m: dropping points below {:.2} m", name.display(), threshold_for(g));
         }
+        (None, Some(g)) if (threshold_for(g) - kitti).abs() > 0.3 => {
+            let what = if threshold_for(g) > kitti {
+                "keeps the ground".to_string()
+            } else {
+                format!("also drops what stands up to {:.2} m on it", kitti - g)
+            };
+            eprintln!(
+                "note: {}: the ground is {:.2} m below the sensor (KITTI's: {:.2}), so the default --ground-height \
+                 {kitti} {what}; --ground-height auto drops below {:.2} m",
+                name.display(),
+                -g,
+                -KITTI_GROUND,
+                threshold_for(g)
+            );
+        }
+        _ => {}
     }
 }
 
@@ -228,19 +226,19 @@ pub fn run(a: Args) -> Result<()> {
     frame1.convert_all(Frame::Net, &mut pc1);
     frame2.convert_all(Frame::Net, &mut pc2);
 
-    let mut region = RegionRules {
+    let rules = RegionRules {
         max_depth: a.max_depth,
         keep_behind: a.keep_behind,
-        ground_height: GROUND_Y as f32,
+        ground_height: ground_rule(a.ground_height),
         keep_ground: a.keep_ground,
         max_radius: a.max_radius,
         everything: a.no_region || a.as_given,
+    };
+    // Where the region removes ground (LiDAR input), PC1 decides an automatic threshold.
+    if rules.removes_ground(frame1) {
+        tell_ground(&name1, &pc1, a.ground_height);
     }
-    .region(frame1);
-    // Where the region removes ground (LiDAR input), the threshold is chosen for PC1.
-    if region.ground_y.is_some() {
-        region.ground_y = Some(ground_threshold(&name1, &pc1, a.ground_height)?);
-    }
+    let region = rules.region(frame1, &pc1).map_err(|why| Error::file(&name1, why))?;
     if !(a.no_region || a.as_given) {
         const HINTS: &str = "--frame, --keep-behind, --keep-ground, --max-depth or --no-region";
         check_region(&name1, &pc1, frame1, region, HINTS)?;

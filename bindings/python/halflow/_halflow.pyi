@@ -22,7 +22,7 @@ class Region:
         *,
         max_depth: float = 35.0,
         keep_behind: bool = False,
-        ground_height: float = -1.35,
+        ground_height: Union[float, Literal["auto"]] = -1.35,
         keep_ground: bool = False,
         max_radius: Optional[float] = None,
     ) -> None: ...
@@ -34,7 +34,7 @@ class Region:
     @property
     def keep_behind(self) -> bool: ...
     @property
-    def ground_height(self) -> float: ...
+    def ground_height(self) -> Union[float, Literal["auto"]]: ...
     @property
     def keep_ground(self) -> bool: ...
     @property

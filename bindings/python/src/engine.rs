@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard};
 
 use halflow::io::Frame;
-use halflow::scan_pipeline::{scan_flow, RegionRules, ScanFlowOptions};
+use halflow::scan_pipeline::{scan_flow, GroundHeight, RegionRules, ScanFlowOptions};
 use halflow::{EngineOptions, FlowOptions, Preset, Sampling};
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::{PyUserWarning, PyValueError};
@@ -53,8 +53,10 @@ impl PyEngine {
 /// Which points of a LiDAR scan the network sees: `halflow flow`'s region
 /// options, same names and defaults. In the network frame: depth (forward)
 /// in (0, max_depth) unless keep_behind; points lower than ground_height
-/// dropped on Velodyne-frame input unless keep_ground; horizontal distance
-/// at most max_radius. Region.all() keeps every point (--no-region).
+/// dropped on Velodyne-frame input unless keep_ground (ground_height="auto":
+/// 0.38 m above the ground found in pc1, as --ground-height auto; for
+/// scan_flow only); horizontal distance at most max_radius. Region.all()
+/// keeps every point (--no-region).
 ///
 /// Example::
 ///
@@ -69,9 +71,23 @@ pub struct PyRegion {
 #[pymethods]
 impl PyRegion {
     #[new]
-    #[pyo3(signature = (*, max_depth=35.0, keep_behind=false, ground_height=-1.35, keep_ground=false, max_radius=None))]
-    fn new(max_depth: f32, keep_behind: bool, ground_height: f32, keep_ground: bool, max_radius: Option<f32>) -> Self {
-        PyRegion { rules: RegionRules { max_depth, keep_behind, ground_height, keep_ground, max_radius, everything: false } }
+    #[pyo3(signature = (*, max_depth=35.0, keep_behind=false, ground_height=None, keep_ground=false, max_radius=None))]
+    fn new(
+        max_depth: f32,
+        keep_behind: bool,
+        ground_height: Option<&Bound<'_, PyAny>>,
+        keep_ground: bool,
+        max_radius: Option<f32>,
+    ) -> PyResult<Self> {
+        let ground_height = match ground_height {
+            None => RegionRules::default().ground_height,
+            Some(g) if g.extract::<String>().is_ok_and(|s| s == "auto") => GroundHeight::Auto,
+            Some(g) => match g.extract::<f32>() {
+                Ok(h) if h.is_finite() => GroundHeight::At(h),
+                _ => return Err(PyValueError::new_err(format!("ground_height: expected a height in metres or 'auto', got {g}"))),
+            },
+        };
+        Ok(PyRegion { rules: RegionRules { max_depth, keep_behind, ground_height, keep_ground, max_radius, everything: false } })
     }
 
     /// Every point (the CLI's `--no-region`).
@@ -88,9 +104,13 @@ impl PyRegion {
     fn keep_behind(&self) -> bool {
         self.rules.keep_behind
     }
+    /// The height in metres, or "auto".
     #[getter]
-    fn ground_height(&self) -> f32 {
-        self.rules.ground_height
+    fn ground_height<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        match self.rules.ground_height {
+            GroundHeight::At(h) => Ok(h.into_pyobject(py)?.into_any()),
+            GroundHeight::Auto => Ok("auto".into_pyobject(py)?.into_any()),
+        }
     }
     #[getter]
     fn keep_ground(&self) -> bool {
@@ -117,10 +137,13 @@ impl PyRegion {
         let radius = r.max_radius.map_or("None".to_string(), |v| format!("{v:?}"));
         let py_bool = |b: bool| if b { "True" } else { "False" };
         format!(
-            "Region(max_depth={:?}, keep_behind={}, ground_height={:?}, keep_ground={}, max_radius={radius})",
+            "Region(max_depth={:?}, keep_behind={}, ground_height={}, keep_ground={}, max_radius={radius})",
             r.max_depth,
             py_bool(r.keep_behind),
-            r.ground_height,
+            match r.ground_height {
+                GroundHeight::At(h) => format!("{h:?}"),
+                GroundHeight::Auto => "'auto'".to_string(),
+            },
             py_bool(r.keep_ground)
         )
     }

@@ -6,6 +6,7 @@ use halflow::io::Frame;
 use halflow::odometry::Rigid;
 use halflow::scan_pipeline::{solver_by_name, OdometryOptions, RegionRules, ScanOdometry};
 use numpy::{PyArray2, PyArray3};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::arrays::{matrix4, points, pose_array, poses_array};
@@ -55,7 +56,10 @@ impl PyOdometry {
     ) -> PyResult<Self> {
         let solver = solver_by_name(solver).py_err()?;
         // Scans are Velodyne-frame: the default region is the CLI's (ground removed).
-        let region = region.map_or(RegionRules::default(), |r| r.get().rules).region(Frame::Velodyne);
+        let rules = region.map_or(RegionRules::default(), |r| r.get().rules);
+        let region = rules.fixed_region(Frame::Velodyne).ok_or_else(|| {
+            PyValueError::new_err("region: ground_height='auto' is for scan_flow; odometry takes a height in metres")
+        })?;
         let calib_tr = calib.map(calibration).transpose()?;
         Ok(PyOdometry { engine, state: ScanOdometry::new(OdometryOptions { solver, region, seed, calib_tr }) })
     }

@@ -33,6 +33,23 @@ def test_scan_flow_options_and_non_finite_rows_match_the_cli(engine, cli, kitti_
     assert np.isnan(got[[5, 42, 700, 9000]]).all()
 
 
+def test_an_automatic_ground_height_matches_the_cli(engine, cli, kitti_pair, tmp_path):
+    # The KITTI pair raised 1.2 m: a LiDAR half a metre up, whose ground the default keeps.
+    raised = [np.ascontiguousarray(p) for p in kitti_pair]
+    for p in raised:
+        p[:, 2] += 1.2
+    for name, p in zip("ab", raised):
+        np.save(tmp_path / f"{name}.npy", p)
+    out = tmp_path / "cli.npy"
+    cli("flow", tmp_path / "a.npy", tmp_path / "b.npy", "--frame", "velodyne", "--ground-height", "auto", "-o", out)
+    region = halflow.Region(ground_height="auto")
+    assert region.ground_height == "auto" and "ground_height='auto'" in repr(region)
+    got = engine.scan_flow(*raised, region=region)
+    assert same_bits(got, np.load(out))
+    default = engine.scan_flow(*raised)
+    assert (~np.isnan(got[:, 0])).sum() < (~np.isnan(default[:, 0])).sum(), "auto drops the ground the default keeps"
+
+
 def test_flow_equals_the_cli_sampled_points_in_the_network_frame(engine, cli, kitti_pair, tmp_path):
     pc1, pc2 = (velo_to_net(p) for p in kitti_pair)
     np.save(tmp_path / "a.npy", pc1)

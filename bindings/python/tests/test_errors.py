@@ -78,6 +78,25 @@ def test_a_region_with_too_few_points_gives_the_cli_text(small_engine, cli, tmp_
     assert line.startswith(f"{tmp_path / 'a.npy'}: {ours.removeprefix('PC1: ')}: try --frame"), line
 
 
+def test_an_automatic_ground_height_without_a_ground_gives_the_cli_text(small_engine, cli, tmp_path):
+    rng = np.random.default_rng(5)
+    air = np.column_stack([rng.uniform(3, 25, 20000), rng.uniform(-10, 10, 20000), rng.uniform(-4, 3, 20000)])
+    air = air.astype(np.float32)
+    np.save(tmp_path / "air.npy", air)
+    with pytest.raises(ValueError) as e:
+        small_engine.scan_flow(air, air, region=halflow.Region(ground_height="auto"))
+    ours = str(e.value)
+    assert ours.startswith("PC1: the automatic ground height found no ground"), ours
+    line = cli_error(cli, "flow", tmp_path / "air.npy", tmp_path / "air.npy", "--frame", "velodyne",
+                     "--ground-height", "auto", "--preset", "4096", "-o", tmp_path / "o.npy")
+    assert line == f"{tmp_path / 'air.npy'}: {ours.removeprefix('PC1: ')}", line
+    # Odometry needs one height for the whole sequence.
+    with pytest.raises(ValueError, match="ground_height='auto' is for scan_flow"):
+        halflow.Odometry(small_engine, region=halflow.Region(ground_height="auto"))
+    with pytest.raises(ValueError, match="ground_height: expected a height in metres or 'auto'"):
+        halflow.Region(ground_height="high")
+
+
 def test_wrong_arrays_are_refused_with_a_message(small_engine):
     good = np.zeros((100, 3), np.float32)
     cases = [
