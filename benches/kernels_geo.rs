@@ -89,6 +89,8 @@ fn bench_knn_kitti(gpu: &Gpu, nq: u32, ns: u32, k: u32, runs: usize) {
     let d2 = gpu.storage("dist2", (nq * k) as u64 * 4);
     let steps = knn(gpu, s, &q, &src, &idx, &d2).unwrap();
     report("knn", &format!("KITTI {nq}x{ns} K={k}"), time(gpu, &steps, runs), nq as f64 * ns as f64, "pairs");
+    let scan = [knn_scan(gpu, s, &q, &src, &idx, &d2).unwrap()];
+    report("knn", &format!("KITTI {nq}x{ns} K={k} (scan)"), time(gpu, &scan, runs), nq as f64 * ns as f64, "pairs");
 }
 
 fn bench_interp3(gpu: &Gpu, batch: u32, nq: u32, ns: u32, c: u32, runs: usize) {
