@@ -86,33 +86,33 @@ impl RegionRules {
     /// (`pc1_net`, network frame) deciding an automatic ground height; the
     /// error is [`NO_GROUND`].
     pub fn region(&self, frame: Frame, pc1_net: &[[f32; 3]]) -> std::result::Result<Region, String> {
-        let ground = match self.ground_height {
-            GroundHeight::Auto if self.removes_ground(frame) => {
-                threshold_for(ground_height(pc1_net).ok_or_else(|| NO_GROUND.to_string())?)
-            }
-            GroundHeight::Auto => 0.0, // unused
-            GroundHeight::At(h) => h,
+        let ground_y = match (self.removes_ground(frame), self.ground_height) {
+            (false, _) => None,
+            (true, GroundHeight::At(h)) => Some(h),
+            (true, GroundHeight::Auto) => Some(threshold_for(ground_height(pc1_net).ok_or_else(|| NO_GROUND.to_string())?)),
         };
-        Ok(self.region_at(frame, ground))
+        Ok(self.region_with(ground_y))
     }
 
     /// The region with a fixed ground height: `None` for an automatic one
     /// (it needs a scan: [`region`](Self::region)).
     pub fn fixed_region(&self, frame: Frame) -> Option<Region> {
-        match self.ground_height {
-            GroundHeight::At(h) => Some(self.region_at(frame, h)),
-            GroundHeight::Auto => (!self.removes_ground(frame)).then(|| self.region_at(frame, 0.0)),
+        match (self.removes_ground(frame), self.ground_height) {
+            (false, _) => Some(self.region_with(None)),
+            (true, GroundHeight::At(h)) => Some(self.region_with(Some(h))),
+            (true, GroundHeight::Auto) => None,
         }
     }
 
-    fn region_at(&self, frame: Frame, ground: f32) -> Region {
+    /// The region with ground below `ground_y` removed (`None`: kept).
+    fn region_with(&self, ground_y: Option<f32>) -> Region {
         if self.everything {
             return Region::ALL;
         }
         Region {
             min_depth: (!self.keep_behind).then_some(0.0),
             max_depth: Some(self.max_depth),
-            ground_y: self.removes_ground(frame).then_some(ground),
+            ground_y,
             max_radius: self.max_radius,
         }
     }

@@ -156,7 +156,7 @@ fn ground_rule(arg: Option<GroundArg>) -> GroundHeight {
     match arg {
         Some(GroundArg::Auto) => GroundHeight::Auto,
         Some(GroundArg::At(h)) => GroundHeight::At(h),
-        None => GroundHeight::At(GROUND_Y as f32),
+        None => RegionRules::default().ground_height,
     }
 }
 

@@ -270,7 +270,7 @@ impl Gpu {
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<Arc<wgpu::ComputePipeline>> {
-        self.pipeline_of(shader, String::new(), source, trusted, entry, constants)
+        self.pipeline_of(shader, "", source, trusted, entry, constants)
     }
 
     /// [`pipeline`](Self::pipeline) for a source the launcher generated
@@ -278,13 +278,12 @@ impl Gpu {
     pub fn pipeline_generated(
         &self,
         shader: &'static str,
-        source: String,
+        source: &str,
         trusted: bool,
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<Arc<wgpu::ComputePipeline>> {
-        let text = source.clone();
-        self.pipeline_of(shader, source, &text, trusted, entry, constants)
+        self.pipeline_of(shader, source, source, trusted, entry, constants)
     }
 
     /// Cached by shader name, `variant` (a generated source's text, else
@@ -292,7 +291,7 @@ impl Gpu {
     fn pipeline_of(
         &self,
         shader: &'static str,
-        variant: String,
+        variant: &str,
         source: &str,
         trusted: bool,
         entry: &str,
@@ -322,8 +321,8 @@ impl Gpu {
     /// `trusted` modules are compiled without
     /// naga's runtime checks (index clamping, loop bounding), for shaders
     /// whose launcher proves every index in range and every loop bounded.
-    fn module(&self, shader: &'static str, variant: String, source: &str, trusted: bool) -> Result<Arc<wgpu::ShaderModule>> {
-        self.modules.get_or_build((shader, variant), || {
+    fn module(&self, shader: &'static str, variant: &str, source: &str, trusted: bool) -> Result<Arc<wgpu::ShaderModule>> {
+        self.modules.get_or_build((shader, variant.to_string()), || {
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let desc = wgpu::ShaderModuleDescriptor { label: Some(shader), source: wgpu::ShaderSource::Wgsl(source.into()) };
             let module = if trusted {

@@ -246,7 +246,7 @@ impl<'a> Launch<'a> {
         }
         let e = self.entry;
         let pipeline: Arc<wgpu::ComputePipeline> = match self.source {
-            Some(source) => gpu.pipeline_generated(e.shader, source, e.trusted, e.entry, &constants)?,
+            Some(source) => gpu.pipeline_generated(e.shader, &source, e.trusted, e.entry, &constants)?,
             None => gpu.pipeline(e.shader, e.source, e.trusted, e.entry, &constants)?,
         };
         let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);

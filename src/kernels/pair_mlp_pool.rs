@@ -135,7 +135,9 @@ pub fn pair_mlp_pool(gpu: &Gpu, s: PairMlpPoolShape, a: &Buffer, p: &Buffer, idx
         return Err(Error::invalid(format!("pair_mlp_pool: empty shape {s:?}")));
     }
     let (b, nq, ns, k) = (s.batch as u64, s.nq as u64, s.ns as u64, s.k as u64);
-    elements("pair_mlp_pool", &[b, nq, k])?;
+    // The shader indexes the neighbour lists (b x nq x k) with 32-bit integers.
+    u32::try_from(elements("pair_mlp_pool", &[b, nq, k])?)
+        .map_err(|_| Error::invalid(format!("pair_mlp_pool: {b} x {nq} x {k} neighbours exceed 32-bit indexing")))?;
     let params = Params { batch: s.batch, nq: s.nq, ns: s.ns, _pad: 0 };
     Launch::new(gpu, &ENTRY, "pair_mlp_pool")
         .bind(a, b * nq * s.c0 as u64)
