@@ -63,8 +63,26 @@ def level_targets(r, gt0):
     return gt0, g1, g2, g3
 
 
-def multiscale_loss(r, gt0, mean_weight=0.0):
-    """sum_l w_l * (mean over level-l points of |pred - gt|^2 / 2
+# Smoothing of the paper's norm loss at zero error (m): sqrt(|d|^2 + eps^2) - eps
+# has a gradient everywhere and differs from |d| by under 1 mm.
+NORM_EPS = 1e-3
+
+
+def point_loss(d, kind):
+    """Per-point loss of error vectors d [..., 3]: "squared" (the released code,
+    |d|^2 / 2: its gradient vanishes as the error does, and under doubt it
+    answers the mean of the possible motions, shrunk toward zero) or "norm"
+    (the paper's eq. 12, |d|: the same pull on a 5 cm error as on a 1 m one,
+    and the median-like answer under doubt)."""
+    if kind == "squared":
+        return jnp.sum(jnp.square(d), -1) / 2
+    if kind == "norm":
+        return jnp.sqrt(jnp.sum(jnp.square(d), -1) + NORM_EPS**2) - NORM_EPS
+    raise ValueError(f"unknown loss {kind!r} (squared or norm)")
+
+
+def multiscale_loss(r, gt0, mean_weight=0.0, kind="squared"):
+    """sum_l w_l * (mean over level-l points of point_loss(pred - gt)
     + mean_weight * |mean over level-l points of (pred - gt)|^2 / 2).
 
     The second term weighs the error every point shares (the pair's common
@@ -73,17 +91,17 @@ def multiscale_loss(r, gt0, mean_weight=0.0):
     terms = []
     for l, g in enumerate(level_targets(r, gt0)):
         d = r[f"flow_l{l}"] - g
-        t = jnp.mean(jnp.sum(jnp.square(d), -1)) / 2
+        t = jnp.mean(point_loss(d, kind))
         if mean_weight:
             t = t + mean_weight * jnp.sum(jnp.square(jnp.mean(d, 0))) / 2
         terms.append(t)
     return sum(w * t for w, t in zip(LEVEL_WEIGHTS, terms)), terms
 
 
-def make_loss(preset, train_bn, mean_weight=0.0):
+def make_loss(preset, train_bn, mean_weight=0.0, kind="squared"):
     def loss_fn(params, state, pc1, pc2, flow, nn0=None):
         r, stats = run(params, state, pc1, pc2, preset, train_bn, nn0)
-        total, terms = multiscale_loss(r, flow[: preset.n0], mean_weight)
+        total, terms = multiscale_loss(r, flow[: preset.n0], mean_weight, kind)
         epe = jnp.mean(jnp.linalg.norm(r["flow_l0"] - flow[: preset.n0], axis=-1))
         return total, (stats, jnp.stack(terms), epe)
     return loss_fn

@@ -68,6 +68,8 @@ def parse_args(argv):
                          "its first full-size steps undo part of the training)")
     ap.add_argument("--mean-weight", type=float, default=0.0,
                     help="extra weight of each level's mean error (the pair's common motion) in the loss")
+    ap.add_argument("--loss", choices=("squared", "norm"), default="squared",
+                    help="per-point loss: squared (|error|^2 / 2, the released code) or norm (|error|, the paper's eq. 12)")
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
     ap.add_argument("--ema", type=float, default=0.0,
                     help="keep a moving average of the parameters with this decay per step (e.g. 0.999), "
@@ -108,11 +110,11 @@ def schedule(a):
     return lr
 
 
-def make_step(preset, opt, train_bn, batch=1, mean_weight=0.0):
+def make_step(preset, opt, train_bn, batch=1, mean_weight=0.0, loss="squared"):
     """One Adam step on one pair, or (batch > 1) on the mean loss of `batch` pairs
     stacked on a leading axis (vmapped; BatchNorm batch statistics are then
     averaged over the pairs)."""
-    loss_fn = model.make_loss(preset, train_bn, mean_weight)
+    loss_fn = model.make_loss(preset, train_bn, mean_weight, loss)
     if batch > 1:
         per_pair = jax.vmap(loss_fn, in_axes=(None, None, 0, 0, 0, 0))
 
@@ -241,8 +243,8 @@ def main(argv=None):
 
     ema = (ema or dict(params)) if a.ema > 0 else None  # a resumed run without --ema drops the average
     ema_update = jax.jit(lambda e, p: jax.tree_util.tree_map(lambda x, y: a.ema * x + (1 - a.ema) * y, e, p))
-    train_step = make_step(preset, opt, train_bn=True, batch=a.batch, mean_weight=a.mean_weight)
-    frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch, mean_weight=a.mean_weight)
+    train_step = make_step(preset, opt, train_bn=True, batch=a.batch, mean_weight=a.mean_weight, loss=a.loss)
+    frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch, mean_weight=a.mean_weight, loss=a.loss)
     predict, stats_fn = model.make_predict(preset), model.make_stats_fn(preset)
     log = open(a.run_dir / "log.jsonl", "a")
     stop = {"now": False}

@@ -302,3 +302,25 @@ def test_mean_weight_adds_each_levels_common_error():
     for l, (g, e) in enumerate(zip(targets, noise)):
         r[f"flow_l{l}"] = g + (e - e.mean(0))
     np.testing.assert_allclose(float(model.multiscale_loss(r, gt0, 2.0)[0]), float(model.multiscale_loss(r, gt0)[0]), rtol=1e-5)
+
+
+def test_norm_loss_is_the_papers_mean_error_norm():
+    rng = np.random.default_rng(6)
+    gt0 = rng.normal(size=(8, 3)).astype(np.float32)
+    r = {"fps.pc1.l1": np.arange(0, 8, 2), "fps.pc1.l2": np.arange(0, 4, 2), "fps.l3_flow": np.array([1])}
+    errors = [rng.normal(0, 0.3, (n, 3)).astype(np.float32) for n in (8, 4, 2, 1)]
+    for l, (g, e) in enumerate(zip(model.level_targets(r, gt0), errors)):
+        r[f"flow_l{l}"] = g + e
+    total, terms = model.multiscale_loss(r, gt0, kind="norm")
+    for t, e in zip(terms, errors):  # mean |error| per level, within the smoothing
+        np.testing.assert_allclose(float(t), np.mean(np.linalg.norm(e, axis=1)), atol=1e-3)
+    expect = sum(w * np.mean(np.linalg.norm(e, axis=1)) for w, e in zip(model.LEVEL_WEIGHTS, errors))
+    np.testing.assert_allclose(float(total), expect, atol=1e-2)
+    # The pull on a point does not fade with its error as the squared loss's does.
+    d = jnp.array([[0.05, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    g_norm = jax.grad(lambda x: model.point_loss(x, "norm").sum())(d)[:, 0]
+    g_sq = jax.grad(lambda x: model.point_loss(x, "squared").sum())(d)[:, 0]
+    np.testing.assert_allclose(np.asarray(g_norm), [1.0, 1.0], atol=1e-3)
+    np.testing.assert_allclose(np.asarray(g_sq), [0.05, 1.0], rtol=1e-5)
+    with pytest.raises(ValueError, match="unknown loss"):
+        model.point_loss(d, "l1")
