@@ -15,15 +15,16 @@ INIT="${2:-$(latest_training_weights)}"
 INIT="${INIT:-weights/halflow-sim.safetensors}"
 SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
-# The learning rate halves every DECAY steps: size it to the steps the session allows.
-LR="${LR:-5e-4}"
-DECAY="${DECAY:-15000}"
+# The learning rate halves every DECAY steps: size it to the steps the session
+# allows (the eighth session's run: 1e-4 halving every 2,500 over ~5,500 steps).
+LR="${LR:-1e-4}"
+DECAY="${DECAY:-2500}"
 # Steps over which the rate ramps up from 0: a fresh Adam on trained weights
 # otherwise takes full-size first steps (a 5e-4 restart undid part of a run).
-WARMUP="${WARMUP:-0}"
+WARMUP="${WARMUP:-100}"
 # Decay of the parameters' moving average that is validated and exported (0: off):
 # one pair per step makes the last step's weights noisy.
-EMA="${EMA:-0.999}"
+EMA="${EMA:-0.998}"
 # STILL and GAP_P (the extra motion and frame gaps): scripts/training-data.sh.
 H="${HALFLOW_BIN:-$PWD/target/release/halflow}"
 [ -x "$H" ] || cargo build --release -q

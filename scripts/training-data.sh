@@ -5,7 +5,8 @@
 # PC2 motion and frame gaps (STILL: share of pairs without the extra motion,
 # default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's;
 # MEAN_WEIGHT: the loss's extra weight on each pair's mean error, default 0;
-# LOSS: the per-point loss, squared or norm, default the trainer's).
+# LOSS: the per-point loss, default norm: the paper's |error|, which trained
+# faster than the released code's squared error in the eighth session).
 STREETS=(11 12 13 14 15 16 17 18 19 20 21 22)
 for s in "${STREETS[@]}"; do
   [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
@@ -23,4 +24,4 @@ WEIGHTS=$(printf "$STREET_P,%.0s" "${STREETS[@]}")0.1
 MOTION=(--ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p "${STILL:-0.15}")
 [ -z "${GAP_P:-}" ] || MOTION+=(--gap-p "$GAP_P")
 [ -z "${MEAN_WEIGHT:-}" ] || MOTION+=(--mean-weight "$MEAN_WEIGHT")
-[ -z "${LOSS:-}" ] || MOTION+=(--loss "$LOSS")
+MOTION+=(--loss "${LOSS:-norm}")
