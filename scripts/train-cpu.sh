@@ -16,7 +16,7 @@ INIT="${INIT:-weights/halflow-sim.safetensors}"
 SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
 # The learning rate halves every DECAY steps: size it to the steps the session
-# allows (the eighth session's run: 1e-4 halving every 2,500 over ~5,500 steps).
+# allows (the eighth session's run: 1e-4 halving every 2,500 over 7,254 steps).
 LR="${LR:-1e-4}"
 DECAY="${DECAY:-2500}"
 # Steps over which the rate ramps up from 0: a fresh Adam on trained weights

@@ -66,6 +66,8 @@ def level_targets(r, gt0):
 # Smoothing of the paper's norm loss at zero error (m): sqrt(|d|^2 + eps^2) - eps
 # has a gradient everywhere and differs from |d| by under 1 mm.
 NORM_EPS = 1e-3
+# The kinds of point_loss (the trainer's --loss choices).
+LOSSES = ("squared", "norm")
 
 
 def point_loss(d, kind):
@@ -78,7 +80,7 @@ def point_loss(d, kind):
         return jnp.sum(jnp.square(d), -1) / 2
     if kind == "norm":
         return jnp.sqrt(jnp.sum(jnp.square(d), -1) + NORM_EPS**2) - NORM_EPS
-    raise ValueError(f"unknown loss {kind!r} (squared or norm)")
+    raise ValueError(f"unknown loss {kind!r} ({' or '.join(LOSSES)})")
 
 
 def multiscale_loss(r, gt0, mean_weight=0.0, kind="squared"):

@@ -68,7 +68,7 @@ def parse_args(argv):
                          "its first full-size steps undo part of the training)")
     ap.add_argument("--mean-weight", type=float, default=0.0,
                     help="extra weight of each level's mean error (the pair's common motion) in the loss")
-    ap.add_argument("--loss", choices=("squared", "norm"), default="squared",
+    ap.add_argument("--loss", choices=model.LOSSES, default="squared",
                     help="per-point loss: squared (|error|^2 / 2, the released code) or norm (|error|, the paper's eq. 12)")
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
     ap.add_argument("--ema", type=float, default=0.0,
