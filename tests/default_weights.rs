@@ -6,6 +6,15 @@
 //! the forward flow) fail all three; so, by less, do today's defaults (the
 //! matching recipe's step 14,127: 0.081 m, 0.19 m off, static median 0.150 m).
 //! `cargo test --release --test default_weights -- --ignored`.
+//!
+//! The poses and the scans disagree on these frames: point-to-plane ICP started
+//! at the poses' own transform settles at 0.80-0.84 of their translation, at
+//! every gap and in every azimuth sector alone (0.69 of 0.86 m a frame;
+//! `python python/scripts/check_poses.py data/kitti-00 --sectors 8`; on
+//! simulator output, whose truth is exact, it stays at 1.00). So the two tests
+//! against poses.txt count about 0.17 m a frame of pose error as flow error,
+//! which flow faithful to the scans cannot pass; the reversed pair is also
+//! checked against the scans' own motion, which runs unignored.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -80,6 +89,30 @@ fn the_reversed_pair_gets_the_inverse_ego_motion() {
     let err = (0..3).map(|k| (got[k] - want[k]).powi(2)).sum::<f64>().sqrt();
     assert!(want[0] > 0.7, "frame 1 -> 0: static points move forward {want:?}");
     assert!(err <= 0.15, "mean flow {got:?} vs the inverse ego-motion's {want:?}: {err:.3} m apart");
+}
+
+/// Frame 1 -> 0: the transform taking static points of frame 1 to frame 0, where
+/// the scans put it (row-major 3x4): `check_poses.py`'s point-to-plane ICP of
+/// frame 1 onto frame 0 from the poses' transform (default region: z > -1.4 m,
+/// 3-35 m). Translation 0.684 m where the poses say 0.859 m; rotation within
+/// 0.12 degrees of theirs.
+const SCANS_MOTION_1_TO_0: [[f64; 4]; 3] = [
+    [0.999995, -0.00307459, -0.000976643, 0.684053],
+    [0.00307325, 0.999994, -0.00137083, 0.00266782],
+    [0.000980852, 0.00136783, 0.999999, 0.00831863],
+];
+
+#[test]
+fn the_reversed_pair_follows_the_scans_own_motion() {
+    // Weights with a prior of the training streets give the forward flow here
+    // (the first weights: 1.4 m off); the default weights are 0.04 m off.
+    let m = SCANS_MOTION_1_TO_0;
+    let motion = halflow::odometry::Rigid::from_matrix(&[m[0], m[1], m[2], [0.0, 0.0, 0.0, 1.0]]);
+    let (points, flow) = flow(1, 0);
+    let (points, flow) = finite(&points, &flow);
+    let (got, want) = (mean(&flow), mean(&rigid_flow(&points, &motion)));
+    let err = (0..3).map(|k| (got[k] - want[k]).powi(2)).sum::<f64>().sqrt();
+    assert!(err <= 0.15, "mean flow {got:?} vs the scans' motion's {want:?}: {err:.3} m apart");
 }
 
 #[test]
