@@ -159,13 +159,35 @@ def draw_batch(mix, preset, rng, augment, batch, knn=True, pool=None):
     return np.stack(pc1), np.stack(pc2), np.stack(flow), nn0
 
 
+def rigid_fit(p, q):
+    """The rigid motion (R, t) minimising sum |R p + t - q|^2 (Kabsch, a proper rotation)."""
+    cp, cq = p.mean(0), q.mean(0)
+    u, _, vt = np.linalg.svd((p - cp).T @ (q - cq))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return r, cq - r @ cp
+
+
+def fit_errors(pc1, pred, gt):
+    """Rotation angle (degrees) and translation distance (m) between the rigid fits
+    of pc1 -> pc1 + pred and pc1 -> pc1 + gt: the error odometry takes from a pair.
+    Its rotation error grows with the points' distance, which per-point EPE3D
+    and the mean flow barely weigh."""
+    p = np.asarray(pc1, np.float64)
+    rp, tp = rigid_fit(p, p + pred)
+    rg, tg = rigid_fit(p, p + gt)
+    cos = np.clip((np.trace(rp.T @ rg) - 1) / 2, -1.0, 1.0)
+    return float(np.degrees(np.arccos(cos))), float(np.linalg.norm(tp - tg))
+
+
 def validate(params, state, predict, val_sets, preset):
-    """EPE3D, Acc3D Relax and the mean-motion error (distance between the
-    predicted and true mean flow of a pair: the bias odometry integrates) at
-    the layer-0 points, inference-mode BatchNorm, fixed samples (seed 0 per pair)."""
+    """EPE3D, Acc3D Relax, the mean-motion error (distance between the predicted
+    and true mean flow of a pair: the bias odometry integrates) and the rigid
+    fits' rotation and translation errors (fit_errors) at the layer-0 points,
+    inference-mode BatchNorm, fixed samples (seed 0 per pair)."""
     out = {}
     for name, pairs in val_sets.items():
-        epe, acc, bias = [], [], []
+        epe, acc, bias, rot, shift = [], [], [], [], []
         for pc1, pc2, flow in pairs:
             pred = np.asarray(predict(params, state, pc1, pc2))
             gt = flow[: preset.n0]
@@ -174,7 +196,11 @@ def validate(params, state, predict, val_sets, preset):
             epe.append(e.mean())
             acc.append(np.mean((e < 0.1) | (rel < 0.1)))
             bias.append(np.linalg.norm(pred.mean(0) - gt.mean(0)))
-        out[name] = {"epe3d": float(np.mean(epe)), "acc3d_relax": float(np.mean(acc)), "mean_err": float(np.mean(bias))}
+            a, t = fit_errors(pc1[: preset.n0], pred, gt)
+            rot.append(a)
+            shift.append(t)
+        out[name] = {"epe3d": float(np.mean(epe)), "acc3d_relax": float(np.mean(acc)), "mean_err": float(np.mean(bias)),
+                     "fit_rot_err_deg": float(np.mean(rot)), "fit_t_err": float(np.mean(shift))}
     return out
 
 

@@ -324,3 +324,26 @@ def test_norm_loss_is_the_papers_mean_error_norm():
     np.testing.assert_allclose(np.asarray(g_sq), [0.05, 1.0], rtol=1e-5)
     with pytest.raises(ValueError, match="unknown loss"):
         model.point_loss(d, "l1")
+
+
+def test_validation_reports_the_rigid_fits_rotation_and_translation_error():
+    # A prediction that is the truth turned by 1.5 degrees about the up axis (net y)
+    # and shifted 0.2 m: the fits differ by exactly that; EPE3D alone would not say so.
+    from types import SimpleNamespace
+
+    from halflow_train.train import fit_errors, validate
+
+    rng = np.random.default_rng(5)
+    pc1 = rng.uniform(-20, 20, (64, 3))
+    gt = np.tile([0.0, 0.0, -0.8], (64, 1))
+    a = np.radians(1.5)
+    turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    pred = (pc1 + gt) @ turn.T + [0.2, 0, 0] - pc1
+    rot, shift = fit_errors(pc1, gt, gt)
+    assert rot < 1e-6 and shift < 1e-9
+    rot, _ = fit_errors(pc1, pred, gt)
+    assert abs(rot - 1.5) < 1e-6
+    _, shift = fit_errors(pc1, gt + [0.2, 0, 0], gt)
+    assert abs(shift - 0.2) < 1e-9
+    out = validate(None, None, lambda p, s, a, b: pred, {"v": [(pc1, pc1, gt)]}, SimpleNamespace(n0=64))["v"]
+    assert abs(out["fit_rot_err_deg"] - 1.5) < 1e-6 and out["epe3d"] > 0
