@@ -5,6 +5,7 @@
 # PC2 motion and frame gaps (STILL: share of pairs without the extra motion,
 # default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's;
 # MEAN_WEIGHT: the loss's extra weight on each pair's mean error, default 0;
+# FIT_WEIGHT: the same on the affine part of its error (its rigid motion), default 0;
 # LOSS: the per-point loss, default norm: the paper's |error|, which trained
 # faster than the released code's squared error in the eighth session).
 STREETS=(11 12 13 14 15 16 17 18 19 20 21 22)
@@ -24,4 +25,5 @@ WEIGHTS=$(printf "$STREET_P,%.0s" "${STREETS[@]}")0.1
 MOTION=(--ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p "${STILL:-0.15}")
 [ -z "${GAP_P:-}" ] || MOTION+=(--gap-p "$GAP_P")
 [ -z "${MEAN_WEIGHT:-}" ] || MOTION+=(--mean-weight "$MEAN_WEIGHT")
+[ -z "${FIT_WEIGHT:-}" ] || MOTION+=(--fit-weight "$FIT_WEIGHT")
 MOTION+=(--loss "${LOSS:-norm}")

@@ -83,27 +83,46 @@ def point_loss(d, kind):
     raise ValueError(f"unknown loss {kind!r} ({' or '.join(LOSSES)})")
 
 
-def multiscale_loss(r, gt0, mean_weight=0.0, kind="squared"):
+def affine_part(x, d):
+    """The least-squares affine field A x + b closest to the error field d at the
+    points x (both [n, 3]), evaluated at x. Fits are linear, so it is the
+    affine fit of the prediction minus that of the truth: a rigid fit's error
+    (the turn, whose error grows with distance, and the shift) lies in it."""
+    c = x - jnp.mean(x, 0)
+    c = c / (jnp.sqrt(jnp.mean(jnp.square(c))) + 1e-6)  # conditioning only
+    xa = jnp.concatenate([c, jnp.ones_like(c[:, :1])], 1)
+    coef = jnp.linalg.solve(xa.T @ xa + 1e-6 * jnp.eye(4), xa.T @ d)
+    return xa @ coef
+
+
+def multiscale_loss(r, gt0, mean_weight=0.0, kind="squared", fit_weight=0.0, xyz0=None):
     """sum_l w_l * (mean over level-l points of point_loss(pred - gt)
-    + mean_weight * |mean over level-l points of (pred - gt)|^2 / 2).
+    + mean_weight * |mean over level-l points of (pred - gt)|^2 / 2
+    + fit_weight * mean over level-l points of point_loss(affine_part(pred - gt))).
 
     The second term weighs the error every point shares (the pair's common
     motion, what a rigid fit and odometry integrate) `mean_weight` times more:
-    per-point squared error alone let the network shrink the whole flow."""
+    per-point squared error alone let the network shrink the whole flow. The
+    third (needs xyz0, the layer-0 points) does the same for the pair's whole
+    rigid motion, turn included (the mean is its constant part), with the
+    per-point loss's kind, so under "norm" it keeps its pull as it shrinks."""
     terms = []
-    for l, g in enumerate(level_targets(r, gt0)):
+    xs = level_targets(r, xyz0) if fit_weight else [None] * 4
+    for l, (g, x) in enumerate(zip(level_targets(r, gt0), xs)):
         d = r[f"flow_l{l}"] - g
         t = jnp.mean(point_loss(d, kind))
         if mean_weight:
             t = t + mean_weight * jnp.sum(jnp.square(jnp.mean(d, 0))) / 2
+        if fit_weight:
+            t = t + fit_weight * jnp.mean(point_loss(affine_part(x, d), kind))
         terms.append(t)
     return sum(w * t for w, t in zip(LEVEL_WEIGHTS, terms)), terms
 
 
-def make_loss(preset, train_bn, mean_weight=0.0, kind="squared"):
+def make_loss(preset, train_bn, mean_weight=0.0, kind="squared", fit_weight=0.0):
     def loss_fn(params, state, pc1, pc2, flow, nn0=None):
         r, stats = run(params, state, pc1, pc2, preset, train_bn, nn0)
-        total, terms = multiscale_loss(r, flow[: preset.n0], mean_weight, kind)
+        total, terms = multiscale_loss(r, flow[: preset.n0], mean_weight, kind, fit_weight, pc1[: preset.n0])
         epe = jnp.mean(jnp.linalg.norm(r["flow_l0"] - flow[: preset.n0], axis=-1))
         return total, (stats, jnp.stack(terms), epe)
     return loss_fn

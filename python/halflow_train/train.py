@@ -68,6 +68,9 @@ def parse_args(argv):
                          "its first full-size steps undo part of the training)")
     ap.add_argument("--mean-weight", type=float, default=0.0,
                     help="extra weight of each level's mean error (the pair's common motion) in the loss")
+    ap.add_argument("--fit-weight", type=float, default=0.0,
+                    help="extra weight of each level's affine part of the error (the pair's rigid motion, turn "
+                         "included: what odometry integrates) in the loss, with the --loss kind")
     ap.add_argument("--loss", choices=model.LOSSES, default="squared",
                     help="per-point loss: squared (|error|^2 / 2, the released code) or norm (|error|, the paper's eq. 12)")
     ap.add_argument("--clip", type=float, default=10.0, help="global gradient-norm clip")
@@ -110,11 +113,11 @@ def schedule(a):
     return lr
 
 
-def make_step(preset, opt, train_bn, batch=1, mean_weight=0.0, loss="squared"):
+def make_step(preset, opt, train_bn, batch=1, mean_weight=0.0, loss="squared", fit_weight=0.0):
     """One Adam step on one pair, or (batch > 1) on the mean loss of `batch` pairs
     stacked on a leading axis (vmapped; BatchNorm batch statistics are then
     averaged over the pairs)."""
-    loss_fn = model.make_loss(preset, train_bn, mean_weight, loss)
+    loss_fn = model.make_loss(preset, train_bn, mean_weight, loss, fit_weight)
     if batch > 1:
         per_pair = jax.vmap(loss_fn, in_axes=(None, None, 0, 0, 0, 0))
 
@@ -269,8 +272,9 @@ def main(argv=None):
 
     ema = (ema or dict(params)) if a.ema > 0 else None  # a resumed run without --ema drops the average
     ema_update = jax.jit(lambda e, p: jax.tree_util.tree_map(lambda x, y: a.ema * x + (1 - a.ema) * y, e, p))
-    train_step = make_step(preset, opt, train_bn=True, batch=a.batch, mean_weight=a.mean_weight, loss=a.loss)
-    frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch, mean_weight=a.mean_weight, loss=a.loss)
+    loss_terms = dict(mean_weight=a.mean_weight, loss=a.loss, fit_weight=a.fit_weight)
+    train_step = make_step(preset, opt, train_bn=True, batch=a.batch, **loss_terms)
+    frozen_step = make_step(preset, opt, train_bn=False, batch=a.batch, **loss_terms)
     predict, stats_fn = model.make_predict(preset), model.make_stats_fn(preset)
     log = open(a.run_dir / "log.jsonl", "a")
     stop = {"now": False}

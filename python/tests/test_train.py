@@ -347,3 +347,26 @@ def test_validation_reports_the_rigid_fits_rotation_and_translation_error():
     assert abs(shift - 0.2) < 1e-9
     out = validate(None, None, lambda p, s, a, b: pred, {"v": [(pc1, pc1, gt)]}, SimpleNamespace(n0=64))["v"]
     assert abs(out["fit_rot_err_deg"] - 1.5) < 1e-6 and out["epe3d"] > 0
+
+
+def test_fit_weight_charges_the_rigid_part_of_the_error():
+    # affine_part keeps a turned-and-shifted error field whole and leaves little of
+    # point noise; the fit term adds fit_weight * point_loss(affine part) per point.
+    rng = np.random.default_rng(9)
+    x = jnp.asarray(rng.uniform(-20, 20, (256, 3)))
+    turn = jnp.asarray([[0.0, 0.0, 0.02], [0.0, 0.0, 0.0], [-0.02, 0.0, 0.0]])  # ~1.1 degrees about y
+    rigid = x @ turn.T + jnp.asarray([0.1, 0.0, -0.2])
+    np.testing.assert_allclose(model.affine_part(x, rigid), rigid, atol=1e-4)
+    noise = jnp.asarray(rng.normal(0, 0.1, (256, 3)))
+    assert float(jnp.mean(jnp.square(model.affine_part(x, noise)))) < 0.05 * float(jnp.mean(jnp.square(noise)))
+    levels = {f"flow_l{l}": None for l in range(4)}
+    r = {"fps.pc1.l1": jnp.arange(128), "fps.pc1.l2": jnp.arange(64), "fps.l3_flow": jnp.arange(16)}
+    gt = jnp.zeros((256, 3))
+    for l, n in enumerate((256, 128, 64, 16)):
+        levels[f"flow_l{l}"] = rigid[:n]
+    r.update(levels)
+    base, _ = model.multiscale_loss(r, gt, kind="norm")
+    with_fit, terms = model.multiscale_loss(r, gt, kind="norm", fit_weight=2.0, xyz0=x)
+    extra = sum(w * 2.0 * float(jnp.mean(model.point_loss(rigid[:n], "norm")))
+                for w, n in zip(model.LEVEL_WEIGHTS, (256, 128, 64, 16)))
+    np.testing.assert_allclose(float(with_fit) - float(base), extra, rtol=1e-3)
