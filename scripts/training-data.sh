@@ -6,6 +6,8 @@
 # default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's;
 # MEAN_WEIGHT: the loss's extra weight on each pair's mean error, default 0;
 # FIT_WEIGHT: the same on the affine part of its error (its rigid motion), default 0;
+# MIRROR_P: share of pairs mirrored left to right, default 0.5 since the ninth
+# session (the candidate had learned a turn on straight streets);
 # LOSS: the per-point loss, default norm: the paper's |error|, which trained
 # faster than the released code's squared error in the eighth session).
 STREETS=(11 12 13 14 15 16 17 18 19 20 21 22)
@@ -22,7 +24,7 @@ VAL=(--val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "s
 # Streets share 0.9 of the draws equally, flying objects 0.1.
 STREET_P=$(awk -v n="${#STREETS[@]}" 'BEGIN { printf "%.6g", 0.9 / n }')
 WEIGHTS=$(printf "$STREET_P,%.0s" "${STREETS[@]}")0.1
-MOTION=(--ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p "${STILL:-0.15}")
+MOTION=(--ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p "${STILL:-0.15}" --mirror-p "${MIRROR_P:-0.5}")
 [ -z "${GAP_P:-}" ] || MOTION+=(--gap-p "$GAP_P")
 [ -z "${MEAN_WEIGHT:-}" ] || MOTION+=(--mean-weight "$MEAN_WEIGHT")
 [ -z "${FIT_WEIGHT:-}" ] || MOTION+=(--fit-weight "$FIT_WEIGHT")

@@ -193,11 +193,16 @@ def rotation_y(angle):
 MAX_YAW, EGO_YAW = np.radians(15), np.radians(2)
 
 
-def augment(pair, rng, max_yaw=MAX_YAW, ego_yaw=EGO_YAW, ego_shift=(0.2, 0.05, 0.4), dropout=0.1, still_p=0.0):
-    """Random rotation of the whole pair about the up axis, an extra rigid
-    motion of PC2 (new ego-motion: the flow follows; none with probability
-    `still_p`), and point dropout."""
+def augment(pair, rng, max_yaw=MAX_YAW, ego_yaw=EGO_YAW, ego_shift=(0.2, 0.05, 0.4), dropout=0.1, still_p=0.0,
+            mirror_p=0.0):
+    """Random rotation of the whole pair about the up axis, with probability
+    `mirror_p` its mirror image left to right (net x -> -x: a left turn becomes a
+    right one; the simulated streets drive on one side, which a network can learn
+    as a turn), an extra rigid motion of PC2 (new ego-motion: the flow follows;
+    none with probability `still_p`), and point dropout."""
     r = rotation_y(rng.uniform(-max_yaw, max_yaw))
+    if mirror_p and rng.random() < mirror_p:
+        r = r @ np.diag([-1.0, 1.0, 1.0])
     pc1, pc2, flow = pair.pc1 @ r.T, pair.pc2 @ r.T, pair.flow @ r.T
     still = rng.random() < still_p
     e = rotation_y(0.0 if still else rng.uniform(-ego_yaw, ego_yaw))

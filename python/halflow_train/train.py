@@ -89,6 +89,8 @@ def parse_args(argv):
                     help="start a new run from these project-format weights (fresh optimiser) instead of Glorot initialisation")
     ap.add_argument("--ego-yaw", type=float, default=2.0, help="extra PC2 motion: yaw range, +- degrees")
     ap.add_argument("--still-p", type=float, default=0.0, help="probability of no extra PC2 motion")
+    ap.add_argument("--mirror-p", type=float, default=0.0,
+                    help="probability of mirroring a pair left to right (removes the streets' one-sided traffic)")
     ap.add_argument("--ego-shift", type=float_list, default="0.2,0.05,0.4",
                     help="extra PC2 motion: +- range of the shift in net x (left), y (up), z (forward), metres")
     ap.add_argument("--gap-p", type=float_list, default=None,
@@ -246,7 +248,7 @@ def main(argv=None):
     shift = a.ego_shift
     if len(shift) != 3:
         sys.exit(f"error: --ego-shift {a.ego_shift!r}: expected three comma-separated ranges")
-    aug = {"ego_yaw": np.radians(a.ego_yaw), "ego_shift": tuple(shift), "still_p": a.still_p}
+    aug = {"ego_yaw": np.radians(a.ego_yaw), "ego_shift": tuple(shift), "still_p": a.still_p, "mirror_p": a.mirror_p}
     opt = optax.chain(optax.clip_by_global_norm(a.clip), optax.adam(schedule(a)))
     ckpt_path = a.run_dir / "checkpoint.npz"
     ema = None

@@ -86,6 +86,24 @@ def test_augment_keeps_the_flow_consistent():
     np.testing.assert_allclose(d0, d1, rtol=1e-4, atol=1e-4)
 
 
+def test_mirror_turns_a_left_turn_into_a_right_one():
+    # A pair whose flow is a left turn (positive yaw about net y): mirrored, it is
+    # still consistent (PC1 + flow = PC2) and the rigid fit turns the other way.
+    from halflow_train.train import rigid_fit
+
+    pc1 = cloud(4, 400).astype(np.float64)
+    turn = data.rotation_y(np.radians(2.0))
+    pair = data.Pair("t", pc1, pc1 @ turn.T, pc1 @ turn.T - pc1)
+    yaws = set()
+    for seed in range(8):
+        aug = data.augment(pair, np.random.default_rng(seed), max_yaw=0.0, ego_yaw=0.0, ego_shift=(0, 0, 0),
+                           dropout=0.0, mirror_p=0.5)
+        np.testing.assert_allclose(aug.pc1 + aug.flow, aug.pc2, atol=1e-4)
+        r, _ = rigid_fit(aug.pc1, aug.pc1 + aug.flow)
+        yaws.add(round(float(np.degrees(np.arctan2(r[0, 2], r[0, 0]))), 3))
+    assert yaws == {2.0, -2.0}, yaws
+
+
 def test_sample_repeats_only_when_short():
     rng = np.random.default_rng(0)
     small = data.Pair("t", cloud(5, 100), cloud(6, 5000), np.zeros((100, 3), np.float32))
