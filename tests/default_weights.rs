@@ -3,8 +3,10 @@
 //! and seed, against the ground-truth ego-motion of `data/kitti-00/poses.txt`.
 //! Weights that learned a prior of the training streets instead (the first
 //! shipped weights: 0.82 m for the same scan twice, the reversed pair given
-//! the forward flow) fail all three; so, by less, do today's defaults (the
-//! matching recipe's step 14,127: 0.081 m, 0.19 m off, static median 0.150 m).
+//! the forward flow) fail all of them. Today's defaults (the matching recipe's
+//! step 24,631, since the ninth session) pass the same scan twice (0.044 m;
+//! step 14,127 before them: 0.081 m) and fail the two against poses.txt (0.21
+//! m off, static median 0.148 m), which stay ignored:
 //! `cargo test --release --test default_weights -- --ignored`.
 //!
 //! The poses and the scans disagree on these frames: point-to-plane ICP started
@@ -68,7 +70,6 @@ fn mean(rows: &[[f32; 3]]) -> [f64; 3] {
 }
 
 #[test]
-#[ignore = "issue 15: the shipped weights fail it; run with --ignored"]
 fn the_same_scan_twice_gives_almost_no_flow() {
     let (points, flow) = flow(0, 0);
     let (_, flow) = finite(&points, &flow);
