@@ -16,9 +16,10 @@ INIT="${INIT:-weights/halflow-sim.safetensors}"
 SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
 # The learning rate halves every DECAY steps: size it to the steps the session
-# allows (the eighth session's run: 1e-4 halving every 2,500 over 7,254 steps).
-LR="${LR:-1e-4}"
-DECAY="${DECAY:-2500}"
+# allows (the ninth session's run 9, from trained weights: 4e-5 halving every
+# 3,000; its validation was best near step 2,000 of 3,832).
+LR="${LR:-4e-5}"
+DECAY="${DECAY:-3000}"
 # Steps over which the rate ramps up from 0: a fresh Adam on trained weights
 # otherwise takes full-size first steps (a 5e-4 restart undid part of a run).
 WARMUP="${WARMUP:-100}"

@@ -5,7 +5,8 @@
 # PC2 motion and frame gaps (STILL: share of pairs without the extra motion,
 # default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's;
 # MEAN_WEIGHT: the loss's extra weight on each pair's mean error, default 0;
-# FIT_WEIGHT: the same on the affine part of its error (its rigid motion), default 0;
+# FIT_WEIGHT: the same on the affine part of its error (its rigid motion), default 1
+# since the ninth session (the run that made step 24,631);
 # MIRROR_P: share of pairs mirrored left to right, default 0.5 since the ninth
 # session (the candidate had learned a turn on straight streets);
 # LOSS: the per-point loss, default norm: the paper's |error|, which trained
@@ -27,5 +28,5 @@ WEIGHTS=$(printf "$STREET_P,%.0s" "${STREETS[@]}")0.1
 MOTION=(--ego-yaw 3 --ego-shift 0.4,0.08,0.8 --still-p "${STILL:-0.15}" --mirror-p "${MIRROR_P:-0.5}")
 [ -z "${GAP_P:-}" ] || MOTION+=(--gap-p "$GAP_P")
 [ -z "${MEAN_WEIGHT:-}" ] || MOTION+=(--mean-weight "$MEAN_WEIGHT")
-[ -z "${FIT_WEIGHT:-}" ] || MOTION+=(--fit-weight "$FIT_WEIGHT")
+MOTION+=(--fit-weight "${FIT_WEIGHT:-1}")
 MOTION+=(--loss "${LOSS:-norm}")
