@@ -69,6 +69,10 @@ fn mean(rows: &[[f32; 3]]) -> [f64; 3] {
     m
 }
 
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+}
+
 #[test]
 fn the_same_scan_twice_gives_almost_no_flow() {
     let (points, flow) = flow(0, 0);
@@ -87,7 +91,7 @@ fn the_reversed_pair_gets_the_inverse_ego_motion() {
     let (points, flow) = finite(&points, &flow);
     let truth = rigid_flow(&points, &static_point_motion(&tr, &poses[1], &poses[0]));
     let (got, want) = (mean(&flow), mean(&truth));
-    let err = (0..3).map(|k| (got[k] - want[k]).powi(2)).sum::<f64>().sqrt();
+    let err = distance(got, want);
     assert!(want[0] > 0.7, "frame 1 -> 0: static points move forward {want:?}");
     assert!(err <= 0.15, "mean flow {got:?} vs the inverse ego-motion's {want:?}: {err:.3} m apart");
 }
@@ -112,7 +116,7 @@ fn the_reversed_pair_follows_the_scans_own_motion() {
     let (points, flow) = flow(1, 0);
     let (points, flow) = finite(&points, &flow);
     let (got, want) = (mean(&flow), mean(&rigid_flow(&points, &motion)));
-    let err = (0..3).map(|k| (got[k] - want[k]).powi(2)).sum::<f64>().sqrt();
+    let err = distance(got, want);
     assert!(err <= 0.15, "mean flow {got:?} vs the scans' motion's {want:?}: {err:.3} m apart");
 }
 

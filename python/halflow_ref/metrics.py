@@ -30,3 +30,24 @@ def scene_flow_metrics(pc1, pred, gt, f=FT3D_F, cx=FT3D_CX, cy=FT3D_CY):
         "EPE2D": e2.mean(),
         "Acc2D": np.mean((e2 < 3.0) | (r2 < 0.05)),
     }
+
+
+def rigid_fit(p, q):
+    """The rigid motion (R, t) minimising sum |R p + t - q|^2 (Kabsch, a proper rotation)."""
+    cp, cq = p.mean(0), q.mean(0)
+    u, _, vt = np.linalg.svd((p - cp).T @ (q - cq))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return r, cq - r @ cp
+
+
+def fit_errors(pc1, pred, gt):
+    """Rotation angle (degrees) and translation distance (m) between the rigid fits
+    of pc1 -> pc1 + pred and pc1 -> pc1 + gt: the error odometry takes from a pair.
+    Its rotation error grows with the points' distance, which per-point EPE3D
+    and the mean flow barely weigh."""
+    p = np.asarray(pc1, np.float64)
+    rp, tp = rigid_fit(p, p + pred)
+    rg, tg = rigid_fit(p, p + gt)
+    cos = np.clip((np.trace(rp.T @ rg) - 1) / 2, -1.0, 1.0)
+    return float(np.degrees(np.arccos(cos))), float(np.linalg.norm(tp - tg))

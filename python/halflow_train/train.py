@@ -33,6 +33,7 @@ import numpy as np
 import optax
 
 from halflow_ref import network
+from halflow_ref.metrics import fit_errors
 
 from . import checkpoint, data, model
 
@@ -162,27 +163,6 @@ def draw_batch(mix, preset, rng, augment, batch, knn=True, pool=None):
     pc1, pc2, flow, nn = zip(*pairs)
     nn0 = (np.stack([n[0] for n in nn]), np.stack([n[1] for n in nn])) if knn else None
     return np.stack(pc1), np.stack(pc2), np.stack(flow), nn0
-
-
-def rigid_fit(p, q):
-    """The rigid motion (R, t) minimising sum |R p + t - q|^2 (Kabsch, a proper rotation)."""
-    cp, cq = p.mean(0), q.mean(0)
-    u, _, vt = np.linalg.svd((p - cp).T @ (q - cq))
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    return r, cq - r @ cp
-
-
-def fit_errors(pc1, pred, gt):
-    """Rotation angle (degrees) and translation distance (m) between the rigid fits
-    of pc1 -> pc1 + pred and pc1 -> pc1 + gt: the error odometry takes from a pair.
-    Its rotation error grows with the points' distance, which per-point EPE3D
-    and the mean flow barely weigh."""
-    p = np.asarray(pc1, np.float64)
-    rp, tp = rigid_fit(p, p + pred)
-    rg, tg = rigid_fit(p, p + gt)
-    cos = np.clip((np.trace(rp.T @ rg) - 1) / 2, -1.0, 1.0)
-    return float(np.degrees(np.arccos(cos))), float(np.linalg.norm(tp - tg))
 
 
 def validate(params, state, predict, val_sets, preset):

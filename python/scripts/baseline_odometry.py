@@ -42,6 +42,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # halflow_ref without an install
+from halflow_ref.metrics import rigid_fit  # noqa: E402
+
 METHODS = ("p2p", "p2pl", "kiss")
 
 
@@ -105,13 +108,9 @@ def rodrigues(w):
 
 
 def kabsch(src, dst):
-    """The rigid 4x4 T minimising sum |T src - dst|^2 (closed form, proper rotation)."""
-    cs, cd = src.mean(axis=0), dst.mean(axis=0)
-    u, _, vt = np.linalg.svd((src - cs).T @ (dst - cd))
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    """The rigid 4x4 T minimising sum |T src - dst|^2 (halflow_ref's closed form)."""
     t = np.eye(4)
-    t[:3, :3], t[:3, 3] = r, cd - r @ cs
+    t[:3, :3], t[:3, 3] = rigid_fit(src, dst)
     return t
 
 

@@ -7,12 +7,13 @@ where the scans' geometry settles: if the poses are right, ICP stays (ratio ~1.0
 
 Why: the flow's truth in `halflow eval` and tests/default_weights.rs is the poses'
 ego-motion, so a pose error counts as flow error. On the shipped KITTI frames 0-3 the
-scans settle at 0.80-0.81 of the poses' translation at every gap (0.69 of 0.86 m per
+scans settle at 0.80-0.84 of the poses' translation at every gap (0.69 of 0.86 m per
 frame), in every 45-degree sector alone; on simulator output (exact truth) at 1.00.
 Registration benchmarks on KITTI refine its poses with ICP for the same reason.
 
-Points: the region `halflow flow` keeps by default (ground removed: z > --ground in the
-Velodyne frame; horizontal range 3 m .. --max-range), not voxelised. ICP: the
+Points: ground removed (z > --ground in the Velodyne frame, near `halflow flow`'s
+-1.35 m) and horizontal range 3 m .. --max-range all round the sensor (`halflow flow`
+keeps only what is ahead; ICP is better constrained by the whole ring), not voxelised. ICP: the
 point-to-plane variant of baseline_odometry.py, --max-corr gating, --iters iterations.
 Poses: KITTI camera-0 poses with calib.txt's Tr (as KITTI ground truth), or with
 --velodyne-poses Velodyne-frame poses (the simulator's poses.txt).
@@ -27,6 +28,7 @@ from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline_odometry import icp, pca_normals  # noqa: E402  (one ICP for both scripts)
+from halflow_ref.lidar import read_velodyne  # noqa: E402  (baseline_odometry puts python/ on the path)
 
 
 def read_poses(path):
@@ -55,7 +57,7 @@ def static_motion(poses, tr, i, j):
 
 
 def region(pts, ground, max_range):
-    """The points `halflow flow` keeps by default: above the ground, 3 m .. max_range away."""
+    """Points above the ground and 3 m .. max_range away horizontally, all round."""
     r = np.linalg.norm(pts[:, :2], axis=1)
     return pts[(pts[:, 2] > ground) & (r > 3.0) & (r < max_range)]
 
@@ -130,10 +132,10 @@ def main():
         sys.exit(f"error: --gaps {a.gaps!r}: expected a comma list of integers")
 
     def load(k):
-        raw = np.fromfile(files[k], "<f4")
-        if raw.size % 4:
-            sys.exit(f"error: {files[k]}: size {raw.nbytes} bytes is not a multiple of 16")
-        pts = raw.reshape(-1, 4)[:, :3].astype(np.float64)
+        try:
+            pts = read_velodyne(files[k]).astype(np.float64)
+        except ValueError as e:
+            sys.exit(f"error: {e}")
         return region(pts[np.isfinite(pts).all(axis=1)], a.ground, a.max_range)
 
     rows = []

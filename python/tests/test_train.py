@@ -89,7 +89,7 @@ def test_augment_keeps_the_flow_consistent():
 def test_mirror_turns_a_left_turn_into_a_right_one():
     # A pair whose flow is a left turn (positive yaw about net y): mirrored, it is
     # still consistent (PC1 + flow = PC2) and the rigid fit turns the other way.
-    from halflow_train.train import rigid_fit
+    from halflow_ref.metrics import rigid_fit
 
     pc1 = cloud(4, 400).astype(np.float64)
     turn = data.rotation_y(np.radians(2.0))
@@ -349,7 +349,8 @@ def test_validation_reports_the_rigid_fits_rotation_and_translation_error():
     # and shifted 0.2 m: the fits differ by exactly that; EPE3D alone would not say so.
     from types import SimpleNamespace
 
-    from halflow_train.train import fit_errors, validate
+    from halflow_ref.metrics import fit_errors
+    from halflow_train.train import validate
 
     rng = np.random.default_rng(5)
     pc1 = rng.uniform(-20, 20, (64, 3))
