@@ -269,6 +269,14 @@ def main(argv=None):
     def save():
         checkpoint.save(ckpt_path, params, state, opt_state, step, rng, bn_frozen, ema)
 
+    validated_at = {"step": None}
+
+    def report(weights, label, **extra):
+        validated_at["step"] = step
+        v = validate(weights, state, predict, val_sets, preset)
+        log.write(json.dumps({"step": step, "val": v, **extra, "ema": ema is not None}) + "\n"); log.flush()
+        print(f"{label} validation {v}", flush=True)
+
     while step < a.steps and not stop["now"] and (deadline is None or time.time() < deadline):
         if step >= freeze_at and not bn_frozen:
             state = estimate_bn(params, state, stats_fn, mix, preset, rng, a.bn_pairs, aug)
@@ -294,11 +302,13 @@ def main(argv=None):
         if step % a.ckpt_every == 0:
             save()
         if val_sets and step % a.val_every == 0:
-            v = validate(ema or params, state, predict, val_sets, preset)
-            log.write(json.dumps({"step": step, "val": v, "ema": ema is not None}) + "\n"); log.flush()
-            print(f"step {step} validation {v}", flush=True)
+            report(ema or params, f"step {step}")
     save()
     if step < a.steps:
+        # A spent time budget is a stopping point whose weights get exported: validate
+        # them unless the last step just was (a signal stops at once, unvalidated).
+        if val_sets and not stop["now"] and validated_at["step"] != step:
+            report(ema or params, f"step {step} (time budget spent)", budget_end=True)
         print(f"stopped at step {step} of {a.steps}; run the same command to resume", flush=True)
         return 0
     final = ema or params  # what is exported
@@ -307,9 +317,7 @@ def main(argv=None):
         bn_frozen = True
         save()
     if val_sets:
-        v = validate(final, state, predict, val_sets, preset)
-        log.write(json.dumps({"step": step, "val": v, "final": True, "ema": ema is not None}) + "\n"); log.flush()
-        print(f"final validation {v}", flush=True)
+        report(final, "final", final=True)
     out = a.export or a.run_dir / "halflow.safetensors"
     checkpoint.export(out, final, state, preset, a, step)
     print(f"wrote {out}", flush=True)

@@ -389,3 +389,24 @@ def test_fit_weight_charges_the_rigid_part_of_the_error():
     extra = sum(w * 2.0 * float(jnp.mean(model.point_loss(rigid[:n], "norm")))
                 for w, n in zip(model.LEVEL_WEIGHTS, (256, 128, 64, 16)))
     np.testing.assert_allclose(float(with_fit) - float(base), extra, rtol=1e-3)
+
+
+def test_a_spent_time_budget_validates_what_it_stops_at(tmp_path):
+    # The weights at a budget's end are the ones exported and measured; a signal
+    # stops at once instead.
+    import json
+
+    from halflow_train import train
+
+    pair = tmp_path / "data" / "train" / "0000000"
+    pair.mkdir(parents=True)
+    pc1 = cloud(12)
+    np.save(pair / "pc1.npy", pc1)
+    np.save(pair / "pc2.npy", pc1 + np.array([0.1, 0.0, 0.5], np.float32))
+    src = f"kitti:{tmp_path / 'data'}"
+    assert train.main([str(tmp_path / "run"), "--data", src, "--val", src, "--val-pairs", "1", "--preset", str(PRESET.n),
+                       "--steps", "5", "--val-every", "1000", "--time-budget", "1e-9"]) == 0
+    records = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    ends = [r for r in records if r.get("budget_end")]
+    assert len(ends) == 1 and ends[0]["step"] < 5, records
+    assert set(ends[0]["val"]["kitti:data"]) >= {"epe3d", "acc3d_relax", "mean_err"}
