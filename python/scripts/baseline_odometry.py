@@ -43,6 +43,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # halflow_ref without an install
+from halflow_ref.lidar import read_velodyne  # noqa: E402
 from halflow_ref.metrics import rigid_fit  # noqa: E402
 
 METHODS = ("p2p", "p2pl", "kiss")
@@ -53,10 +54,10 @@ METHODS = ("p2p", "p2pl", "kiss")
 
 def read_scan(path, min_range, max_range, kitti_correction):
     """KITTI .bin (x, y, z, reflectance float32) -> (N, 3) float64, finite and range-cropped."""
-    raw = np.fromfile(path, dtype="<f4")
-    if raw.size % 4:
-        sys.exit(f"error: {path}: size {raw.nbytes} bytes is not a multiple of 16 (x, y, z, r records)")
-    pts = raw.reshape(-1, 4)[:, :3].astype(np.float64)
+    try:
+        pts = read_velodyne(path).astype(np.float64)
+    except ValueError as e:
+        sys.exit(f"error: {e}")
     pts = pts[np.isfinite(pts).all(axis=1)]
     if kitti_correction:
         pts = correct_kitti_elevation(pts)

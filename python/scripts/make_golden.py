@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from halflow_ref import forward, prepare, write_safetensors
+from halflow_ref.lidar import read_velodyne
 from halflow_ref.random_weights import random_weights
 
 REPO = Path(__file__).resolve().parents[2]
@@ -30,7 +31,7 @@ INDEX_NAMES = ["fps.pc1.l1", "fps.pc1.l2", "fps.pc2.l1", "fps.pc2.l2", "fps.pc2.
 
 def load_velodyne_as_net(path):
     """KITTI .bin -> network frame (y, z, x), kept 0 < z < 35 and y > -1.4."""
-    v = np.fromfile(path, dtype="<f4").reshape(-1, 4)[:, :3]
+    v = read_velodyne(path)
     net = v[:, [1, 2, 0]]
     keep = (net[:, 2] > 0) & (net[:, 2] < 35) & (net[:, 1] > -1.4)
     return net[keep]

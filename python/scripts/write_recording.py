@@ -35,6 +35,9 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2 import Writer as Ros2Writer
 from rosbags.typesys import Stores, get_typestore
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # halflow_ref without an install
+from halflow_ref.lidar import read_velodyne_records  # noqa: E402
+
 BASE_SEC = 1_700_000_000
 PERIOD_NS = 100_000_000
 FLOAT32, FLOAT64, UINT16 = 7, 8, 4
@@ -72,7 +75,7 @@ def messages(typestore, scans, layout, ros1):
     cloud, field, header = types["sensor_msgs/msg/PointCloud2"], types["sensor_msgs/msg/PointField"], types["std_msgs/msg/Header"]
     time = types["builtin_interfaces/msg/Time"]
     for k, path in enumerate(scans):
-        scan = np.fromfile(path, dtype="<f4").reshape(-1, 4)
+        scan = read_velodyne_records(path)
         fields, height, width, point_step, row_step, big, data, dense = cloud_bytes(scan, layout)
         stamp_ns = BASE_SEC * 1_000_000_000 + k * PERIOD_NS
         stamp = time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
