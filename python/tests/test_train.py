@@ -18,6 +18,16 @@ def cloud(seed, n=PRESET.n):
     return (r.uniform([-8, -1, 1], [8, 3, 30], (n, 3))).astype(np.float32)
 
 
+def one_pair_dataset(root, seed):
+    """A KITTI-layout folder (HPLFlowNet pc1/pc2.npy) with one translated pair: ROOT."""
+    pair = root / "train" / "0000000"
+    pair.mkdir(parents=True)
+    pc1 = cloud(seed)
+    np.save(pair / "pc1.npy", pc1)
+    np.save(pair / "pc2.npy", pc1 + np.array([0.1, 0.0, 0.5], np.float32))
+    return root
+
+
 def split(w):
     params = {k: jnp.asarray(v) for k, v in w.items() if not model.is_state(k)}
     state = {k: jnp.asarray(v) for k, v in w.items() if model.is_state(k)}
@@ -270,11 +280,7 @@ def test_a_run_from_exported_weights_keeps_their_batchnorm_statistics(tmp_path):
     from halflow_ref.weights import load_weights, save_weights
     from halflow_train import train
 
-    pair = tmp_path / "data" / "train" / "0000000"
-    pair.mkdir(parents=True)
-    pc1 = cloud(11)
-    np.save(pair / "pc1.npy", pc1)
-    np.save(pair / "pc2.npy", pc1 + np.array([0.1, 0.0, 0.5], np.float32))
+    one_pair_dataset(tmp_path / "data", 11)
     w = random_weights.random_weights(3)
     init = tmp_path / "init.safetensors"
     save_weights(init, w, {"preset": PRESET.name})
@@ -398,12 +404,7 @@ def test_a_spent_time_budget_validates_what_it_stops_at(tmp_path):
 
     from halflow_train import train
 
-    pair = tmp_path / "data" / "train" / "0000000"
-    pair.mkdir(parents=True)
-    pc1 = cloud(12)
-    np.save(pair / "pc1.npy", pc1)
-    np.save(pair / "pc2.npy", pc1 + np.array([0.1, 0.0, 0.5], np.float32))
-    src = f"kitti:{tmp_path / 'data'}"
+    src = f"kitti:{one_pair_dataset(tmp_path / 'data', 12)}"
     assert train.main([str(tmp_path / "run"), "--data", src, "--val", src, "--val-pairs", "1", "--preset", str(PRESET.n),
                        "--steps", "5", "--val-every", "1000", "--time-budget", "1e-9"]) == 0
     records = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
