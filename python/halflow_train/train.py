@@ -63,7 +63,7 @@ def parse_args(argv):
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--decay-steps", type=int, default=2500, help="lr *= decay-rate every this many steps (smoothly)")
     ap.add_argument("--decay-rate", type=float, default=0.5)
-    ap.add_argument("--min-lr", type=float, default=1e-5)
+    ap.add_argument("--min-lr", type=float, default=1e-5, help="floor of the decayed rate (never above --lr)")
     ap.add_argument("--warmup-steps", type=int, default=0,
                     help="lr ramps linearly from 0 over this many steps (a fresh Adam on trained weights: "
                          "its first full-size steps undo part of the training)")
@@ -109,9 +109,10 @@ def parse_args(argv):
 
 def schedule(a):
     warmup = a.warmup_steps
+    floor = min(a.min_lr, a.lr)  # a floor above --lr would raise a small requested rate to it
 
     def lr(step):
-        rate = jnp.maximum(a.lr * a.decay_rate ** (step / a.decay_steps), a.min_lr)
+        rate = jnp.maximum(a.lr * a.decay_rate ** (step / a.decay_steps), floor)
         return rate * jnp.minimum(1.0, (step + 1) / warmup) if warmup > 0 else rate
     return lr
 

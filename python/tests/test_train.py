@@ -257,6 +257,9 @@ def test_warmup_ramps_then_decays():
     assert float(lr(1000)) == pytest.approx(1e-4, rel=1e-5)
     no_warmup = schedule(parse_args(["run", "--data", "sim-seq:x", "--lr", "2e-4", "--decay-steps", "1000"]))
     assert float(no_warmup(0)) == pytest.approx(2e-4)
+    # A rate below the default floor (1e-5) is the rate asked for, not the floor.
+    small = schedule(parse_args(["run", "--data", "sim-seq:x", "--lr", "6e-6", "--decay-steps", "1000"]))
+    assert float(small(0)) == pytest.approx(6e-6) and float(small(5000)) == pytest.approx(6e-6)
 
 
 def test_number_lists_are_parsed_or_refused_in_one_line(capsys):
