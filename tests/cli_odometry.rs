@@ -28,6 +28,14 @@ fn odometry_on_fixture_sequence() {
     let (w, h) = png_size(&d.join("traj.png"));
     assert!(w > 100 && h > 100);
 
+    assert!(!stderr(&o).contains("different frames"), "{}", stderr(&o));
+
+    // KITTI's camera-frame poses against Velodyne-frame output: a note, not silence.
+    let o = halflow(&["odometry", &s(&seq), "--gt", &gt, "--solver", "plain", "-o", "velo.txt"], d);
+    assert_ok(&o, "odometry --gt without --calib");
+    let err = stderr(&o);
+    assert!(err.contains("travels along z, these poses along x") && err.contains("--calib"), "{err}");
+
     let o = halflow(&["odometry", &s(&seq), "--solver", "plain", "-o", "plain.txt"], d);
     assert_ok(&o, "odometry --solver plain");
     let plain = read_poses(&d.join("plain.txt"));

@@ -192,6 +192,10 @@ pub fn run(a: Args) -> Result<()> {
         println!("wrote {}: pose times", times.display());
     }
     if let (Some(gt), Some(gt_path)) = (&gt, &a.gt) {
+        if let Some(note) = frame_mismatch_note(&gt[all_poses[0].len() - 1], &all_poses[0][all_poses[0].len() - 1], tr.is_some())
+        {
+            eprintln!("note: {}: {note}", gt_path.display());
+        }
         for ((poses, s), path) in all_poses.iter().zip(&a.solver).zip(&outputs) {
             let m = odometry::kitti_or_short_metric(&gt[..poses.len()], poses)
                 .map_err(|e| Error::file(path, format!("against {}: {e}", gt_path.display())))?;
@@ -208,4 +212,31 @@ pub fn run(a: Args) -> Result<()> {
         println!("wrote {}", png.display());
     }
     Ok(())
+}
+
+/// The axis a trajectory's end lies along, if it has moved at least a metre
+/// and mostly along one axis.
+fn travel_axis(end: &Rigid) -> Option<usize> {
+    let t = end.translation;
+    let norm = end.translation_norm();
+    let axis = (0..3).max_by(|&i, &j| t[i].abs().total_cmp(&t[j].abs()))?;
+    (norm >= 1.0 && t[axis].abs() >= 0.8 * norm).then_some(axis)
+}
+
+/// A hint when the ground truth and the estimate travel along different axes:
+/// KITTI's poses.txt is in camera 0's frame (forward = z), halflow's output in
+/// the Velodyne frame (forward = x) unless --calib is given, and comparing the
+/// two gives a t_err in the hundreds of percent.
+fn frame_mismatch_note(gt_end: &Rigid, ours_end: &Rigid, calibrated: bool) -> Option<String> {
+    let (g, o) = (travel_axis(gt_end)?, travel_axis(ours_end)?);
+    if g == o {
+        return None;
+    }
+    let name = ["x", "y", "z"];
+    let hint = if calibrated {
+        "drop --calib if the ground truth is in the Velodyne frame"
+    } else {
+        "if it is KITTI camera-0 poses, add --calib with the sequence's calib.txt (Tr)"
+    };
+    Some(format!("the ground truth travels along {}, these poses along {}: different frames? ({hint})", name[g], name[o]))
 }
