@@ -27,8 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from baseline_odometry import icp, pca_normals  # noqa: E402  (one ICP for both scripts)
-from halflow_ref.lidar import read_velodyne  # noqa: E402  (baseline_odometry puts python/ on the path)
+from baseline_odometry import icp, pca_normals, read_scan  # noqa: E402  (one ICP and reader for both scripts)
 
 
 def read_poses(path):
@@ -132,11 +131,7 @@ def main():
         sys.exit(f"error: --gaps {a.gaps!r}: expected a comma list of integers")
 
     def load(k):
-        try:
-            pts = read_velodyne(files[k]).astype(np.float64)
-        except ValueError as e:
-            sys.exit(f"error: {e}")
-        return region(pts[np.isfinite(pts).all(axis=1)], a.ground, a.max_range)
+        return region(read_scan(files[k], 0.0, np.inf, False), a.ground, a.max_range)
 
     rows = []
     for g in gaps:
