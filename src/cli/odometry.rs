@@ -192,8 +192,8 @@ pub fn run(a: Args) -> Result<()> {
         println!("wrote {}: pose times", times.display());
     }
     if let (Some(gt), Some(gt_path)) = (&gt, &a.gt) {
-        if let Some(note) = frame_mismatch_note(&gt[all_poses[0].len() - 1], &all_poses[0][all_poses[0].len() - 1], tr.is_some())
-        {
+        let ours = &all_poses[0];
+        if let Some(note) = frame_mismatch_note(&gt[ours.len() - 1], &ours[ours.len() - 1], tr.is_some()) {
             eprintln!("note: {}: {note}", gt_path.display());
         }
         for ((poses, s), path) in all_poses.iter().zip(&a.solver).zip(&outputs) {
