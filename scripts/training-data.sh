@@ -6,11 +6,13 @@
 # default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's;
 # MEAN_WEIGHT: the loss's extra weight on each pair's mean error, default 0;
 # FIT_WEIGHT: the same on the affine part of its error (its rigid motion), default 1
-# since the ninth session (the runs that made steps 24,631 and 26,406);
+# since the ninth session (the runs that made steps 24,631, 26,406 and 32,670);
 # MIRROR_P: share of pairs mirrored left to right, default 0.5 since the ninth
 # session (the candidate had learned a turn on straight streets);
 # LOSS: the per-point loss, default norm: the paper's |error|, which trained
-# faster than the released code's squared error in the eighth session).
+# faster than the released code's squared error in the eighth session);
+# VAL_PAIRS: pairs per validation source, default 48 since the eleventh session
+# (16 pairs of one street rose while the engine's 100 held-out pairs improved).
 STREETS=(11 12 13 14 15 16 17 18 19 20 21 22)
 for s in "${STREETS[@]}"; do
   [ -d "$SIM/street-$s" ] || "$H" simulate "$SIM/street-$s" --frames 300 --seed "$s" -q
@@ -22,6 +24,7 @@ DATA=()
 for s in "${STREETS[@]}"; do DATA+=(--data "sim-seq:$SIM/street-$s"); done
 DATA+=(--data "sim-flying:$SIM/flying-21")
 VAL=(--val "sim-seq:$SIM/street-900" --val "sim-street:$SIM/street-900" --val "sim-flying:$SIM/flying-900")
+VAL+=(--val-pairs "${VAL_PAIRS:-48}")
 # Streets share 0.9 of the draws equally, flying objects 0.1.
 STREET_P=$(awk -v n="${#STREETS[@]}" 'BEGIN { printf "%.6g", 0.9 / n }')
 WEIGHTS=$(printf "$STREET_P,%.0s" "${STREETS[@]}")0.1

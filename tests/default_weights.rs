@@ -4,9 +4,9 @@
 //! Weights that learned a prior of the training streets instead (the first
 //! shipped weights: 0.82 m for the same scan twice, the reversed pair given
 //! the forward flow) fail all of them. Today's defaults (the matching recipe's
-//! step 26,406, since the tenth session) pass the same scan twice (0.047 m;
-//! step 24,631 before them: 0.044 m, step 14,127: 0.081 m) and fail the two
-//! against poses.txt (0.21 m off, static median 0.148 m), which stay ignored:
+//! step 32,670, since the eleventh session) pass the same scan twice (0.045 m;
+//! step 26,406 before them: 0.047 m, step 14,127: 0.081 m) and fail the two
+//! against poses.txt (0.19 m off, static median 0.145 m), which stay ignored:
 //! `cargo test --release --test default_weights -- --ignored`.
 //!
 //! The poses and the scans disagree on these frames: point-to-plane ICP started
