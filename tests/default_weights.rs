@@ -110,7 +110,7 @@ const SCANS_MOTION_1_TO_0: [[f64; 4]; 3] = [
 #[test]
 fn the_reversed_pair_follows_the_scans_own_motion() {
     // Weights with a prior of the training streets give the forward flow here
-    // (the first weights: 1.4 m off); the default weights are 0.03 m off.
+    // (the first weights: 1.4 m off); the default weights are 0.02 m off.
     let m = SCANS_MOTION_1_TO_0;
     let motion = halflow::odometry::Rigid::from_matrix(&[m[0], m[1], m[2], [0.0, 0.0, 0.0, 1.0]]);
     let (points, flow) = flow(1, 0);
