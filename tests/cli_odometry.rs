@@ -157,6 +157,21 @@ fn score_poses_prints_the_kitti_metric() {
     assert_ok(&o, "score-poses on itself");
     assert!(stdout(&o).contains("t_err 0.0000 %"), "{}", stdout(&o));
 
+    // A ground truth that starts turned and elsewhere (poses = G * P): the metric
+    // and the frame note look at the motion, not at where the first pose sits.
+    let turned: String = (0..1001).map(|i| format!("0 -1 0 30 1 0 0 {} 0 0 1 5\n", 100.0 + i as f64)).collect();
+    std::fs::write(d.join("gt-turned.txt"), turned).unwrap();
+    let o = halflow(&["score-poses", "gt.txt", "--gt", "gt-turned.txt"], d);
+    assert_ok(&o, "score-poses against a turned ground truth");
+    assert!(stdout(&o).contains("t_err 0.0000 %"), "{}", stdout(&o));
+    assert!(!stderr(&o).contains("different frames"), "{}", stderr(&o));
+    // Travelling along z against x (KITTI camera 0 against Velodyne): a note.
+    let along_z: String = (0..1001).map(|i| format!("1 0 0 0 0 1 0 0 0 0 1 {i}\n")).collect();
+    std::fs::write(d.join("gt-z.txt"), along_z).unwrap();
+    let o = halflow(&["score-poses", "gt.txt", "--gt", "gt-z.txt"], d);
+    assert_ok(&o, "score-poses against another frame");
+    assert!(stderr(&o).contains("travels along z, these poses along x") && stderr(&o).contains("--calib"), "{}", stderr(&o));
+
     // Too short for 100 m: the labelled short-length metric.
     write_straight(&d.join("gt50.txt"), 50, 1.0);
     write_straight(&d.join("est50.txt"), 50, 0.97);

@@ -7,6 +7,7 @@ mod common;
 mod convert;
 mod eval;
 mod flow;
+mod frame_note;
 mod info;
 mod odometry;
 mod outputs;

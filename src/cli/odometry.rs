@@ -8,6 +8,7 @@ use halflow::scan_flow::{net_to_velodyne, pair_increments, Region};
 use halflow::{Error, Result};
 
 use super::common::EngineArgs;
+use super::frame_note::frame_mismatch_note;
 use super::outputs::check_outputs;
 use super::resume;
 
@@ -193,7 +194,12 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let (Some(gt), Some(gt_path)) = (&gt, &a.gt) {
         let ours = &all_poses[0];
-        if let Some(note) = frame_mismatch_note(&gt[ours.len() - 1], &ours[ours.len() - 1], tr.is_some()) {
+        let hint = if tr.is_some() {
+            "drop --calib if the ground truth is in the Velodyne frame"
+        } else {
+            "if it is KITTI camera-0 poses, add --calib with the sequence's calib.txt (Tr)"
+        };
+        if let Some(note) = frame_mismatch_note(gt, ours, hint) {
             eprintln!("note: {}: {note}", gt_path.display());
         }
         for ((poses, s), path) in all_poses.iter().zip(&a.solver).zip(&outputs) {
@@ -212,31 +218,4 @@ pub fn run(a: Args) -> Result<()> {
         println!("wrote {}", png.display());
     }
     Ok(())
-}
-
-/// The axis a trajectory's end lies along, if it has moved at least a metre
-/// and mostly along one axis.
-fn travel_axis(end: &Rigid) -> Option<usize> {
-    let t = end.translation;
-    let norm = end.translation_norm();
-    let axis = (0..3).max_by(|&i, &j| t[i].abs().total_cmp(&t[j].abs()))?;
-    (norm >= 1.0 && t[axis].abs() >= 0.8 * norm).then_some(axis)
-}
-
-/// A hint when the ground truth and the estimate travel along different axes:
-/// KITTI's poses.txt is in camera 0's frame (forward = z), halflow's output in
-/// the Velodyne frame (forward = x) unless --calib is given, and comparing the
-/// two gives a t_err in the hundreds of percent.
-fn frame_mismatch_note(gt_end: &Rigid, ours_end: &Rigid, calibrated: bool) -> Option<String> {
-    let (g, o) = (travel_axis(gt_end)?, travel_axis(ours_end)?);
-    if g == o {
-        return None;
-    }
-    let name = ["x", "y", "z"];
-    let hint = if calibrated {
-        "drop --calib if the ground truth is in the Velodyne frame"
-    } else {
-        "if it is KITTI camera-0 poses, add --calib with the sequence's calib.txt (Tr)"
-    };
-    Some(format!("the ground truth travels along {}, these poses along {}: different frames? ({hint})", name[g], name[o]))
 }

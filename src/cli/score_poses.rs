@@ -7,6 +7,7 @@ use halflow::io;
 use halflow::odometry::{self, MetricResult};
 use halflow::{Error, Result};
 
+use super::frame_note::frame_mismatch_note;
 use super::outputs::check_outputs;
 
 #[derive(clap::Args)]
@@ -20,7 +21,8 @@ frame and the same number of poses). Prints the KITTI devkit metric over
 lengths 100..800 m (first frames every 10th), t_err in % and r_err in
 deg/100m, and a table per length; a sequence too short for any 100 m
 segment gets the same formula over shorter lengths, labelled as NOT the
-KITTI metric. This is the scoring `halflow odometry --gt` prints.")]
+KITTI metric. This is the scoring `halflow odometry --gt` prints, with its
+note when the two files travel along different axes (different frames).")]
 pub struct Args {
     /// Estimated poses (KITTI format).
     est: PathBuf,
@@ -54,6 +56,10 @@ pub fn run(a: Args) -> Result<()> {
         if let Some(k) = odometry::first_non_finite(poses) {
             return Err(Error::file(path, format!("pose {} holds a NaN or infinite number", k + 1)));
         }
+    }
+    let hint = "halflow odometry writes the Velodyne frame unless --calib turns it into KITTI's camera-0 frame";
+    if let Some(note) = frame_mismatch_note(&gt, &est, hint) {
+        eprintln!("note: {}: {note}", a.gt.display());
     }
     let m = odometry::kitti_or_short_metric(&gt, &est)
         .map_err(|e| Error::file(&a.est, format!("against {}: {e}", a.gt.display())))?;
