@@ -82,6 +82,70 @@ def write(target: str, name: str, content: bytes) -> None:
     (CORPUS / target / name).write_bytes(content)
 
 
+def recording_seeds() -> dict:
+    """Tiny recordings written by rosbags (an independent writer): ROS 1 bags with
+    plain, lz4 and bz2 chunks, and MCAP storage files plain, with zstd chunks and
+    with zstd per message. Each has a 3-point cloud topic /points (2 messages)
+    and a std_msgs/String topic /status. Empty when rosbags is not installed."""
+    try:
+        import numpy as np
+        from rosbags.rosbag1 import Writer as Ros1Writer
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
+        from rosbags.rosbag2 import Writer as Ros2Writer
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        print("read_recording: rosbags not installed (pip install rosbags), no seeds")
+        return {}
+    import tempfile
+
+    rows = [[1.0, 2.0, 3.0, 0.5], [-4.0, 5.5, 0.25, 0.1], [7.0, -8.0, 9.0, 1.0]]
+    cloud_t, string_t = "sensor_msgs/msg/PointCloud2", "std_msgs/msg/String"
+
+    def messages(ts, ros1):
+        ty = ts.types
+        fields = [ty["sensor_msgs/msg/PointField"](name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
+        data = np.frombuffer(b"".join(struct.pack("<4f", *r) for r in rows), dtype=np.uint8)
+        for k in range(2):
+            t = 1_700_000_000 * 10**9 + k * 100_000_000
+            stamp = ty["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9)
+            header_t = ty["std_msgs/msg/Header"]
+            header = header_t(seq=k, stamp=stamp, frame_id="velodyne") if ros1 else header_t(stamp=stamp, frame_id="velodyne")
+            cloud = ty[cloud_t](header=header, height=1, width=3, fields=fields, is_bigendian=False, point_step=16,
+                                row_step=48, data=data, is_dense=True)
+            yield t, cloud, ty[string_t](data=f"scan {k}")
+
+    def record(writer, ts, ros1, serialize):
+        """The two clouds on /points, a string after each on /status."""
+        with writer:
+            points = writer.add_connection("/points", cloud_t, typestore=ts)
+            status = writer.add_connection("/status", string_t, typestore=ts)
+            for t, cloud, text in messages(ts, ros1):
+                writer.write(points, t, serialize(cloud, cloud_t))
+                writer.write(status, t + 1, serialize(text, string_t))
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        ts = get_typestore(Stores.ROS1_NOETIC)
+        for compression in [None, "LZ4", "BZ2"]:
+            path = Path(tmp) / f"{compression}.bag"
+            writer = Ros1Writer(path)
+            if compression:
+                writer.set_compression(Ros1Writer.CompressionFormat[compression])
+            record(writer, ts, True, ts.serialize_ros1)
+            out[f"{(compression or 'plain').lower()}.bag"] = path.read_bytes()
+        ts = get_typestore(Stores.ROS2_HUMBLE)
+        for mode in [None, CompressionMode.STORAGE, CompressionMode.MESSAGE]:
+            bag = Path(tmp) / f"ros2-{mode}"
+            writer = Ros2Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP)
+            if mode:
+                writer.set_compression(mode, CompressionFormat.ZSTD)
+            record(writer, ts, False, ts.serialize_cdr)
+            (storage,) = bag.glob("*.mcap")
+            name = {None: "plain", CompressionMode.STORAGE: "zstd-chunks", CompressionMode.MESSAGE: "zstd-messages"}[mode]
+            out[f"{name}.mcap"] = storage.read_bytes()
+    return out
+
+
 def main() -> None:
     shutil.rmtree(CORPUS, ignore_errors=True)
     kitti = FIXTURES / "kitti-odometry-00"
@@ -108,6 +172,9 @@ def main() -> None:
             entry["shape"], entry["data_offsets"] = [0] + entry["shape"][1:], [0, 0]
     text = json.dumps(header).encode()
     write("read_safetensors", "sim-header.safetensors", struct.pack("<Q", len(text)) + text)
+
+    for name, content in recording_seeds().items():
+        write("read_recording", name, content)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use halflow::io::poses::{parse_calib_matrix, parse_calib_tr, parse_poses};
-use halflow::recording::{decode_pointcloud2, Encoding};
+use halflow::recording::{decode_pointcloud2, Encoding, Recording};
 use halflow::weights::tf_bundle::{parse_index, parse_tensor};
 use halflow::weights::{convert_bundle_bytes, convert_tf_safetensors_bytes, parse_safetensors};
 
@@ -16,6 +16,33 @@ fn regressions_dir() -> PathBuf {
 
 fn text(data: &[u8]) -> Option<&str> {
     std::str::from_utf8(data).ok()
+}
+
+/// `result`'s error, if any, is one line.
+fn check<T>(target: &str, result: halflow::Result<T>) -> Option<T> {
+    result.map_err(|e| assert!(!e.to_string().contains('\n'), "{target}: multi-line error {e}")).ok()
+}
+
+/// What `fuzz/fuzz_targets/read_recording.rs` does: the bytes as `.mcap` and
+/// as `.bag`, topics listed, each topic's clouds decoded (16 topics at most),
+/// the first topic streamed to the end, a missing topic asked for.
+fn replay_recording(target: &str, data: &[u8]) {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["regression.mcap", "regression.bag"] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, data).unwrap();
+        let Some(rec) = check(target, Recording::open(&path)) else { continue };
+        let Some(topics) = check(target, rec.topics()) else { continue };
+        for topic in topics.iter().take(16) {
+            check(target, rec.clouds(&topic.name));
+        }
+        if let Some(first) = topics.first() {
+            for cloud in rec.stream(&first.name, 1) {
+                check(target, cloud);
+            }
+        }
+        check(target, rec.clouds("/not-a-topic-of-this-recording"));
+    }
 }
 
 /// What the fuzz target of the same name does with `data` (point clouds:
@@ -72,6 +99,7 @@ fn replay(target: &str, data: &[u8]) {
                 }
             }
         }
+        "read_recording" => replay_recording(target, data),
         other => panic!("tests/regressions/{other}: no fuzz target of that name"),
     }
 }
@@ -121,6 +149,49 @@ fn fuzz_seeds_parse_as_far_as_expected() {
     assert!(e.contains("has shape [0"), "{e}");
     let e = convert_tf_safetensors_bytes(&read("read_safetensors/tf-names.safetensors"), "w").unwrap_err().to_string();
     assert!(e.contains("missing variable"), "{e}");
+    // Each recording seed holds 2 clouds on /points and 2 strings on /status.
+    for seed in ["plain.bag", "lz4.bag", "bz2.bag", "plain.mcap", "zstd-chunks.mcap", "zstd-messages.mcap"] {
+        let rec = Recording::open(&seeds.join("read_recording").join(seed)).unwrap();
+        let topics: Vec<(String, u64)> = rec.topics().unwrap().into_iter().map(|t| (t.name, t.count)).collect();
+        assert_eq!(topics, [("/points".to_owned(), 2), ("/status".to_owned(), 2)], "{seed}");
+        assert_eq!(rec.clouds("/points").unwrap().len(), 2, "{seed}");
+    }
+}
+
+/// `data` with the little-endian `value` written at `at`.
+fn patched(data: &[u8], at: usize, value: &[u8]) -> Vec<u8> {
+    let mut out = data.to_vec();
+    out[at..at + value.len()].copy_from_slice(value);
+    out
+}
+
+fn first_at(data: &[u8], pattern: &[u8]) -> usize {
+    data.windows(pattern.len()).position(|w| w == pattern).unwrap()
+}
+
+#[test]
+fn recording_chunks_claiming_more_than_the_decoded_cap_are_refused() {
+    let seeds = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/read_recording");
+    let dir = tempfile::tempdir().unwrap();
+    let claim = 3u64 << 30; // 3 GiB, above io::limits::MAX_DECODED_BYTES
+    let open_err = |name: &str, bytes: Vec<u8>| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        Recording::open(&path).and_then(|r| r.topics()).unwrap_err().to_string()
+    };
+    // MCAP: the first record after the header is the zstd chunk; its uncompressed
+    // size sits 16 bytes into its body (after the start and end times).
+    let mcap = std::fs::read(seeds.join("zstd-chunks.mcap")).unwrap();
+    let header_len = u64::from_le_bytes(mcap[9..17].try_into().unwrap()) as usize;
+    let chunk = 8 + 9 + header_len;
+    assert_eq!(mcap[chunk], 0x06, "the seed's second record should be a chunk");
+    let e = open_err("big.mcap", patched(&mcap, chunk + 9 + 16, &claim.to_le_bytes()));
+    assert!(e.contains("big.mcap") && e.contains("declares 3221225472 bytes (more than 2147483648)"), "{e}");
+    // ROS 1: bz2 has no ratio bound, so only the cap stops the crate's reservation.
+    let bag = std::fs::read(seeds.join("bz2.bag")).unwrap();
+    let size = first_at(&bag, b"size=") + 5;
+    let e = open_err("big.bag", patched(&bag, size, &(claim as u32).to_le_bytes()));
+    assert!(e.contains("big.bag") && e.contains("declares 3221225472 bytes") && e.contains("(at most 2147483648)"), "{e}");
 }
 
 #[test]

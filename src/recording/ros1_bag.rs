@@ -4,7 +4,8 @@
 //! The crate trusts the bag header's `index_pos` (it slices the memory map
 //! with it), so the header is checked here first: a truncated bag, or one
 //! whose recording was cut before the index was written, fails with a message
-//! instead of a panic.
+//! instead of a panic. So are the chunk records' headers: the crate reserves a
+//! compressed chunk's declared uncompressed size before it decompresses.
 
 use std::collections::HashMap;
 use std::io::Read;
@@ -19,6 +20,12 @@ use crate::{Error, Result};
 const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
 /// The bag header record is padded to 4 KiB by every writer; more is not a bag header.
 const MAX_HEADER: u32 = 1 << 20;
+
+/// A chunk holds messages up to the writer's chunk threshold (768 KiB by
+/// default) or one larger message: more than the readers' decoded-payload cap
+/// (2 GiB) uncompressed is not a chunk read here (bz2 has no useful bound of
+/// its own; lz4 gives at most 255 bytes per byte).
+const MAX_CHUNK: u64 = crate::io::limits::MAX_DECODED_BYTES;
 
 /// Where the chunk section starts and the index section starts, from the bag header record.
 fn chunk_section(path: &Path) -> Result<(u64, u64)> {
@@ -61,9 +68,61 @@ fn chunk_section(path: &Path) -> Result<(u64, u64)> {
     Ok((start, index_pos))
 }
 
+/// Checks the declared uncompressed size of each compressed chunk in the chunk
+/// section (`section`, at byte `start` of the file); a record it cannot read
+/// the crate then reports.
+fn check_chunks(path: &Path, section: &[u8], start: u64) -> Result<()> {
+    let u32_at =
+        |b: &[u8], at: usize| -> Option<usize> { Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?) as usize) };
+    let mut at = 0;
+    // A record: header length (u32), header fields (u32 length, `name=value`), data length (u32), data.
+    while let Some(header_len) = u32_at(section, at) {
+        let (Some(mut fields), Some(data_len)) = (section.get(at + 4..at + 4 + header_len), u32_at(section, at + 4 + header_len))
+        else {
+            break;
+        };
+        let (mut op, mut compression, mut size) = (None, None, None);
+        while let Some(n) = u32_at(fields, 0) {
+            let Some(field) = fields.get(4..4 + n) else { break };
+            if let Some(v) = field.strip_prefix(b"op=") {
+                op = v.first().copied();
+            } else if let Some(v) = field.strip_prefix(b"compression=") {
+                compression = Some(v);
+            } else if let Some(v) = field.strip_prefix(b"size=") {
+                size = v.try_into().ok().map(u32::from_le_bytes);
+            }
+            fields = &fields[4 + n..];
+        }
+        if let (Some(0x05), Some(compression), Some(size)) = (op, compression, size) {
+            let max = match compression {
+                b"lz4" => (256 * data_len as u64 + 1024).min(MAX_CHUNK),
+                b"bz2" => MAX_CHUNK,
+                _ => u64::MAX, // none: the crate checks the size against the data
+            };
+            if size as u64 > max {
+                let c = String::from_utf8_lossy(compression);
+                return Err(Error::file(
+                    path,
+                    format!(
+                        "malformed ROS 1 bag: the chunk at byte {} declares {size} bytes from {data_len} {c}-compressed bytes (at most {max})",
+                        start + at as u64
+                    ),
+                ));
+            }
+        }
+        at += 8 + header_len + data_len;
+    }
+    Ok(())
+}
+
 /// Every message in file order (`only`: of that topic), with its topic and receive time.
 pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
-    chunk_section(path)?;
+    let (start, index_pos) = chunk_section(path)?;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    // SAFETY: read only, as in mcap.rs (a file truncated by another process while read may SIGBUS).
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+    let section = map.get(start as usize..index_pos as usize).unwrap_or_default();
+    check_chunks(path, section, start)?;
     let bag = RosBag::new(path).map_err(|e| Error::io(path, e))?;
     let bad = |e: rosbag::Error, at: &str| Error::file(path, format!("malformed ROS 1 bag: {at}: {}", one_line(&e)));
     // Connection id -> topic; a message on an id not yet seen is an error (the format puts connections first).
