@@ -259,7 +259,30 @@ fn message_encoding(t: &Topic) -> std::result::Result<Encoding, String> {
 /// A `compression_mode: file` storage file, decompressed.
 fn unzstd(path: &Path) -> Result<Vec<u8>> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    zstd::stream::decode_all(file).map_err(|e| Error::file(path, format!("zstd: {}", one_line(&e))))
+    let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    unzstd_capped(file, size, UNZSTD_FLOOR).map_err(|e| Error::file(path, e))
+}
+
+/// Storage files decompress to at most [`UNZSTD_RATIO`] times their size, or
+/// this much, whichever is more: recorded sensor data compresses a few times,
+/// a zstd bomb (a few KiB of RLE blocks) by tens of thousands.
+const UNZSTD_FLOOR: u64 = 1 << 30;
+const UNZSTD_RATIO: u64 = 1024;
+
+/// `compressed` (`size` bytes) decompressed, read through `take`: a bomb
+/// stops at the cap instead of filling memory.
+fn unzstd_capped(compressed: impl std::io::Read, size: u64, floor: u64) -> std::result::Result<Vec<u8>, String> {
+    use std::io::Read;
+    let cap = size.saturating_mul(UNZSTD_RATIO).max(floor);
+    let bad = |e: std::io::Error| format!("zstd: {}", one_line(&e));
+    let mut out = Vec::new();
+    zstd::stream::Decoder::new(compressed).map_err(bad)?.take(cap.saturating_add(1)).read_to_end(&mut out).map_err(bad)?;
+    if out.len() as u64 > cap {
+        return Err(format!(
+            "zstd: decompresses to more than {cap} bytes (the cap: {UNZSTD_RATIO} times the file's {size} bytes, at least {floor}): not a recording"
+        ));
+    }
+    Ok(out)
 }
 
 /// Frame magic of zstd, as ROS 2 bags' `compression_mode: message` stores each message.

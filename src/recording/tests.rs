@@ -249,3 +249,21 @@ fn mcap_with_ros1_encoded_clouds_reads_through_the_recording() {
     let e = rec.clouds("/nope").unwrap_err().to_string();
     assert!(e.contains("no messages on topic /nope; topics: /points (sensor_msgs/PointCloud2, 3 messages)"), "{e}");
 }
+
+#[test]
+fn a_zstd_bomb_stops_at_the_cap() {
+    // 64 MiB of zeros compress to a few KiB: past 1024 times that and a 1 MiB floor.
+    let mut enc = zstd::stream::Encoder::new(Vec::new(), 1).unwrap();
+    let block = vec![0u8; 1 << 20];
+    for _ in 0..64 {
+        std::io::Write::write_all(&mut enc, &block).unwrap();
+    }
+    let bomb = enc.finish().unwrap();
+    assert!(bomb.len() < 64 << 10, "{} bytes", bomb.len());
+    let e = super::unzstd_capped(&bomb[..], bomb.len() as u64, 1 << 20).unwrap_err();
+    let cap = (bomb.len() as u64 * 1024).max(1 << 20);
+    assert!(e.starts_with(&format!("zstd: decompresses to more than {cap} bytes")) && !e.contains('\n'), "{e}");
+    // Under the cap: the bytes themselves.
+    let small = zstd::stream::encode_all(&b"sensor data"[..], 3).unwrap();
+    assert_eq!(super::unzstd_capped(&small[..], small.len() as u64, 1 << 20).unwrap(), b"sensor data");
+}
