@@ -19,17 +19,13 @@ use std::path::Path;
 use mcap::read::ChannelAccumulator;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-use super::{one_line, Topic, Visitor};
+use super::{map_file, one_line, Topic, Visitor};
 use crate::io::limits::MAX_DECODED_BYTES;
 use crate::{Error, Result};
 
 /// Every message in file order (`only`: of that topic), with its topic and log time.
 pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    // SAFETY: the map is read only; like any reader of a file, one that another
-    // process truncates while we read it gives wrong bytes (here possibly SIGBUS).
-    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
-    visit_bytes(path, &map, only, f)
+    visit_bytes(path, &map_file(path)?, only, f)
 }
 
 /// How many times its compressed size a chunk can decompress to: lz4 (a

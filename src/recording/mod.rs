@@ -256,6 +256,14 @@ fn message_encoding(t: &Topic) -> std::result::Result<Encoding, String> {
     }
 }
 
+/// The file memory-mapped, read only.
+fn map_file(path: &Path) -> Result<memmap2::Mmap> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    // SAFETY: the map is read only; like any reader of a file, one that another
+    // process truncates while we read it gives wrong bytes (here possibly SIGBUS).
+    unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))
+}
+
 /// A `compression_mode: file` storage file, decompressed.
 fn unzstd(path: &Path) -> Result<Vec<u8>> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
@@ -269,20 +277,23 @@ fn unzstd(path: &Path) -> Result<Vec<u8>> {
 const UNZSTD_FLOOR: u64 = 1 << 30;
 const UNZSTD_RATIO: u64 = 1024;
 
-/// `compressed` (`size` bytes) decompressed, read through `take`: a bomb
-/// stops at the cap instead of filling memory.
+/// `compressed` (`size` bytes) decompressed, at most the storage file's cap.
 fn unzstd_capped(compressed: impl std::io::Read, size: u64, floor: u64) -> std::result::Result<Vec<u8>, String> {
-    use std::io::Read;
     let cap = size.saturating_mul(UNZSTD_RATIO).max(floor);
-    let bad = |e: std::io::Error| format!("zstd: {}", one_line(&e));
-    let mut out = Vec::new();
-    zstd::stream::Decoder::new(compressed).map_err(bad)?.take(cap.saturating_add(1)).read_to_end(&mut out).map_err(bad)?;
-    if out.len() as u64 > cap {
-        return Err(format!(
+    zstd_decode_capped(compressed, cap).map_err(|e| format!("zstd: {}", one_line(&e)))?.ok_or_else(|| {
+        format!(
             "zstd: decompresses to more than {cap} bytes (the cap: {UNZSTD_RATIO} times the file's {size} bytes, at least {floor}): not a recording"
-        ));
-    }
-    Ok(out)
+        )
+    })
+}
+
+/// zstd-decoded bytes, or `None` past `cap` bytes: read through `take`, so a
+/// decompression bomb stops at the cap instead of filling memory.
+fn zstd_decode_capped(compressed: impl std::io::Read, cap: u64) -> std::io::Result<Option<Vec<u8>>> {
+    use std::io::Read;
+    let mut out = Vec::new();
+    zstd::stream::Decoder::new(compressed)?.take(cap.saturating_add(1)).read_to_end(&mut out)?;
+    Ok((out.len() as u64 <= cap).then_some(out))
 }
 
 /// Frame magic of zstd, as ROS 2 bags' `compression_mode: message` stores each message.
@@ -296,15 +307,10 @@ fn message_bytes(data: &[u8], encoding: Encoding) -> std::result::Result<std::bo
     if encoding != Encoding::Cdr || !data.starts_with(&ZSTD_MAGIC) {
         return Ok(data.into());
     }
-    use std::io::Read;
-    let bad = |e: std::io::Error| format!("zstd-compressed message: {}", one_line(&e));
-    let mut out = Vec::new();
-    // Read through `take`: a decompression bomb stops at the cap instead of filling memory.
-    zstd::stream::Decoder::new(data).map_err(bad)?.take(MAX_MESSAGE_BYTES + 1).read_to_end(&mut out).map_err(bad)?;
-    if out.len() as u64 > MAX_MESSAGE_BYTES {
-        return Err(format!("zstd-compressed message decompresses to more than {MAX_MESSAGE_BYTES} bytes"));
-    }
-    Ok(out.into())
+    zstd_decode_capped(data, MAX_MESSAGE_BYTES)
+        .map_err(|e| format!("zstd-compressed message: {}", one_line(&e)))?
+        .map(Into::into)
+        .ok_or_else(|| format!("zstd-compressed message decompresses to more than {MAX_MESSAGE_BYTES} bytes"))
 }
 
 /// Decoded clouds in order; see [`Recording::stream`].

@@ -8,13 +8,12 @@
 //! compressed chunk's declared uncompressed size before it decompresses.
 
 use std::collections::HashMap;
-use std::io::Read;
 use std::ops::ControlFlow;
 use std::path::Path;
 
 use rosbag::{ChunkRecord, MessageRecord, RosBag};
 
-use super::{one_line, Topic, Visitor};
+use super::{map_file, one_line, Topic, Visitor};
 use crate::{Error, Result};
 
 const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
@@ -27,12 +26,11 @@ const MAX_HEADER: u32 = 1 << 20;
 /// its own; lz4 gives at most 255 bytes per byte).
 const MAX_CHUNK: u64 = crate::io::limits::MAX_DECODED_BYTES;
 
-/// Where the chunk section starts and the index section starts, from the bag header record.
-fn chunk_section(path: &Path) -> Result<(u64, u64)> {
-    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
-    let mut head = Vec::new();
-    file.by_ref().take(MAGIC.len() as u64 + 4 + MAX_HEADER as u64 + 4).read_to_end(&mut head).map_err(|e| Error::io(path, e))?;
+/// Where the chunk section starts and the index section starts, from the bag
+/// header record of the file's bytes `map`.
+fn chunk_section(path: &Path, map: &[u8]) -> Result<(u64, u64)> {
+    let size = map.len() as u64;
+    let head = &map[..map.len().min(MAGIC.len() + 4 + MAX_HEADER as usize + 4)];
     if !head.starts_with(MAGIC) {
         return Err(Error::file(path, "not a ROS 1 bag (no #ROSBAG V2.0 line)"));
     }
@@ -117,10 +115,8 @@ fn check_chunks(path: &Path, section: &[u8], start: u64) -> Result<()> {
 
 /// Every message in file order (`only`: of that topic), with its topic and receive time.
 pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
-    let (start, index_pos) = chunk_section(path)?;
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    // SAFETY: read only, as in mcap.rs (a file truncated by another process while read may SIGBUS).
-    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+    let map = map_file(path)?;
+    let (start, index_pos) = chunk_section(path, &map)?;
     let section = map.get(start as usize..index_pos as usize).unwrap_or_default();
     check_chunks(path, section, start)?;
     let bag = RosBag::new(path).map_err(|e| Error::io(path, e))?;
