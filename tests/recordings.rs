@@ -233,11 +233,6 @@ fn message_past_its_chunk(mcap: &[u8]) -> Vec<u8> {
     out
 }
 
-/// The first occurrence of `pattern` in `bytes`.
-fn find(bytes: &[u8], pattern: &[u8]) -> usize {
-    bytes.windows(pattern.len()).position(|w| w == pattern).expect("pattern not in the recording")
-}
-
 #[test]
 fn hostile_recordings_fail_with_one_line_naming_the_file() {
     if !have_rosbags() {

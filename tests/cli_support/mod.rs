@@ -1,4 +1,4 @@
-//! Helpers for the test binaries that run the `halflow` binary (cli.rs, cli_odometry.rs).
+//! Helpers for the test binaries that run the `halflow` binary or patch test files (cli.rs, recordings.rs, regressions.rs, ...).
 #![allow(dead_code)]
 
 use std::collections::BTreeSet;
@@ -60,4 +60,9 @@ pub fn png_size(path: &Path) -> (u32, u32) {
     let reader = png::Decoder::new(std::fs::File::open(path).unwrap()).read_info().unwrap();
     let info = reader.info();
     (info.width, info.height)
+}
+
+/// The first occurrence of `pattern` in `bytes` (test files patched at a known field).
+pub fn find(bytes: &[u8], pattern: &[u8]) -> usize {
+    bytes.windows(pattern.len()).position(|w| w == pattern).expect("pattern not in the bytes")
 }
