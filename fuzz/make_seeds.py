@@ -167,6 +167,8 @@ def main() -> None:
     # The real weights' header (every name of the manifest) with empty tensors.
     sim = (ROOT / "weights" / "halflow-sim.safetensors").read_bytes()
     header = json.loads(sim[8 : 8 + struct.unpack("<Q", sim[:8])[0]])
+    # Only the metadata the reader interprets: the seed stays the same when the default weights change.
+    header["__metadata__"] = {k: header["__metadata__"][k] for k in ("format_version", "network", "preset")}
     for name, entry in header.items():
         if name != "__metadata__":
             entry["shape"], entry["data_offsets"] = [0] + entry["shape"][1:], [0, 0]
