@@ -4,9 +4,10 @@
 //! Weights that learned a prior of the training streets instead (the first
 //! shipped weights: 0.82 m for the same scan twice, the reversed pair given
 //! the forward flow) fail all of them. Today's defaults (the matching recipe's
-//! step 37,419, since the twelfth session) pass the same scan twice (0.042 m;
-//! step 32,670 before them: 0.045 m, step 14,127: 0.081 m) and fail the two
-//! against poses.txt (0.19 m off, static median 0.141 m), which stay ignored:
+//! step 48,836, since the thirteenth session) pass the same scan twice
+//! (0.035 m; step 37,419 before them: 0.042 m, step 14,127: 0.081 m) and fail
+//! the two against poses.txt (0.19 m off, static median 0.141 m), which stay
+//! ignored:
 //! `cargo test --release --test default_weights -- --ignored`.
 //!
 //! The poses and the scans disagree on these frames: point-to-plane ICP started
@@ -110,7 +111,7 @@ const SCANS_MOTION_1_TO_0: [[f64; 4]; 3] = [
 #[test]
 fn the_reversed_pair_follows_the_scans_own_motion() {
     // Weights with a prior of the training streets give the forward flow here
-    // (the first weights: 1.4 m off); the default weights are 0.03 m off.
+    // (the first weights: 1.4 m off); the default weights are 0.02 m off.
     let m = SCANS_MOTION_1_TO_0;
     let motion = halflow::odometry::Rigid::from_matrix(&[m[0], m[1], m[2], [0.0, 0.0, 0.0, 1.0]]);
     let (points, flow) = flow(1, 0);
