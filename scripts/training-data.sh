@@ -6,7 +6,7 @@
 # default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's;
 # MEAN_WEIGHT: the loss's extra weight on each pair's mean error, default 0;
 # FIT_WEIGHT: the same on the affine part of its error (its rigid motion), default 1
-# since the ninth session (the runs that made steps 24,631, 26,406, 32,670 and 37,419);
+# since the ninth session (the runs that made steps 24,631, 26,406, 32,670, 37,419 and 48,836);
 # MIRROR_P: share of pairs mirrored left to right, default 0.5 since the ninth
 # session (the candidate had learned a turn on straight streets);
 # LOSS: the per-point loss, default norm: the paper's |error|, which trained
