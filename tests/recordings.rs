@@ -228,9 +228,7 @@ fn message_past_its_chunk(mcap: &[u8]) -> Vec<u8> {
     while mcap[record] != 0x05 {
         record += 9 + u64_at(record + 1);
     }
-    let mut out = mcap.to_vec();
-    out[record + 1..record + 9].copy_from_slice(&(1u64 << 40).to_le_bytes());
-    out
+    patched(mcap, record + 1, &(1u64 << 40).to_le_bytes())
 }
 
 #[test]
@@ -260,15 +258,13 @@ fn hostile_recordings_fail_with_one_line_naming_the_file() {
     let point_step_at = find(&bag, &tail) + tail.len() - 4;
     let z = [&1u32.to_le_bytes()[..], b"z", &8u32.to_le_bytes()].concat();
     let z_offset_at = find(&bag, &z) + 5;
-    let patched = |at: usize, value: u32| {
-        let mut b = bag.clone();
-        b[at..at + 4].copy_from_slice(&value.to_le_bytes());
-        b
-    };
-    hostile("step.bag", &patched(point_step_at, 20), "does not fit in row_step");
-    hostile("field.bag", &patched(z_offset_at, 14), "field z (offset 14, 4 bytes) ends past point_step 16");
-    let mut huge = patched(dims_at + 4, u32::MAX);
-    huge[dims_at..dims_at + 4].copy_from_slice(&1000u32.to_le_bytes());
+    hostile("step.bag", &patched(&bag, point_step_at, &20u32.to_le_bytes()), "does not fit in row_step");
+    hostile(
+        "field.bag",
+        &patched(&bag, z_offset_at, &14u32.to_le_bytes()),
+        "field z (offset 14, 4 bytes) ends past point_step 16",
+    );
+    let huge = patched(&patched(&bag, dims_at + 4, &u32::MAX.to_le_bytes()), dims_at, &1000u32.to_le_bytes());
     hostile("huge.bag", &huge, "more than the supported maximum");
     // The message is named too.
     let o = halflow(&["odometry", "step.bag", "--topic", "/points", "-o", "p.txt"], d);

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 mod cli_support;
+use cli_support::{find, patched};
 
 use halflow::io::poses::{parse_calib_matrix, parse_calib_tr, parse_poses};
 use halflow::recording::{decode_pointcloud2, Encoding, Recording};
@@ -160,13 +161,6 @@ fn fuzz_seeds_parse_as_far_as_expected() {
     }
 }
 
-/// `data` with the little-endian `value` written at `at`.
-fn patched(data: &[u8], at: usize, value: &[u8]) -> Vec<u8> {
-    let mut out = data.to_vec();
-    out[at..at + value.len()].copy_from_slice(value);
-    out
-}
-
 #[test]
 fn recording_chunks_claiming_more_than_the_decoded_cap_are_refused() {
     let seeds = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/read_recording");
@@ -187,7 +181,7 @@ fn recording_chunks_claiming_more_than_the_decoded_cap_are_refused() {
     assert!(e.contains("big.mcap") && e.contains("declares 3221225472 bytes (more than 2147483648)"), "{e}");
     // ROS 1: bz2 has no ratio bound, so only the cap stops the crate's reservation.
     let bag = std::fs::read(seeds.join("bz2.bag")).unwrap();
-    let size = cli_support::find(&bag, b"size=") + 5;
+    let size = find(&bag, b"size=") + 5;
     let e = open_err("big.bag", patched(&bag, size, &(claim as u32).to_le_bytes()));
     assert!(e.contains("big.bag") && e.contains("declares 3221225472 bytes") && e.contains("(at most 2147483648)"), "{e}");
 }

@@ -66,3 +66,10 @@ pub fn png_size(path: &Path) -> (u32, u32) {
 pub fn find(bytes: &[u8], pattern: &[u8]) -> usize {
     bytes.windows(pattern.len()).position(|w| w == pattern).expect("pattern not in the bytes")
 }
+
+/// `data` with the little-endian `value` written at `at`.
+pub fn patched(data: &[u8], at: usize, value: &[u8]) -> Vec<u8> {
+    let mut out = data.to_vec();
+    out[at..at + value.len()].copy_from_slice(value);
+    out
+}
