@@ -20,6 +20,9 @@ RUN="${RUN:-$PWD/runs/sim-seq}"
 # 3,000; its validation was best near step 2,000 of 3,832).
 LR="${LR:-4e-5}"
 DECAY="${DECAY:-3000}"
+# Floor of the decayed rate: the halving stops here (the trainer's default
+# 1e-5 kept run r12's 1e-5 constant whatever DECAY said).
+MIN_LR="${MIN_LR:-1e-5}"
 # Steps over which the rate ramps up from 0: a fresh Adam on trained weights
 # otherwise takes full-size first steps (a 5e-4 restart undid part of a run).
 WARMUP="${WARMUP:-100}"
@@ -35,5 +38,5 @@ cd python
 exec nice -n 10 python3 -m halflow_train.train "$RUN" "${DATA[@]}" \
   "${VAL[@]}" --data-weights "$WEIGHTS" \
   --init-weights "$INIT" --freeze-bn-at 0 \
-  --lr "$LR" --decay-steps "$DECAY" --warmup-steps "$WARMUP" --ema "$EMA" --steps 100000 --val-every 500 --ckpt-every 100 \
+  --lr "$LR" --decay-steps "$DECAY" --min-lr "$MIN_LR" --warmup-steps "$WARMUP" --ema "$EMA" --steps 100000 --val-every 500 --ckpt-every 100 \
   "${MOTION[@]}" --time-budget "$MIN"
