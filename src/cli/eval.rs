@@ -39,7 +39,8 @@ ground truth is the ego-motion from the poses, right for static points only
 Each pair is sampled with the fixed seed, run through the network, and scored
 on the network's points: EPE3D (m), its median, Acc3D Strict/Relax,
 Outliers3D, EPE2D (px), Acc2D, averaged per pair then over pairs (the median
-is over all scored points of all pairs). --baselines scores zero flow and the
+is over all scored points of all pairs; the 2-D metrics over the points in
+the camera's image, see --camera-calib). --baselines scores zero flow and the
 mean ground-truth translation on the same points, to put the numbers in scale.")]
 pub struct Args {
     #[command(flatten)]
@@ -49,7 +50,9 @@ pub struct Args {
     /// Which points count (default: kitti for KITTI odometry sequences, else ft3d).
     #[arg(long, value_enum)]
     protocol: Option<ProtocolArg>,
-    /// KITTI calib file with P_rect_02 for the 2-D metrics (default: FlyingThings3D camera).
+    /// KITTI calibration for the 2-D metrics: a scene flow calib_cam_to_cam.txt (P_rect_02,
+    /// S_rect_02) or an odometry calib.txt (P2) (default: the FlyingThings3D camera). Only
+    /// points of PC1 that project into its image count in EPE2D and Acc2D.
     #[arg(long)]
     camera_calib: Option<PathBuf>,
     /// Also write the results as JSON.

@@ -10,36 +10,62 @@ pub const REL_EPS_3D: f64 = 1e-4;
 pub const REL_EPS_2D: f64 = 1e-5;
 
 /// Pinhole projection of network-frame points (x left, y up, z forward):
-/// `u = (x f + cx z) / z`, `v = (−y f + cy z) / z`.
+/// `u = (x f + cx z) / z`, `v = (−y f + cy z) / z`, onto an image of `width` × `height`
+/// pixels. The 2-D metrics count only points whose PC1 position lands in the image: the
+/// paper's data is made from camera images, so all of it does, but a LiDAR sweep has
+/// points beside the sensor (z near 0) that would project millions of pixels out and
+/// swamp the mean.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Camera {
     pub f: f64,
     pub cx: f64,
     pub cy: f64,
+    pub width: f64,
+    pub height: f64,
 }
 
 impl Camera {
-    /// FlyingThings3D constants used by HPLFlowNet and the paper.
-    pub const FLYINGTHINGS3D: Camera = Camera { f: -1050.0, cx: 479.5, cy: 269.5 };
+    /// FlyingThings3D constants used by HPLFlowNet and the paper (960 × 540 images).
+    pub const FLYINGTHINGS3D: Camera = Camera { f: -1050.0, cx: 479.5, cy: 269.5, width: 960.0, height: 540.0 };
+
+    /// KITTI's rectified image size where a calibration file does not give one.
+    pub const KITTI_IMAGE: [f64; 2] = [1242.0, 375.0];
 
     /// From a KITTI rectified projection matrix P_rect_02 (3×4, row-major):
-    /// `f = P[0][0]`, `cx = P[0][2]`, `cy = P[1][2]`. The `P[·][3]` offsets (stereo baseline
-    /// terms) are not used.
-    pub fn from_p_rect(p: &[[f64; 4]; 3]) -> Camera {
-        Camera { f: p[0][0], cx: p[0][2], cy: p[1][2] }
+    /// `f = P[0][0]`, `cx = P[0][2]`, `cy = P[1][2]`, and the image size. The `P[·][3]`
+    /// offsets (stereo baseline terms) are not used.
+    pub fn from_p_rect(p: &[[f64; 4]; 3], size: [f64; 2]) -> Camera {
+        Camera { f: p[0][0], cx: p[0][2], cy: p[1][2], width: size[0], height: size[1] }
     }
 
-    /// From the text of a KITTI `calib_cam_to_cam.txt`: its `P_rect_02:` line.
+    /// From the text of a KITTI calibration: the `P_rect_02:` line of a scene flow
+    /// `calib_cam_to_cam.txt` (image size from `S_rect_02:`, else [`Self::KITTI_IMAGE`]),
+    /// or the `P2:` line of an odometry `calib.txt`.
     pub fn from_kitti_calib(text: &str) -> Result<Camera> {
-        let line = text
-            .lines()
-            .find_map(|l| l.trim().strip_prefix("P_rect_02:"))
-            .ok_or_else(|| Error::invalid("calibration: no P_rect_02 line"))?;
-        let v: Vec<f64> = line.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+        let numbers = |key: &str| {
+            text.lines()
+                .find_map(|l| l.trim().strip_prefix(key))
+                .map(|rest| rest.split_whitespace().map(|x| x.parse::<f64>().ok().filter(|v| v.is_finite())).collect::<Vec<_>>())
+        };
+        let (key, v) = ["P_rect_02:", "P2:"]
+            .iter()
+            .find_map(|k| numbers(k).map(|v| (*k, v)))
+            .ok_or_else(|| Error::invalid("calibration: no P_rect_02 or P2 line"))?;
+        let v: Vec<f64> = v.into_iter().collect::<Option<_>>().unwrap_or_default();
         if v.len() != 12 {
-            return Err(Error::invalid(format!("calibration: P_rect_02 has {} numbers, expected 12", v.len())));
+            return Err(Error::invalid(format!("calibration: {key} needs 12 finite numbers")));
         }
-        Ok(Camera::from_p_rect(&[[v[0], v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]], [v[8], v[9], v[10], v[11]]]))
+        let size = match numbers("S_rect_02:") {
+            None => Self::KITTI_IMAGE,
+            Some(s) => match s[..] {
+                [Some(w), Some(h)] if w >= 1.0 && h >= 1.0 => [w, h],
+                _ => return Err(Error::invalid("calibration: S_rect_02 needs 2 positive numbers")),
+            },
+        };
+        if v[0] == 0.0 {
+            return Err(Error::invalid(format!("calibration: {key} has a zero focal length")));
+        }
+        Ok(Camera::from_p_rect(&[[v[0], v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]], [v[8], v[9], v[10], v[11]]], size))
     }
 
     /// Pixel coordinates, or None for points not in front of the camera (z ≤ 0).
@@ -49,6 +75,12 @@ impl Camera {
             return None;
         }
         Some([(p[0] * self.f + self.cx * z) / z, (-p[1] * self.f + self.cy * z) / z])
+    }
+
+    /// Whether pixel `uv` is in the image (one pixel of slack for the rounding of
+    /// points made from pixel centres).
+    pub fn in_image(&self, uv: [f64; 2]) -> bool {
+        (-1.0..=self.width).contains(&uv[0]) && (-1.0..=self.height).contains(&uv[1])
     }
 }
 
@@ -79,7 +111,8 @@ pub struct FlowMetrics {
     pub acc2d: f64,
     /// Points counted in the 3D metrics (summed over pairs for a mean).
     pub n: usize,
-    /// Points counted in the 2D metrics: those with pc1, pc1+gt and pc1+pred all at z > 0.
+    /// Points counted in the 2D metrics: those whose pc1 projects into the camera's image
+    /// and whose pc1+gt and pc1+pred are in front of it (z > 0).
     pub n2d: usize,
 }
 
@@ -125,6 +158,9 @@ fn score(pred: &[[f32; 3]], gt: &[[f32; 3]], pc1: &[[f32; 3]], camera: &Camera) 
         else {
             continue;
         };
+        if !camera.in_image(u1) {
+            continue;
+        }
         let e2 = ((up[0] - ug[0]).powi(2) + (up[1] - ug[1]).powi(2)).sqrt();
         let gt2 = ((ug[0] - u1[0]).powi(2) + (ug[1] - u1[1]).powi(2)).sqrt();
         epe2 += e2;

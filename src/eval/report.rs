@@ -40,10 +40,11 @@ pub fn format_table(rows: &[(String, FlowMetrics)]) -> String {
 /// The line saying how a summary row was averaged.
 fn averaging_note(s: &EvalSummary) -> String {
     format!(
-        "mean over {} pairs of per-pair means{}; medEPE3D: median of all {} scored points\n",
+        "mean over {} pairs of per-pair means{}; medEPE3D: median of all {} scored points; EPE2D, Acc2D: the {} in the camera's image\n",
         s.pairs - s.pairs_empty,
         if s.pairs_empty > 0 { format!(" ({} pairs with no point left out)", s.pairs_empty) } else { String::new() },
-        s.mean.n
+        s.mean.n,
+        s.mean.n2d
     )
 }
 

@@ -41,11 +41,36 @@ fn projection_and_2d_metrics() {
 }
 
 #[test]
+fn points_outside_the_image_have_no_2d_error() {
+    // A LiDAR sweep's point beside the sensor (z = 0.01 m, 10 m to the side) projects a
+    // million pixels out: counted, its error would be the whole mean.
+    let cam = Camera::FLYINGTHINGS3D;
+    let pc1 = vec![[0.0f32, 0.0, 10.0], [10.0, 0.0, 0.01], [0.0, 10.0, 10.0]];
+    let gt = vec![[1.0f32, 0.0, 0.0]; 3];
+    let pred = vec![[1.02f32, 0.0, 0.0]; 3];
+    let m = flow_metrics(&pred, &gt, &pc1, &cam).unwrap();
+    assert_eq!((m.n, m.n2d), (3, 1), "{m:?}");
+    assert!((m.epe2d - 2.1).abs() < 1e-3, "{}", m.epe2d);
+    assert!(cam.in_image([0.0, 0.0]) && cam.in_image([960.0, 540.0]) && cam.in_image([-0.5, 270.0]));
+    assert!(!cam.in_image([-1.5, 270.0]) && !cam.in_image([480.0, 541.5]));
+}
+
+#[test]
 fn kitti_camera_from_calibration() {
-    let text = "S_02: 1 2\nP_rect_02: 721.5 0 609.5 44.8 0 721.5 172.8 0.2 0 0 1 0.003\n";
-    let cam = Camera::from_kitti_calib(text).unwrap();
-    assert_eq!(cam, Camera { f: 721.5, cx: 609.5, cy: 172.8 });
-    assert!(Camera::from_kitti_calib("P_rect_02: 1 2 3").is_err());
+    let p = "P_rect_02: 721.5 0 609.5 44.8 0 721.5 172.8 0.2 0 0 1 0.003\n";
+    let cam = Camera::from_kitti_calib(&format!("S_02: 1 2\n{p}")).unwrap();
+    assert_eq!(cam, Camera { f: 721.5, cx: 609.5, cy: 172.8, width: 1242.0, height: 375.0 });
+    let sized = Camera::from_kitti_calib(&format!("S_rect_02: 1.224e+03 3.7e+02\n{p}")).unwrap();
+    assert_eq!((sized.width, sized.height), (1224.0, 370.0));
+    // An odometry sequence's calib.txt: P2 (the left colour camera).
+    let odometry =
+        Camera::from_kitti_calib("P0: 7 0 6 0 0 7 1 0 0 0 1 0\nP2: 718.9 0 607.2 45.4 0 718.9 185.2 -0.1 0 0 1 0.004\n");
+    assert_eq!(odometry.unwrap(), Camera { f: 718.9, cx: 607.2, cy: 185.2, width: 1242.0, height: 375.0 });
+    for bad in ["P_rect_02: 1 2 3", "P2: 1 0 2 0 0 1 3 0 0 0 1 nan", "P2: 0 0 2 0 0 1 3 0 0 0 1 0", "no camera here"] {
+        assert!(Camera::from_kitti_calib(bad).is_err(), "{bad}");
+    }
+    assert!(Camera::from_kitti_calib(&format!("S_rect_02: 1242\n{p}")).is_err());
+    assert!(Camera::from_kitti_calib(&format!("S_rect_02: -3 375\n{p}")).is_err());
 }
 
 #[test]
