@@ -84,8 +84,9 @@ def write(target: str, name: str, content: bytes) -> None:
 
 def recording_seeds() -> dict:
     """Tiny recordings written by rosbags (an independent writer): ROS 1 bags with
-    plain, lz4 and bz2 chunks, and MCAP storage files plain, with zstd chunks and
-    with zstd per message. Each has a 3-point cloud topic /points (2 messages)
+    plain, lz4 and bz2 chunks, MCAP storage files plain, with zstd chunks and
+    with zstd per message, and ROS 2 sqlite3 storage files plain and with zstd per
+    message. Each has a 3-point cloud topic /points (2 messages)
     and a std_msgs/String topic /status. Empty when rosbags is not installed."""
     try:
         import numpy as np
@@ -143,6 +144,14 @@ def recording_seeds() -> dict:
             (storage,) = bag.glob("*.mcap")
             name = {None: "plain", CompressionMode.STORAGE: "zstd-chunks", CompressionMode.MESSAGE: "zstd-messages"}[mode]
             out[f"{name}.mcap"] = storage.read_bytes()
+        for mode in [None, CompressionMode.MESSAGE]:
+            bag = Path(tmp) / f"ros2-db3-{mode}"
+            writer = Ros2Writer(bag, version=9, storage_plugin=StoragePlugin.SQLITE3)
+            if mode:
+                writer.set_compression(mode, CompressionFormat.ZSTD)
+            record(writer, ts, False, ts.serialize_cdr)
+            (storage,) = bag.glob("*.db3")
+            out[f"{'zstd-messages' if mode else 'plain'}.db3"] = storage.read_bytes()
     return out
 
 

@@ -1,6 +1,7 @@
 //! Any bytes as a recording container, through the public API (which opens
-//! paths: the `rosbag` crate memory-maps its file): written to `fuzz.mcap` and
-//! `fuzz.bag` in a temporary folder of this process, then each opened, its
+//! paths: the `rosbag` crate memory-maps its file, SQLite reads files): written
+//! to `fuzz.mcap`, `fuzz.bag` and `fuzz.db3` in a temporary folder of this
+//! process, then each opened, its
 //! topics listed, every message of each topic decoded as a PointCloud2
 //! (`Recording::clouds`, and `Recording::stream` on the first topic), and a
 //! topic that is not there asked for. Ok or a one-line Err, never a panic, a
@@ -28,7 +29,7 @@ fuzz_target!(|data: &[u8]| {
         std::fs::create_dir_all(&dir).unwrap();
         dir
     });
-    for name in ["fuzz.mcap", "fuzz.bag"] {
+    for name in ["fuzz.mcap", "fuzz.bag", "fuzz.db3"] {
         let path = dir.join(name);
         std::fs::write(&path, data).unwrap();
         let Some(rec) = check(Recording::open(&path)) else { continue };
