@@ -31,7 +31,7 @@ fn check<T>(target: &str, result: halflow::Result<T>) -> Option<T> {
 /// the first topic streamed to the end, a missing topic asked for.
 fn replay_recording(target: &str, data: &[u8]) {
     let dir = tempfile::tempdir().unwrap();
-    for name in ["regression.mcap", "regression.bag"] {
+    for name in ["regression.mcap", "regression.bag", "regression.db3"] {
         let path = dir.path().join(name);
         std::fs::write(&path, data).unwrap();
         let Some(rec) = check(target, Recording::open(&path)) else { continue };
@@ -153,7 +153,9 @@ fn fuzz_seeds_parse_as_far_as_expected() {
     let e = convert_tf_safetensors_bytes(&read("read_safetensors/tf-names.safetensors"), "w").unwrap_err().to_string();
     assert!(e.contains("missing variable"), "{e}");
     // Each recording seed holds 2 clouds on /points and 2 strings on /status.
-    for seed in ["plain.bag", "lz4.bag", "bz2.bag", "plain.mcap", "zstd-chunks.mcap", "zstd-messages.mcap"] {
+    let bags = ["plain.bag", "lz4.bag", "bz2.bag"];
+    let ros2 = ["plain.mcap", "zstd-chunks.mcap", "zstd-messages.mcap", "plain.db3", "zstd-messages.db3"];
+    for seed in bags.into_iter().chain(ros2) {
         let rec = Recording::open(&seeds.join("read_recording").join(seed)).unwrap();
         let topics: Vec<(String, u64)> = rec.topics().unwrap().into_iter().map(|t| (t.name, t.count)).collect();
         assert_eq!(topics, [("/points".to_owned(), 2), ("/status".to_owned(), 2)], "{seed}");
