@@ -135,23 +135,17 @@ def recording_seeds() -> dict:
             record(writer, ts, True, ts.serialize_ros1)
             out[f"{(compression or 'plain').lower()}.bag"] = path.read_bytes()
         ts = get_typestore(Stores.ROS2_HUMBLE)
-        for mode in [None, CompressionMode.STORAGE, CompressionMode.MESSAGE]:
-            bag = Path(tmp) / f"ros2-{mode}"
-            writer = Ros2Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP)
+        names = {None: "plain", CompressionMode.STORAGE: "zstd-chunks", CompressionMode.MESSAGE: "zstd-messages"}
+        storages = [(StoragePlugin.MCAP, "mcap", mode) for mode in names]
+        storages += [(StoragePlugin.SQLITE3, "db3", mode) for mode in (None, CompressionMode.MESSAGE)]
+        for plugin, ext, mode in storages:
+            bag = Path(tmp) / ext / f"ros2-{mode}"  # the folder name is written into the storage file
+            writer = Ros2Writer(bag, version=9, storage_plugin=plugin)
             if mode:
                 writer.set_compression(mode, CompressionFormat.ZSTD)
             record(writer, ts, False, ts.serialize_cdr)
-            (storage,) = bag.glob("*.mcap")
-            name = {None: "plain", CompressionMode.STORAGE: "zstd-chunks", CompressionMode.MESSAGE: "zstd-messages"}[mode]
-            out[f"{name}.mcap"] = storage.read_bytes()
-        for mode in [None, CompressionMode.MESSAGE]:
-            bag = Path(tmp) / f"ros2-db3-{mode}"
-            writer = Ros2Writer(bag, version=9, storage_plugin=StoragePlugin.SQLITE3)
-            if mode:
-                writer.set_compression(mode, CompressionFormat.ZSTD)
-            record(writer, ts, False, ts.serialize_cdr)
-            (storage,) = bag.glob("*.db3")
-            out[f"{'zstd-messages' if mode else 'plain'}.db3"] = storage.read_bytes()
+            (storage,) = bag.glob(f"*.{ext}")
+            out[f"{names[mode]}.{ext}"] = storage.read_bytes()
     return out
 
 
