@@ -36,7 +36,7 @@ $H eval "$SIM/flying-902" "${W[@]}" --protocol ft3d "${B[@]}" --json "$OUT/eval-
 echo "== real KITTI frames: static points vs the ground-truth ego-motion"
 $H eval data/kitti-00 "${W[@]}" "${B[@]}" --per-pair --json "$OUT/eval-kitti-00.json" | tee "$OUT/eval-kitti-00.txt"
 echo "== real KITTI frames: same scan twice, reversed pair, every kept point (3 seeds)"
-python3 python/scripts/kitti_flow_checks.py data/kitti-00 --halflow "$H" ${WEIGHTS:+--weights "$WEIGHTS"} \
+python3 python/scripts/kitti_flow_checks.py data/kitti-00 --halflow "$H" "${W[@]}" \
     --json "$OUT/kitti-flow-checks.json" | tee "$OUT/kitti-flow-checks.txt"
 echo "== real KITTI frames: odometry over the 4 frames"
 $H odometry data/kitti-00 "${W[@]}" --solver plain,cauchy --calib data/kitti-00/calib.txt --gt data/kitti-00/poses.txt \
