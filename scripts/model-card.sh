@@ -7,7 +7,7 @@
 # cores (lavapipe), most of it the odometry over 1,400 frames (1.1 km: the
 # issue asks for at least 1 km) and the ICP baselines on the same frames;
 # BASELINES=0 skips the baselines (they do not depend on the weights: about
-# 15 minutes without them).
+# 11 minutes without them on this 2-core machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WEIGHTS="${1:-}"
