@@ -40,3 +40,15 @@ def test_perfect_prediction():
     m = scene_flow_metrics(pc1, gt, gt)
     assert m["EPE3D"] == 0 and m["EPE2D"] == 0
     assert m["Acc3DS"] == 1 and m["Acc3DR"] == 1 and m["Acc2D"] == 1 and m["Outliers3D"] == 0
+
+
+def test_2d_metrics_count_only_points_in_the_image():
+    # Beside the sensor (z = 0.01 m, 10 m to the side), behind it, below the image:
+    # none has a 2-D error; the point on the optical axis has 0.02 m * 105 px/m.
+    pc1 = np.array([[0.0, 0.0, 10.0], [10.0, 0.0, 0.01], [0.0, 0.0, -5.0], [0.0, 10.0, 10.0]])
+    gt = np.array([[1.0, 0.0, 0.0]] * 4)
+    m = scene_flow_metrics(pc1, gt + [0.02, 0.0, 0.0], gt)
+    assert m["EPE2D"] == pytest.approx(2.1)
+    assert m["Acc2D"] == 1.0
+    assert m["EPE3D"] == pytest.approx(0.02)  # the 3-D metrics count every point
+    assert np.isnan(scene_flow_metrics(pc1[1:], gt[1:], gt[1:])["EPE2D"])
