@@ -111,8 +111,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     let baselines: &[Baseline] = if a.baselines { &Baseline::ALL } else { &[] };
     let camera = match &a.camera_calib {
-        Some(p) => Camera::from_kitti_calib(&std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?)
-            .map_err(|e| Error::file(p, e.to_string()))?,
+        Some(p) => Camera::read_kitti_calib(p)?,
         None => Camera::default(),
     };
     let engine = a.engine.engine()?;

@@ -1,5 +1,8 @@
 //! Scene flow metrics of the paper (NETWORK.md "Metrics", HPLFlowNet's evaluation).
 
+use std::path::Path;
+
+use crate::io::{find_calib_matrix, read_calib_text};
 use crate::{Error, Result};
 use serde::Serialize;
 
@@ -38,34 +41,35 @@ impl Camera {
         Camera { f: p[0][0], cx: p[0][2], cy: p[1][2], width: size[0], height: size[1] }
     }
 
-    /// From the text of a KITTI calibration: the `P_rect_02:` line of a scene flow
-    /// `calib_cam_to_cam.txt` (image size from `S_rect_02:`, else [`Self::KITTI_IMAGE`]),
-    /// or the `P2:` line of an odometry `calib.txt`.
-    pub fn from_kitti_calib(text: &str) -> Result<Camera> {
-        let numbers = |key: &str| {
-            text.lines()
-                .find_map(|l| l.trim().strip_prefix(key))
-                .map(|rest| rest.split_whitespace().map(|x| x.parse::<f64>().ok().filter(|v| v.is_finite())).collect::<Vec<_>>())
-        };
-        let (key, v) = ["P_rect_02:", "P2:"]
-            .iter()
-            .find_map(|k| numbers(k).map(|v| (*k, v)))
-            .ok_or_else(|| Error::invalid("calibration: no P_rect_02 or P2 line"))?;
-        let v: Vec<f64> = v.into_iter().collect::<Option<_>>().unwrap_or_default();
+    /// From the text of a KITTI calibration named `name` in errors: the `P_rect_02:` line
+    /// of a scene flow `calib_cam_to_cam.txt` (image size from `S_rect_02:`, else
+    /// [`Self::KITTI_IMAGE`]), or the `P2:` line of an odometry `calib.txt`.
+    pub fn from_kitti_calib(text: &str, name: &str) -> Result<Camera> {
+        let mut found = None;
+        for key in ["P_rect_02", "P2"] {
+            if let Some(v) = find_calib_matrix(text, name, key)? {
+                found = Some((key, v));
+                break;
+            }
+        }
+        let (key, v) = found.ok_or_else(|| Error::file(name, "no P_rect_02: or P2: line"))?;
         if v.len() != 12 {
-            return Err(Error::invalid(format!("calibration: {key} needs 12 finite numbers")));
+            return Err(Error::file(name, format!("{key} has {} numbers, expected 12", v.len())));
         }
-        let size = match numbers("S_rect_02:") {
-            None => Self::KITTI_IMAGE,
-            Some(s) => match s[..] {
-                [Some(w), Some(h)] if w >= 1.0 && h >= 1.0 => [w, h],
-                _ => return Err(Error::invalid("calibration: S_rect_02 needs 2 positive numbers")),
-            },
-        };
         if v[0] == 0.0 {
-            return Err(Error::invalid(format!("calibration: {key} has a zero focal length")));
+            return Err(Error::file(name, format!("{key} has a zero focal length")));
         }
+        let size = match find_calib_matrix(text, name, "S_rect_02")?.as_deref() {
+            None => Self::KITTI_IMAGE,
+            Some(&[w, h]) if w >= 1.0 && h >= 1.0 => [w, h],
+            Some(_) => return Err(Error::file(name, "S_rect_02 needs 2 numbers of at least 1 (width, height)")),
+        };
         Ok(Camera::from_p_rect(&[[v[0], v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]], [v[8], v[9], v[10], v[11]]], size))
+    }
+
+    /// [`Self::from_kitti_calib`] on a file (at most [`crate::io::poses::MAX_CALIB_BYTES`]).
+    pub fn read_kitti_calib(path: &Path) -> Result<Camera> {
+        Self::from_kitti_calib(&read_calib_text(path)?, &path.display().to_string())
     }
 
     /// Pixel coordinates, or None for points not in front of the camera (z ≤ 0).

@@ -58,19 +58,20 @@ fn points_outside_the_image_have_no_2d_error() {
 #[test]
 fn kitti_camera_from_calibration() {
     let p = "P_rect_02: 721.5 0 609.5 44.8 0 721.5 172.8 0.2 0 0 1 0.003\n";
-    let cam = Camera::from_kitti_calib(&format!("S_02: 1 2\n{p}")).unwrap();
+    let cam = Camera::from_kitti_calib(&format!("S_02: 1 2\n{p}"), "c.txt").unwrap();
     assert_eq!(cam, Camera { f: 721.5, cx: 609.5, cy: 172.8, width: 1242.0, height: 375.0 });
-    let sized = Camera::from_kitti_calib(&format!("S_rect_02: 1.224e+03 3.7e+02\n{p}")).unwrap();
+    let sized = Camera::from_kitti_calib(&format!("S_rect_02: 1.224e+03 3.7e+02\n{p}"), "c.txt").unwrap();
     assert_eq!((sized.width, sized.height), (1224.0, 370.0));
     // An odometry sequence's calib.txt: P2 (the left colour camera).
     let odometry =
-        Camera::from_kitti_calib("P0: 7 0 6 0 0 7 1 0 0 0 1 0\nP2: 718.9 0 607.2 45.4 0 718.9 185.2 -0.1 0 0 1 0.004\n");
+        Camera::from_kitti_calib("P0: 7 0 6 0 0 7 1 0 0 0 1 0\nP2: 718.9 0 607.2 45.4 0 718.9 185.2 -0.1 0 0 1 0.004\n", "c.txt");
     assert_eq!(odometry.unwrap(), Camera { f: 718.9, cx: 607.2, cy: 185.2, width: 1242.0, height: 375.0 });
     for bad in ["P_rect_02: 1 2 3", "P2: 1 0 2 0 0 1 3 0 0 0 1 nan", "P2: 0 0 2 0 0 1 3 0 0 0 1 0", "no camera here"] {
-        assert!(Camera::from_kitti_calib(bad).is_err(), "{bad}");
+        let e = Camera::from_kitti_calib(bad, "c.txt").unwrap_err().to_string();
+        assert!(e.starts_with("c.txt: ") && !e.contains('\n'), "{bad}: {e}");
     }
-    assert!(Camera::from_kitti_calib(&format!("S_rect_02: 1242\n{p}")).is_err());
-    assert!(Camera::from_kitti_calib(&format!("S_rect_02: -3 375\n{p}")).is_err());
+    assert!(Camera::from_kitti_calib(&format!("S_rect_02: 1242\n{p}"), "c.txt").is_err());
+    assert!(Camera::from_kitti_calib(&format!("S_rect_02: -3 375\n{p}"), "c.txt").is_err());
 }
 
 #[test]

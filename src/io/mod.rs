@@ -42,7 +42,8 @@ pub use npy::{write_npy_f32, write_npy_f32_matrix};
 pub use npz::Npz;
 pub use ply::{write_ply, PlyLayer};
 pub use poses::{
-    parse_calib_matrix, parse_calib_tr, parse_poses, read_calib_matrix, read_calib_tr, read_poses, write_poses, Pose,
+    find_calib_matrix, parse_calib_matrix, parse_calib_tr, parse_poses, read_calib_matrix, read_calib_text, read_calib_tr,
+    read_poses, write_poses, Pose,
 };
 pub use registry::{default_frame, format_of, input_format, output_format, Format, FORMATS};
 

@@ -155,13 +155,23 @@ pub fn write_poses(path: &Path, poses: &[Pose]) -> Result<()> {
 /// `Tr`, `R0_rect`, `Tr_velo_to_cam`); the key is given without the colon.
 /// Every number must be finite.
 pub fn read_calib_matrix(path: &Path, key: &str) -> Result<Vec<f64>> {
-    let text = read_text_capped(path, MAX_CALIB_BYTES, "a calibration file")?;
+    let text = read_calib_text(path)?;
     parse_calib_matrix(&text, &path.display().to_string(), key)
 }
 
 /// [`read_calib_matrix`] on text held in memory; `name` prefixes errors.
 pub fn parse_calib_matrix(text: &str, name: &str, key: &str) -> Result<Vec<f64>> {
-    Ok(calib_values(name, text, key)?.ok_or_else(|| Error::file(name, format!("no {key}: line")))?.1)
+    find_calib_matrix(text, name, key)?.ok_or_else(|| Error::file(name, format!("no {key}: line")))
+}
+
+/// [`parse_calib_matrix`], with `None` when the text has no `key:` line.
+pub fn find_calib_matrix(text: &str, name: &str, key: &str) -> Result<Option<Vec<f64>>> {
+    Ok(calib_values(name, text, key)?.map(|(_, values)| values))
+}
+
+/// A calibration file's text (at most [`MAX_CALIB_BYTES`], UTF-8).
+pub fn read_calib_text(path: &Path) -> Result<String> {
+    read_text_capped(path, MAX_CALIB_BYTES, "a calibration file")
 }
 
 /// The line number and values of the first `key:` line, or `None` when there is none.
@@ -186,7 +196,7 @@ fn calib_values(name: &str, text: &str, key: &str) -> Result<Option<(usize, Vec<
 /// `Tr_velo_to_cam:` (raw / object calib files), 12 finite numbers whose
 /// rotation passes [`check_rotation`], as a 4x4 matrix.
 pub fn read_calib_tr(path: &Path) -> Result<Pose> {
-    let text = read_text_capped(path, MAX_CALIB_BYTES, "a calibration file")?;
+    let text = read_calib_text(path)?;
     parse_calib_tr(&text, &path.display().to_string())
 }
 
