@@ -21,9 +21,10 @@ def scene_flow_metrics(pc1, pred, gt, f=FT3D_F, cx=FT3D_CX, cy=FT3D_CY, image=FT
     front of the camera: a LiDAR sweep's points beside the sensor project far out."""
     pc1, pred, gt = (np.asarray(a, np.float64) for a in (pc1, pred, gt))
     e = np.linalg.norm(pred - gt, axis=1)
+    ends = (pc1, pc1 + gt, pc1 + pred)
     with np.errstate(divide="ignore", invalid="ignore"):  # z = 0: masked out below
-        uv1, uvg, uvp = (project(p, f, cx, cy) for p in (pc1, pc1 + gt, pc1 + pred))
-    seen = (pc1[:, 2] > 0) & ((pc1 + gt)[:, 2] > 0) & ((pc1 + pred)[:, 2] > 0)
+        uv1, uvg, uvp = (project(p, f, cx, cy) for p in ends)
+    seen = np.logical_and.reduce([p[:, 2] > 0 for p in ends])
     seen &= (uv1[:, 0] >= -1) & (uv1[:, 0] <= image[0]) & (uv1[:, 1] >= -1) & (uv1[:, 1] <= image[1])
     e2 = np.linalg.norm(uvp[seen] - uvg[seen], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):  # zero gt flow: ratio inf/nan, never "accurate"

@@ -71,12 +71,12 @@ def main():
     if len(files) < 2:
         sys.exit(f"error: {a.folder}: needs at least 2 .bin scans")
     poses, tr = read_poses(a.folder / "poses.txt"), read_tr(a.folder / "calib.txt")
-    load = lambda k: region(read_scan(files[k], 0.0, np.inf, False), -1.4, 35.0)  # noqa: E731
+    scans = [region(read_scan(f, 0.0, np.inf, False), -1.4, 35.0) for f in files]
     pairs = [(0, 0), (1, 0)] + [(i, i + 1) for i in range(len(files) - 1)]
     truth = {}
     for i, j in pairs:
         by_poses = static_motion(poses, tr, i, j)
-        truth[i, j] = (by_poses, by_poses if i == j else settle(load(i), load(j), by_poses))
+        truth[i, j] = (by_poses, by_poses if i == j else settle(scans[i], scans[j], by_poses))
     seeds = [int(s) for s in a.seeds.split(",")]
     rows = []
     for seed in seeds:
