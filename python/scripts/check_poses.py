@@ -8,7 +8,9 @@ where the scans' geometry settles: if the poses are right, ICP stays (ratio ~1.0
 Why: the flow's truth in `halflow eval` and tests/default_weights.rs is the poses'
 ego-motion, so a pose error counts as flow error. On the shipped KITTI frames 0-3 the
 scans settle at 0.80-0.84 of the poses' translation at every gap (0.69 of 0.86 m per
-frame), in every 45-degree sector alone; on simulator output (exact truth) at 1.00.
+frame), in every 45-degree sector alone, and the walls facing the motion alone
+(--walls, a 1-D fit with no ICP) put it at 0.79-0.85; on simulator output (exact truth)
+at 1.00.
 Registration benchmarks on KITTI refine its poses with ICP for the same reason.
 
 Points: ground removed (z > --ground in the Velodyne frame, near `halflow flow`'s
@@ -89,6 +91,45 @@ def sector_scales(src, tgt, truth, sectors, scales=SCALES):
     return out
 
 
+def facing_walls_scale(src, tgt, truth, min_facing=0.85, max_dist=0.25, iters=40, normal_k=16):
+    """The scale s of the poses' translation that the surfaces facing it agree on.
+
+    A 1-D fit along the translation, kept to target points on flat patches whose normal
+    is within acos(min_facing) of it (walls across the road for forward motion). Those
+    pin the shift down directly: the road and walls along it, where a spinning
+    sensor's rings move with the sensor, take no part, so this does not share ICP's
+    pull towards zero motion on them. Returns (scale, points used)."""
+    tree = cKDTree(tgt)
+    _, idx = tree.query(tgt, k=min(normal_k, len(tgt)))
+    centred = tgt[idx] - tgt[idx].mean(axis=1, keepdims=True)
+    vals, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
+    normals = vecs[:, :, 0]
+    flat = vals[:, 0] / np.maximum(vals.sum(axis=1), 1e-12) < 0.02
+    t = truth[:3, 3]
+    length = np.linalg.norm(t)
+    if length < 1e-6:
+        return float("nan"), 0
+    u = t / length
+    rotated = src @ truth[:3, :3].T
+    s, used = 1.0, 0
+    for _ in range(iters):
+        dist, k = tree.query(rotated + s * t)
+        n = normals[k]
+        along = n @ u
+        keep = (dist < max_dist) & flat[k] & (np.abs(along) > min_facing)
+        used = int(keep.sum())
+        if used < 20:
+            return float("nan"), used
+        res = np.einsum("ij,ij->i", n[keep], rotated[keep] + s * t - tgt[k[keep]])
+        # res is linear in s with slope (n . t): one least-squares step
+        slope = along[keep] * length
+        step = -float(res @ slope) / float(slope @ slope)
+        s += step
+        if abs(step) < 1e-5:
+            break
+    return float(s), used
+
+
 def compare(truth, found):
     """Ratio of translation lengths, their distance (m) and the rotation difference (deg)."""
     tt, tf = truth[:3, 3], found[:3, 3]
@@ -115,6 +156,8 @@ def main():
     ap.add_argument("--max-range", type=float, default=35.0, help="drop points farther than this (m)")
     ap.add_argument("--max-corr", type=float, default=0.5, help="ICP max correspondence distance in m")
     ap.add_argument("--sectors", type=int, default=0, help="also fit the translation's scale per azimuth sector")
+    ap.add_argument("--walls", action="store_true",
+                    help="also fit the translation's scale on the surfaces facing it alone (no ICP)")
     ap.add_argument("--json", type=Path, help="also write every pair's numbers here")
     a = ap.parse_args()
 
@@ -148,6 +191,10 @@ def main():
             if a.sectors:
                 row["sector_scales"] = sector_scales(src, tgt, truth, a.sectors)
                 print("  per sector, scale of the poses' translation:", " ".join(f"{v:.2f}" for v in row["sector_scales"]))
+            if a.walls:
+                row["walls_scale"], used = facing_walls_scale(src, tgt, truth)
+                print(f"  surfaces facing the motion ({used} points): scale {row['walls_scale']:.3f} "
+                      f"of the poses' translation")
     if not rows:
         sys.exit(f"error: {a.folder}: no pairs for gaps {a.gaps}")
     ratios = np.array([r["ratio"] for r in rows])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("scipy")
-from check_poses import compare, region, sector_scales, settle  # python/scripts
+from check_poses import compare, facing_walls_scale, region, sector_scales, settle  # python/scripts
 
 
 def box_surfaces(rng, n_boxes=40, per_box=400):
@@ -59,3 +59,25 @@ def test_poses_with_a_too_long_translation_are_found():
     assert abs(got["ratio"] - 0.8) < 0.02, got
     scales = sector_scales(src, tgt, claim, 4)
     assert all(abs(s - 0.8) <= 0.03 for s in scales), scales
+
+
+def test_the_surfaces_facing_the_motion_measure_its_length():
+    # Right poses: scale 1; poses claiming 1.0 m where the scans moved 0.8 m: 0.8.
+    src, tgt, truth = scan_pair(0.8)
+    scale, used = facing_walls_scale(src, tgt, truth)
+    assert abs(scale - 1) < 0.01 and used > 100, (scale, used)
+    claim = np.eye(4)
+    claim[0, 3] = -1.0
+    scale, _ = facing_walls_scale(src, tgt, claim)
+    assert abs(scale - 0.8) < 0.01, scale
+
+
+def test_no_surface_facing_the_motion_gives_no_answer():
+    # Walls along the motion only (a corridor): nothing pins the shift down.
+    rng = np.random.default_rng(5)
+    wall = np.column_stack([rng.uniform(-20, 20, 4000), np.full(4000, 6.0), rng.uniform(-1, 3, 4000)])
+    both = np.vstack([wall, wall * [1, -1, 1]])
+    truth = np.eye(4)
+    truth[0, 3] = -0.8
+    scale, used = facing_walls_scale(both, both + [-0.8, 0, 0], truth)
+    assert np.isnan(scale) and used < 20, (scale, used)
