@@ -257,11 +257,11 @@ fn message_encoding(t: &Topic) -> std::result::Result<Encoding, String> {
 }
 
 /// The file memory-mapped, read only.
-fn map_file(path: &Path) -> Result<memmap2::Mmap> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+/// The bytes of `file`, opened from `path` (named in errors).
+fn map_file(path: &Path, file: &std::fs::File) -> Result<memmap2::Mmap> {
     // SAFETY: the map is read only; like any reader of a file, one that another
     // process truncates while we read it gives wrong bytes (here possibly SIGBUS).
-    unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))
+    unsafe { memmap2::Mmap::map(file) }.map_err(|e| Error::io(path, e))
 }
 
 /// A `compression_mode: file` storage file, decompressed.

@@ -113,13 +113,31 @@ fn check_chunks(path: &Path, section: &[u8], start: u64) -> Result<()> {
     Ok(())
 }
 
+/// A path that opens the very file `file` is: the crate takes only a path and
+/// maps it again, and the header it then trusts must be the one checked here,
+/// not that of a file put at `path` in between. Linux names an open file
+/// `/proc/self/fd/N`; elsewhere `path` itself.
+fn same_file(path: &Path, file: &std::fs::File) -> std::path::PathBuf {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        let fd = std::path::PathBuf::from(format!("/proc/self/fd/{}", file.as_raw_fd()));
+        if fd.exists() {
+            return fd;
+        }
+    }
+    let _ = file;
+    path.to_path_buf()
+}
+
 /// Every message in file order (`only`: of that topic), with its topic and receive time.
 pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
-    let map = map_file(path)?;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let map = map_file(path, &file)?;
     let (start, index_pos) = chunk_section(path, &map)?;
     let section = map.get(start as usize..index_pos as usize).unwrap_or_default();
     check_chunks(path, section, start)?;
-    let bag = RosBag::new(path).map_err(|e| Error::io(path, e))?;
+    let bag = RosBag::new(same_file(path, &file)).map_err(|e| Error::io(path, e))?;
     let bad = |e: rosbag::Error, at: &str| Error::file(path, format!("malformed ROS 1 bag: {at}: {}", one_line(&e)));
     // Connection id -> topic; a message on an id not yet seen is an error (the format puts connections first).
     let mut connections: HashMap<u32, Topic> = HashMap::new();
@@ -149,4 +167,23 @@ pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Res
         }
     }
     Ok(())
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::same_file;
+
+    #[test]
+    fn the_crate_reads_the_file_that_was_checked_even_if_the_path_is_replaced() {
+        let dir = std::env::temp_dir().join(format!("halflow-same-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.bag");
+        std::fs::write(&path, b"checked").unwrap();
+        let file = std::fs::File::open(&path).unwrap();
+        std::fs::write(dir.join("b.bag"), b"swapped in").unwrap();
+        std::fs::rename(dir.join("b.bag"), &path).unwrap();
+        let read = std::fs::read(same_file(&path, &file)).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(read, b"checked");
+    }
 }
