@@ -12,8 +12,9 @@
 //!
 //! The poses and the scans disagree on these frames: point-to-plane ICP started
 //! at the poses' own transform settles at 0.80-0.84 of their translation, at
-//! every gap and in every azimuth sector alone (0.69 of 0.86 m a frame;
-//! `python python/scripts/check_poses.py data/kitti-00 --sectors 8`; on
+//! every gap and in every azimuth sector alone (0.69 of 0.86 m a frame), and
+//! the walls facing the motion alone, with no ICP, agree (0.79-0.84;
+//! `python python/scripts/check_poses.py data/kitti-00 --sectors 8 --walls`; on
 //! simulator output, whose truth is exact, it stays at 1.00). So the two tests
 //! against poses.txt count about 0.17 m a frame of pose error as flow error,
 //! which flow faithful to the scans cannot pass; the reversed pair is also
