@@ -123,12 +123,17 @@ def update_size(t):
 
 def pca_normals(pts, tree, k):
     """Unit normal per point: the smallest-eigenvalue eigenvector of its k-neighbour covariance."""
+    return pca_normals_flatness(pts, tree, k)[0]
+
+
+def pca_normals_flatness(pts, tree, k):
+    """pca_normals, and per point the smallest eigenvalue's share of the three (0: a plane)."""
     _, idx = tree.query(pts, k=min(k, len(pts)))
     nb = pts[idx]  # (N, k, 3)
     centred = nb - nb.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", centred, centred)
-    _, vecs = np.linalg.eigh(cov)  # ascending eigenvalues
-    return vecs[:, :, 0]
+    vals, vecs = np.linalg.eigh(cov)  # ascending eigenvalues
+    return vecs[:, :, 0], vals[:, 0] / np.maximum(vals.sum(axis=1), 1e-12)
 
 
 # ----------------------------------------------------------------------------- ICP

@@ -9,7 +9,7 @@ Why: the flow's truth in `halflow eval` and tests/default_weights.rs is the pose
 ego-motion, so a pose error counts as flow error. On the shipped KITTI frames 0-3 the
 scans settle at 0.80-0.84 of the poses' translation at every gap (0.69 of 0.86 m per
 frame), in every 45-degree sector alone, and the walls facing the motion alone
-(--walls, a 1-D fit with no ICP) put it at 0.79-0.85; on simulator output (exact truth)
+(--walls, a 1-D fit with no ICP) put it at 0.79-0.84; on simulator output (exact truth)
 at 1.00.
 Registration benchmarks on KITTI refine its poses with ICP for the same reason.
 
@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from baseline_odometry import icp, pca_normals, read_scan  # noqa: E402  (one ICP and reader for both scripts)
+from baseline_odometry import icp, pca_normals, pca_normals_flatness, read_scan  # noqa: E402  (one ICP and reader for both scripts)
 
 
 def read_poses(path):
@@ -100,11 +100,8 @@ def facing_walls_scale(src, tgt, truth, min_facing=0.85, max_dist=0.25, iters=40
     sensor's rings move with the sensor, take no part, so this does not share ICP's
     pull towards zero motion on them. Returns (scale, points used)."""
     tree = cKDTree(tgt)
-    _, idx = tree.query(tgt, k=min(normal_k, len(tgt)))
-    centred = tgt[idx] - tgt[idx].mean(axis=1, keepdims=True)
-    vals, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
-    normals = vecs[:, :, 0]
-    flat = vals[:, 0] / np.maximum(vals.sum(axis=1), 1e-12) < 0.02
+    normals, flatness = pca_normals_flatness(tgt, tree, normal_k)
+    flat = flatness < 0.02
     t = truth[:3, 3]
     length = np.linalg.norm(t)
     if length < 1e-6:
