@@ -25,8 +25,7 @@ use crate::{Error, Result};
 
 /// Every message in file order (`only`: of that topic), with its topic and log time.
 pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    visit_bytes(path, &map_file(path, &file)?, only, f)
+    visit_bytes(path, &map_file(path)?.1, only, f)
 }
 
 /// How many times its compressed size a chunk can decompress to: lz4 (a

@@ -256,12 +256,14 @@ fn message_encoding(t: &Topic) -> std::result::Result<Encoding, String> {
     }
 }
 
-/// The file memory-mapped, read only.
-/// The bytes of `file`, opened from `path` (named in errors).
-fn map_file(path: &Path, file: &std::fs::File) -> Result<memmap2::Mmap> {
+/// The file at `path`, open, and its bytes memory-mapped, read only (the ROS 1
+/// reader hands the open file on to the crate).
+fn map_file(path: &Path) -> Result<(std::fs::File, memmap2::Mmap)> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     // SAFETY: the map is read only; like any reader of a file, one that another
     // process truncates while we read it gives wrong bytes (here possibly SIGBUS).
-    unsafe { memmap2::Mmap::map(file) }.map_err(|e| Error::io(path, e))
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+    Ok((file, map))
 }
 
 /// A `compression_mode: file` storage file, decompressed.

@@ -132,8 +132,7 @@ fn same_file(path: &Path, file: &std::fs::File) -> std::path::PathBuf {
 
 /// Every message in file order (`only`: of that topic), with its topic and receive time.
 pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let map = map_file(path, &file)?;
+    let (file, map) = map_file(path)?;
     let (start, index_pos) = chunk_section(path, &map)?;
     let section = map.get(start as usize..index_pos as usize).unwrap_or_default();
     check_chunks(path, section, start)?;
