@@ -26,6 +26,7 @@ pub mod weights;
 
 pub mod eval;
 pub mod odometry;
+pub mod refine;
 pub mod sim;
 pub mod viz;
 

@@ -1,0 +1,230 @@
+//! Geometric refinement of the network's flow on real scans, as a pure
+//! service over arrays (network frame: x left, y up, z forward; no GPU):
+//!
+//! 1. [`ego`]: the sensor's motion, by point-to-plane registration of the
+//!    whole scans started from the network's rigid fit;
+//! 2. the static test: is there a PC2 surface where the ego-motion puts a
+//!    point? ([`ground`] points are static);
+//! 3. [`objects`]: clusters that move against the ego-motion, each a rigid
+//!    motion from the network's flow refined by ICP, with rejection tests;
+//! 4. flow for every point: static points from the ego-motion (ground and
+//!    points outside the network's region included), moving ones from their
+//!    object, the rest from the network where it clearly disagrees with the
+//!    ego-motion, else from the ego-motion.
+//!
+//! Each step says in [`Refined::notes`] when it fell back.
+//!
+//! ```
+//! use halflow::odometry::Rigid;
+//! use halflow::refine::{refine, RefineOptions};
+//! // A box room 20 m wide, seen twice with the sensor 0.5 m further forward.
+//! let mut pc1 = Vec::new();
+//! for i in 0..80 {
+//!     for j in 0..40 {
+//!         let (a, b) = (i as f32 * 0.25 - 10.0, j as f32 * 0.1 - 1.5);
+//!         pc1.extend([[a, b, 12.0], [-10.0, b, a + 2.0], [10.0, b, a + 2.0], [a, -1.7, j as f32 * 0.3]]);
+//!     }
+//! }
+//! let pc2: Vec<[f32; 3]> = pc1.iter().map(|p| [p[0], p[1], p[2] - 0.5]).collect();
+//! let no_network = vec![[f32::NAN; 3]; pc1.len()];
+//! let out = refine(&pc1, &pc2, &no_network, None, &RefineOptions::default());
+//! assert!((out.ego.transform.translation[2] + 0.5).abs() < 0.01);
+//! assert!(out.flow.iter().all(|f| f.iter().all(|v| v.is_finite())));
+//! ```
+
+pub mod ego;
+pub mod ground;
+pub mod icp;
+pub mod normals;
+pub mod objects;
+pub mod voxel;
+
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+pub use ego::{EgoMotion, EgoOptions, EgoSource};
+pub use objects::{ObjectMotion, ObjectOptions};
+
+use crate::odometry::{solve, Rigid, Solver};
+use voxel::{downsample, PointGrid};
+
+/// What the refinement decided for a point (the `u8` of the labels file).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Label {
+    /// Where the ego-motion puts it there is a PC2 surface (ground included).
+    Static = 0,
+    /// On a moving object, or the network's flow clearly disagrees with the ego-motion.
+    Moving = 1,
+    /// No PC2 surface near it either way (occluded, out of PC2's view, or a non-finite input row).
+    Unknown = 2,
+}
+
+/// Options of [`refine`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RefineOptions {
+    pub ego: EgoOptions,
+    pub objects: ObjectOptions,
+    /// Look for moving objects (off: every point gets the ego-motion or the network's flow).
+    pub find_objects: bool,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        Self { ego: EgoOptions::default(), objects: ObjectOptions::default(), find_objects: true }
+    }
+}
+
+/// The refined flow of every PC1 point, with what it was made of.
+#[derive(Clone, Debug)]
+pub struct Refined {
+    /// One row per PC1 point, finite for every finite point.
+    pub flow: Vec<[f32; 3]>,
+    pub labels: Vec<Label>,
+    pub ego: EgoMotion,
+    /// The network's rigid fit of its own flow (the registration's first guess), if it had flow.
+    pub network_fit: Option<Rigid>,
+    pub objects: Vec<ObjectMotion>,
+    /// One line for each fallback taken.
+    pub notes: Vec<String>,
+    /// Time of each step, in order.
+    pub timings: Vec<(&'static str, Duration)>,
+}
+
+impl Refined {
+    /// How many points have each label: static, moving, unknown.
+    pub fn label_counts(&self) -> [usize; 3] {
+        let mut c = [0; 3];
+        for l in &self.labels {
+            c[*l as usize] += 1;
+        }
+        c
+    }
+}
+
+/// The network's flow fitted by one rigid motion (robust, over at most 8192
+/// of its finite rows): the registration's first guess.
+pub fn network_fit(pc1: &[[f32; 3]], net_flow: &[[f32; 3]]) -> Option<Rigid> {
+    let rows: Vec<usize> = (0..pc1.len()).filter(|&i| pc1[i].iter().chain(&net_flow[i]).all(|v| v.is_finite())).collect();
+    if rows.len() < 10 {
+        return None;
+    }
+    let step = rows.len().div_ceil(8192);
+    let (src, dst): (Vec<[f32; 3]>, Vec<[f32; 3]>) =
+        rows.iter().step_by(step).map(|&i| (pc1[i], [0, 1, 2].map(|k| pc1[i][k] + net_flow[i][k]))).unzip();
+    solve(&src, &dst, Solver::cauchy_default()).ok()
+}
+
+/// Where a point's static test looks for PC2 (metres): nearer points are
+/// denser, so the allowance grows with range.
+fn static_tolerance(p: [f32; 3]) -> (f32, f32) {
+    let range = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    let plane = 0.08 + 0.004 * range;
+    let reach = (0.3 + 0.01 * range).min(0.6);
+    (plane, reach)
+}
+
+/// Flow that differs from the ego-motion's by more than this is the
+/// network's evidence of motion on its own (about three times its error on
+/// static points).
+const NETWORK_MOTION: f32 = 0.3;
+
+/// Refines `net_flow` (one row per PC1 point, NaN where the network gave
+/// none) with the scans' geometry. `pc1` and `pc2` are finite points in
+/// the network frame; `prior` is a predicted ego-motion (odometry's constant
+/// velocity), tried as a start beside the network's fit and no motion.
+pub fn refine(pc1: &[[f32; 3]], pc2: &[[f32; 3]], net_flow: &[[f32; 3]], prior: Option<Rigid>, opts: &RefineOptions) -> Refined {
+    assert_eq!(pc1.len(), net_flow.len(), "one network flow row per PC1 point");
+    let mut notes = Vec::new();
+    let mut timings = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, Duration)>| {
+        timings.push((name, clock.elapsed()));
+        clock = Instant::now();
+    };
+    let (ground1, ground2) = rayon::join(|| ground::ground_mask(pc1), || ground::ground_mask(pc2));
+    let fit = network_fit(pc1, net_flow);
+    lap("ground", &mut timings);
+
+    let targets = ego::Targets::new(pc2, &opts.ego);
+    let mut guesses: Vec<(Rigid, EgoSource)> = Vec::new();
+    guesses.extend(fit.map(|f| (f, EgoSource::NetworkFit)));
+    guesses.extend(prior.map(|p| (p, EgoSource::Prediction)));
+    guesses.push((Rigid::identity(), EgoSource::Prediction));
+    let ego = ego::ego_motion(pc1, &ground1, &targets, &guesses, &opts.ego, &mut notes);
+    lap("ego-motion", &mut timings);
+
+    let t = ego.transform;
+    let ego_flow = |p: [f32; 3]| {
+        let q = t.apply(p.map(|v| v as f64));
+        [0, 1, 2].map(|k| (q[k] - p[k] as f64) as f32)
+    };
+    let fine = &targets.fine;
+    let mut labels: Vec<Label> = (0..pc1.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .map(|i| {
+            if ground1[i] {
+                return Label::Static;
+            }
+            let p = pc1[i];
+            let q = ego_flow(p);
+            let q = [p[0] + q[0], p[1] + q[1], p[2] + q[2]];
+            let (plane, reach) = static_tolerance(p);
+            match fine.grid.nearest_within(q, reach) {
+                Some((j, d2)) => {
+                    let n = fine.normals[j];
+                    let s = fine.grid.points[j];
+                    let off = if n == [0.0; 3] {
+                        d2.sqrt()
+                    } else {
+                        (n[0] * (q[0] - s[0]) + n[1] * (q[1] - s[1]) + n[2] * (q[2] - s[2])).abs()
+                    };
+                    if off < plane {
+                        Label::Static
+                    } else {
+                        Label::Unknown
+                    }
+                }
+                None => Label::Unknown,
+            }
+        })
+        .collect();
+    lap("static test", &mut timings);
+
+    let mut objects = Vec::new();
+    if opts.find_objects && ego.source == EgoSource::Registration {
+        let candidates: Vec<usize> = (0..pc1.len()).filter(|&i| !ground1[i]).collect();
+        let rest2: Vec<[f32; 3]> = pc2.iter().zip(&ground2).filter(|(_, g)| !**g).map(|(p, _)| *p).collect();
+        let target = PointGrid::new(&downsample(&rest2, 0.1), 1.0);
+        objects = objects::moving_objects(pc1, net_flow, &candidates, &target, &t, &opts.objects);
+    } else if opts.find_objects {
+        notes.push("moving objects: not looked for, the ego-motion is not registered".to_string());
+    }
+    lap("objects", &mut timings);
+
+    let mut flow: Vec<[f32; 3]> = pc1.par_iter().with_min_len(1024).map(|p| ego_flow(*p)).collect();
+    for (i, label) in labels.iter_mut().enumerate() {
+        let n = net_flow[i];
+        if *label == Label::Static || !n.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        let e = flow[i];
+        let d = [n[0] - e[0], n[1] - e[1], n[2] - e[2]];
+        if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > NETWORK_MOTION * NETWORK_MOTION {
+            flow[i] = n;
+            *label = Label::Moving;
+        }
+    }
+    for o in &objects {
+        for &i in &o.rows {
+            let p = pc1[i];
+            let q = o.transform.apply(p.map(|v| v as f64));
+            flow[i] = [0, 1, 2].map(|k| (q[k] - p[k] as f64) as f32);
+            labels[i] = Label::Moving;
+        }
+    }
+    lap("flow", &mut timings);
+    Refined { flow, labels, ego, network_fit: fit, objects, notes, timings }
+}
