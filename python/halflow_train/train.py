@@ -15,8 +15,8 @@ inference-mode BatchNorm, so the exported network is the one that was trained.
 Freeze early: with one pair per step the batch statistics are that pair's,
 so every BatchNorm removes the pair's mean of each channel, and with it the
 global ego-motion of a LiDAR pair; the network then learns one constant flow
-(seen in the shipped run: 2,965 such steps predicted -0.71 m forward for
-every pair; weights/README.md). A run started from `--init-weights` keeps the
+(seen in the first weights' run: 2,965 such steps predicted -0.71 m forward for
+every pair; weights/HISTORY.md). A run started from `--init-weights` keeps the
 file's statistics and trains frozen from step 0 (`--reestimate-bn` to redo them).
 """
 import argparse

@@ -1,4 +1,4 @@
-"""The default-weights checks of issue 15 on a KITTI-layout folder, measured through
+"""The default-weights checks on a KITTI-layout folder, measured through
 `halflow flow` (the engine, not the reference), for several sampling seeds:
 
 - same scan twice (0 -> 0): median |flow| of the kept points (truth: 0);

@@ -278,7 +278,7 @@ def test_number_lists_are_parsed_or_refused_in_one_line(capsys):
 
 def test_a_run_from_exported_weights_keeps_their_batchnorm_statistics(tmp_path):
     # Their layers were trained against these statistics; re-estimating them on
-    # trained layers changes the network (weights/README.md: 0.43 m -> 1.39 m).
+    # trained layers changes the network (weights/HISTORY.md: 0.43 m -> 1.39 m).
     # The same run keeps a moving average of its parameters (--ema) and exports it.
     from halflow_ref.weights import load_weights, save_weights
     from halflow_train import train
