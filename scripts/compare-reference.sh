@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Times the engine and the Python float64 reference on the same KITTI pair,
-# same machine, same run (issue: "time per pair <= the reference's"); with
+# same machine, same run (the target: time per pair <= the reference's); with
 # JAX=1 also the trainer's jitted JAX forward (float32, XLA on the CPU), a
 # framework's yardstick (needs python[train]).
 set -euo pipefail

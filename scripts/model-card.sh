@@ -5,7 +5,7 @@
 # data (seeds 901, 902, 903: never used in training) is generated under
 # $SIM (default sim-heldout/) when missing. Takes about 80 minutes on 2 CPU
 # cores (lavapipe), most of it the odometry over 1,400 frames (1.1 km: the
-# issue asks for at least 1 km) and the ICP baselines on the same frames;
+# odometry target asks for at least 1 km) and the ICP baselines on the same frames;
 # BASELINES=0 skips the baselines (they do not depend on the weights: about
 # 11 minutes without them on this 2-core machine).
 set -euo pipefail

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The CPU training run of the matching recipe (issue 15), in the background:
+# The CPU training run of the matching recipe (weights/README.md), in the background:
 #   nohup bash scripts/train-cpu.sh [MINUTES] [INIT_WEIGHTS] > train.log 2>&1 &
 # Resumes RUN (default runs/sim-seq) when its checkpoint exists; otherwise starts
 # a new run from INIT_WEIGHTS (default: the latest exported in-progress weights,
@@ -15,8 +15,8 @@ INIT="${2:-$(latest_training_weights)}"
 INIT="${INIT:-weights/halflow-sim.safetensors}"
 SIM="${SIM:-$PWD/sim}"
 RUN="${RUN:-$PWD/runs/sim-seq}"
-# The learning rate halves every DECAY steps: size it to the steps the session
-# allows (the ninth session's run 9, from trained weights: 4e-5 halving every
+# The learning rate halves every DECAY steps: size it to the steps the run
+# has time for (2026-12-23's run 9, from trained weights: 4e-5 halving every
 # 3,000; its validation was best near step 2,000 of 3,832).
 LR="${LR:-4e-5}"
 DECAY="${DECAY:-3000}"

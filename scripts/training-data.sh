@@ -6,12 +6,12 @@
 # default 0.15; GAP_P: sim-seq gap probabilities, default the trainer's;
 # MEAN_WEIGHT: the loss's extra weight on each pair's mean error, default 0;
 # FIT_WEIGHT: the same on the affine part of its error (its rigid motion), default 1
-# since the ninth session (the runs that made steps 24,631, 26,406, 32,670, 37,419 and 48,836);
-# MIRROR_P: share of pairs mirrored left to right, default 0.5 since the ninth
-# session (the candidate had learned a turn on straight streets);
+# since 2026-12-23's run 9 (the runs that made steps 24,631, 26,406, 32,670, 37,419 and 48,836);
+# MIRROR_P: share of pairs mirrored left to right, default 0.5 since the same
+# run (the candidate had learned a turn on straight streets);
 # LOSS: the per-point loss, default norm: the paper's |error|, which trained
-# faster than the released code's squared error in the eighth session);
-# VAL_PAIRS: pairs per validation source, default 48 since the eleventh session
+# faster than the released code's squared error in 2026-12-23's run 7);
+# VAL_PAIRS: pairs per validation source, default 48 since run r11
 # (16 pairs of one street rose while the engine's 100 held-out pairs improved).
 STREETS=(11 12 13 14 15 16 17 18 19 20 21 22)
 for s in "${STREETS[@]}"; do
