@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# What a GPU machine without network access needs beside the tree (it has no network, no Rust and
+# What the GPU machine needs beside the tree (it has no network, no Rust and
 # no Vulkan loader), within its upload limit (64 MiB for the tree and the
 # carried paths together):
 #   bash scripts/device-prepare.sh
