@@ -18,6 +18,7 @@
 
 use crate::io::Frame;
 use crate::odometry::{Rigid, Solver};
+use crate::refine::{refine, Label, RefineOptions, Refined};
 use crate::scan_flow::ground::{ground_height, threshold_for};
 use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, Region, GROUND_Y, MAX_DEPTH};
 use crate::{Engine, Error, Result};
@@ -123,15 +124,33 @@ impl RegionRules {
 pub struct ScanFlowOptions {
     /// Frame of both inputs and of the returned flow.
     pub frame: Frame,
+    /// Which points the network sees.
     pub region: RegionRules,
     /// Network passes over disjoint random samples.
     pub passes: usize,
+    /// Seed of the network's random sampling.
     pub seed: u64,
+    /// The geometric refinement of the network's flow (`--refine on`, the
+    /// default); `None` gives the network's flow alone (`--refine off`).
+    pub refine: Option<RefineOptions>,
 }
 
 impl Default for ScanFlowOptions {
     fn default() -> Self {
-        Self { frame: Frame::Velodyne, region: RegionRules::default(), passes: 1, seed: 0 }
+        Self {
+            frame: Frame::Velodyne,
+            region: RegionRules::default(),
+            passes: 1,
+            seed: 0,
+            refine: Some(RefineOptions::default()),
+        }
+    }
+}
+
+impl ScanFlowOptions {
+    /// The network's flow alone, as `--refine off`.
+    pub fn network_only(self) -> Self {
+        Self { refine: None, ..self }
     }
 }
 
@@ -151,6 +170,11 @@ pub struct ScanFlow {
     pub non_finite: [usize; 2],
     /// PC1 and PC2 points inside the region (below the network's N, the sample repeats points).
     pub in_region: [usize; 2],
+    /// With refinement: one label per PC1 row (non-finite rows are unknown).
+    pub labels: Option<Vec<Label>>,
+    /// With refinement: the ego-motion, objects and notes, in the input frame
+    /// (its `flow` is `flow` above for the finite rows; its object rows index those rows).
+    pub refined: Option<Refined>,
 }
 
 /// A cloud's finite points in the network frame.
@@ -194,16 +218,21 @@ pub fn scan_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], opts: &Sca
         }
     }
     let dense = dense_flow(engine, &net1, &net2, region, opts.passes, opts.seed)?;
-    let mut flow = dense.flow;
-    Frame::Net.convert_all(opts.frame, &mut flow);
+    let refined = opts.refine.map(|r| refine(&net1, &net2, &dense.flow, None, &r).in_frame(opts.frame));
+    let mut flow = match &refined {
+        Some(r) => r.flow.clone(),
+        None => {
+            let mut flow = dense.flow;
+            Frame::Net.convert_all(opts.frame, &mut flow);
+            flow
+        }
+    };
+    let mut labels = refined.as_ref().map(|r| r.labels.clone());
     let non_finite = [pc1.len() - net1.len(), pc2.len() - net2.len()];
     if let Some(rows) = rows1 {
         // Rows dropped as non-finite get NaN, so row i is still the input's row i.
-        let mut full = vec![[f32::NAN; 3]; pc1.len()];
-        for (&row, f) in rows.iter().zip(&flow) {
-            full[row] = *f;
-        }
-        flow = full;
+        flow = expand_rows(&rows, &flow, pc1.len(), [f32::NAN; 3]);
+        labels = labels.map(|l| expand_rows(&rows, &l, pc1.len(), Label::Unknown));
     }
     let in_region = [dense.kept, net2.iter().filter(|p| region.keeps(**p)).count()];
     Ok(ScanFlow {
@@ -213,7 +242,18 @@ pub fn scan_flow(engine: &Engine, pc1: &[[f32; 3]], pc2: &[[f32; 3]], opts: &Sca
         interpolated: dense.interpolated,
         non_finite,
         in_region,
+        labels,
+        refined,
     })
+}
+
+/// Values of the kept `rows` spread back over `len` rows, `fill` elsewhere.
+pub fn expand_rows<T: Copy>(rows: &[usize], values: &[T], len: usize, fill: T) -> Vec<T> {
+    let mut full = vec![fill; len];
+    for (&row, v) in rows.iter().zip(values) {
+        full[row] = *v;
+    }
+    full
 }
 
 /// A rigid-fit solver by its `halflow odometry --solver` name (`plain`, `cauchy`).

@@ -169,14 +169,17 @@ fn ply_writer_round_trips_and_errors() {
     let p = d.path().join("out.ply");
     let colors = [[255, 0, 0], [0, 255, 0], [0, 0, 255]];
     let more = [[0.5f32, 0.5, 0.5]];
-    let layers = [PlyLayer { points: &PTS, colors: &colors }, PlyLayer { points: &more, colors: &[[9, 9, 9]] }];
+    let layers = [
+        PlyLayer { points: &PTS, colors: &colors, labels: None },
+        PlyLayer { points: &more, colors: &[[9, 9, 9]], labels: None },
+    ];
     io::write_ply(&p, &layers).unwrap();
     let c = io::read_cloud(&p).unwrap();
     assert_eq!(c.points[..3], PTS);
     assert_eq!(c.points[3], more[0]);
     let bytes = std::fs::read(&p).unwrap();
     assert_eq!(&bytes[bytes.len() - 3..], &[9, 9, 9]);
-    assert!(io::write_ply(&p, &[PlyLayer { points: &PTS, colors: &colors[..1] }]).is_err());
+    assert!(io::write_ply(&p, &[PlyLayer { points: &PTS, colors: &colors[..1], labels: None }]).is_err());
 
     std::fs::write(&p, "ply\nformat binary_middle_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n").unwrap();
     assert!(err(&p).ends_with("PLY format binary_middle_endian is not supported"));

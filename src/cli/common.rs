@@ -13,6 +13,15 @@ use halflow::{Engine, EngineOptions, Error, Preset, Result};
 /// Largest N of `--preset N`: its N/4 layer-0 points go through farthest point sampling.
 pub const MAX_PRESET_POINTS: usize = 4 * FPS_MAX_POINTS as usize;
 
+/// `--refine`: the geometric refinement of the network's flow, on or off.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RefineArg {
+    /// Ego-motion by registration, moving objects, flow for every point.
+    On,
+    /// The network's flow alone.
+    Off,
+}
+
 /// Frame names on the command line.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum FrameArg {
@@ -95,15 +104,13 @@ fn built_in_weights() -> Result<Weights> {
 
 /// Bird's-eye PNG of PC1 (blue), PC2 (green) and PC1 + flow (red), network
 /// frame, rows with NaN flow left out.
-pub fn write_viz(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32; 3]]) -> Result<()> {
+pub fn write_viz(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32; 3]], moving: Option<&[bool]>) -> Result<()> {
     use halflow::viz::{bird_eye_flow, BirdEyeOptions};
-    let (p1, moved): (Vec<[f32; 3]>, Vec<[f32; 3]>) = pc1
-        .iter()
-        .zip(flow)
-        .filter(|(_, f)| f[0].is_finite())
-        .map(|(p, f)| (*p, [p[0] + f[0], p[1] + f[1], p[2] + f[2]]))
-        .unzip();
-    bird_eye_flow(&p1, pc2, &moved, &BirdEyeOptions::default())?.save_png(path)
+    let keep: Vec<usize> = (0..pc1.len()).filter(|&i| flow[i][0].is_finite()).collect();
+    let p1: Vec<[f32; 3]> = keep.iter().map(|&i| pc1[i]).collect();
+    let moved: Vec<[f32; 3]> = keep.iter().map(|&i| [0, 1, 2].map(|k| pc1[i][k] + flow[i][k])).collect();
+    let opts = BirdEyeOptions { moving: moving.map(|m| keep.iter().map(|&i| m[i]).collect()), ..Default::default() };
+    bird_eye_flow(&p1, pc2, &moved, &opts)?.save_png(path)
 }
 
 /// `--sampled` rows (x, y, z, fx, fy, fz) to `.npy` (N, 6) or raw `.bin`;
@@ -116,7 +123,7 @@ pub fn write_sampled(path: &Path, rows: &[[f32; 6]]) -> Result<()> {
         _ => {
             let pts: Vec<[f32; 3]> = rows.iter().map(|r| [r[0], r[1], r[2]]).collect();
             let flow: Vec<[f32; 3]> = rows.iter().map(|r| [r[3], r[4], r[5]]).collect();
-            write_flow(path, &pts, &[], &flow, false)
+            write_flow(path, &pts, &[], &flow, None, false)
         }
     }
 }
@@ -127,26 +134,37 @@ fn ext(path: &Path) -> String {
 
 /// Flow per PC1 row to `.npy` (N, 3), `.bin` (raw f32) or `.ply` (PC1 + flow
 /// coloured by magnitude; with `layers` also PC1 blue and PC2 green).
-pub fn write_flow(path: &Path, pc1: &[[f32; 3]], pc2: &[[f32; 3]], flow: &[[f32; 3]], layers: bool) -> Result<()> {
+/// Flow to `.npy` / `.bin` (one row per PC1 row), or `.ply`: PC1 + flow
+/// coloured by magnitude, with a `label` property when `labels` are given
+/// (one per PC1 row) and PC1 (blue) and PC2 (green) as layers with `layers`.
+pub fn write_flow(
+    path: &Path,
+    pc1: &[[f32; 3]],
+    pc2: &[[f32; 3]],
+    flow: &[[f32; 3]],
+    labels: Option<&[u8]>,
+    layers: bool,
+) -> Result<()> {
     match ext(path).as_str() {
         "npy" => io::write_npy_f32(path, flow),
         "bin" => io::write_bin_f32(path, flow.as_flattened()),
         "ply" => {
-            let (moved, colors): (Vec<[f32; 3]>, Vec<[u8; 3]>) = pc1
+            let keep: Vec<usize> = (0..pc1.len()).filter(|&i| flow[i][0].is_finite()).collect();
+            let (moved, colors): (Vec<[f32; 3]>, Vec<[u8; 3]>) = keep
                 .iter()
-                .zip(flow)
-                .filter(|(_, f)| f[0].is_finite())
-                .map(|(p, f)| {
+                .map(|&i| {
+                    let (p, f) = (pc1[i], flow[i]);
                     let m = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
                     ([p[0] + f[0], p[1] + f[1], p[2] + f[2]], magnitude_color(m))
                 })
                 .unzip();
+            let kept_labels: Option<Vec<u8>> = labels.map(|l| keep.iter().map(|&i| l[i]).collect());
             let blue = vec![[20u8, 60, 230]; pc1.len()];
             let green = vec![[20u8, 160, 40]; pc2.len()];
-            let mut l = vec![io::PlyLayer { points: &moved, colors: &colors }];
+            let mut l = vec![io::PlyLayer { points: &moved, colors: &colors, labels: kept_labels.as_deref() }];
             if layers {
-                l.push(io::PlyLayer { points: pc1, colors: &blue });
-                l.push(io::PlyLayer { points: pc2, colors: &green });
+                l.push(io::PlyLayer { points: pc1, colors: &blue, labels: None });
+                l.push(io::PlyLayer { points: pc2, colors: &green, labels: None });
             }
             io::write_ply(path, &l)
         }

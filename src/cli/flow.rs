@@ -9,7 +9,9 @@ use halflow::scan_flow::{dense_flow, ground_height, GROUND_Y, MAX_DEPTH};
 use halflow::scan_pipeline::{GroundHeight, RegionRules};
 use halflow::{Error, FlowOptions, Preset, Result, Sampling};
 
-use super::common::{check_region, EngineArgs, FrameArg};
+use halflow::refine::{refine, Label, RefineOptions, Refined};
+
+use super::common::{check_region, EngineArgs, FrameArg, RefineArg};
 use super::outputs::check_outputs;
 
 #[derive(clap::Args)]
@@ -107,6 +109,21 @@ pub struct Args {
     /// With a .ply output, also write PC1 (blue) and PC2 (green) as layers.
     #[arg(long)]
     ply_layers: bool,
+    /// Refine the network's flow with the scans' geometry: the ego-motion by
+    /// registering the whole scans, moving objects as rigid clusters, and flow
+    /// for every finite point (ground and far points included). Writes the
+    /// labels (OUTPUT stem + .labels.npy, u8: 0 static, 1 moving, 2 unknown)
+    /// and a JSON sidecar (stem + .json: ego-motion, objects, notes). off: the
+    /// network's flow alone, NaN outside the region. --as-given and --sampled
+    /// are always the network's.
+    #[arg(long, value_enum, default_value_t = RefineArg::On)]
+    refine: RefineArg,
+}
+
+/// `OUTPUT` with its extension replaced by `suffix` (`flow.npy` → `flow.labels.npy`).
+fn sidecar(output: &Path, suffix: &str) -> PathBuf {
+    let stem = output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    output.with_file_name(format!("{stem}.{suffix}"))
 }
 
 /// A cloud's finite points and, when some were dropped, the file row of each
@@ -202,7 +219,11 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(v) = &a.viz {
         check_extension(v, &["png"])?;
     }
-    let outputs: Vec<&Path> = std::iter::once(a.output.as_path()).chain(a.viz.as_deref()).collect();
+    let refining = a.refine == RefineArg::On && !a.as_given && !a.sampled;
+    let (labels_path, json_path) = (sidecar(&a.output, "labels.npy"), sidecar(&a.output, "json"));
+    let sidecars: Vec<&Path> = if refining { vec![labels_path.as_path(), json_path.as_path()] } else { vec![] };
+    let outputs: Vec<&Path> =
+        std::iter::once(a.output.as_path()).chain(a.viz.as_deref()).chain(sidecars.iter().copied()).collect();
     let inputs: Vec<&Path> =
         std::iter::once(a.pc1.as_path()).chain(a.pc2.as_deref()).chain(a.engine.weights.as_deref()).collect();
     check_outputs(&outputs, &inputs)?;
@@ -248,6 +269,7 @@ pub fn run(a: Args) -> Result<()> {
     let engine = a.engine.engine()?;
     eprintln!("engine on {} ready in {:.2?}", engine.gpu().describe(), t.elapsed());
     let t = Instant::now();
+    let mut refined: Option<Refined> = None;
     let (mut flow, passes) = if a.as_given {
         let r = engine.flow(&pc1, &pc2, &FlowOptions { sampling: Sampling::AsGiven, all_levels: false })?;
         let mut flow = vec![[f32::NAN; 3]; pc1.len()];
@@ -277,13 +299,37 @@ pub fn run(a: Args) -> Result<()> {
                 );
             }
         }
-        (d.flow, d.passes)
+        if refining {
+            let t = Instant::now();
+            let r = refine(&pc1, &pc2, &d.flow, None, &RefineOptions::default());
+            tell_refined(&r, t.elapsed());
+            refined = Some(r);
+            (refined.as_ref().unwrap().flow.clone(), d.passes)
+        } else {
+            (d.flow, d.passes)
+        }
     };
 
     if let Some(png) = &a.viz {
-        let pc2_kept: Vec<[f32; 3]> = pc2.iter().copied().filter(|p| region.keeps(*p)).collect();
-        super::common::write_viz(png, &pc1, &pc2_kept, &flow)?;
+        // Refined flow covers every point: show them all; the network's only its region.
+        let pc2_shown: Vec<[f32; 3]> = pc2.iter().copied().filter(|p| refined.is_some() || region.keeps(*p)).collect();
+        let moving: Option<Vec<bool>> = refined.as_ref().map(|r| r.labels.iter().map(|l| *l == Label::Moving).collect());
+        super::common::write_viz(png, &pc1, &pc2_shown, &flow, moving.as_deref())?;
         eprintln!("wrote {}", png.display());
+    }
+    // Labels per file row (non-finite rows unknown) and the sidecar, in PC1's frame.
+    let labels: Option<Vec<u8>> = refined.as_ref().map(|r| match &rows1 {
+        Some(rows) => halflow::scan_pipeline::expand_rows(rows, &r.label_bytes(), file_rows1, Label::Unknown as u8),
+        None => r.label_bytes(),
+    });
+    if let (Some(r), Some(l)) = (refined.take(), &labels) {
+        halflow::sim::output::write_npy_1d(&labels_path, l)?;
+        let json = serde_json::to_string_pretty(&r.in_frame(frame1).summary_json()).map_err(|e| Error::invalid(e.to_string()))?;
+        let written = halflow::sim::output::write_atomic(&json_path, |w| w.write_all(json.as_bytes()));
+        if let Err(e) = written {
+            let _ = std::fs::remove_file(&labels_path);
+            return Err(e);
+        }
     }
 
     // Back to the input's frame (a rotation: points and vectors alike).
@@ -304,7 +350,7 @@ pub fn run(a: Args) -> Result<()> {
         for (&row, f) in rows1.as_ref().unwrap().iter().zip(&flow) {
             full[row] = *f;
         }
-        super::common::write_flow(&a.output, &[], &[], &full, false)?;
+        write_or_undo(super::common::write_flow(&a.output, &[], &[], &full, None, false), &sidecars)?;
     } else {
         let mut pc1_in = pc1.clone();
         Frame::Net.convert_all(frame1, &mut pc1_in);
@@ -313,10 +359,46 @@ pub fn run(a: Args) -> Result<()> {
         for p in pc1_in.iter_mut().chain(pc2_in.iter_mut()) {
             *p = unshift(*p, origin);
         }
-        super::common::write_flow(&a.output, &pc1_in, &pc2_in, &flow, a.ply_layers)?;
+        let flow_labels: Option<Vec<u8>> = labels.as_ref().map(|l| match &rows1 {
+            Some(rows) => rows.iter().map(|&r| l[r]).collect(),
+            None => l.clone(),
+        });
+        let written = super::common::write_flow(&a.output, &pc1_in, &pc2_in, &flow, flow_labels.as_deref(), a.ply_layers);
+        write_or_undo(written, &sidecars)?;
     }
     eprintln!("wrote {}", a.output.display());
+    for s in &sidecars {
+        eprintln!("wrote {}", s.display());
+    }
     Ok(())
+}
+
+/// A failed main output takes the sidecars written before it along (no partial output).
+fn write_or_undo(written: Result<()>, sidecars: &[&Path]) -> Result<()> {
+    if written.is_err() {
+        for s in sidecars {
+            let _ = std::fs::remove_file(s);
+        }
+    }
+    written
+}
+
+/// One line on what the refinement found, and its notes.
+fn tell_refined(r: &Refined, took: std::time::Duration) {
+    let t = &r.ego.transform;
+    let [s, m, u] = r.label_counts();
+    eprintln!(
+        "refined in {took:.2?}: ego-motion {:.3} m, {:.2} deg ({:?}, {:.0} % overlap); {} moving object(s); \
+         {s} static, {m} moving, {u} unknown points",
+        t.translation_norm(),
+        t.rotation_angle().to_degrees(),
+        r.ego.source,
+        100.0 * r.ego.overlap,
+        r.objects.len()
+    );
+    for n in &r.notes {
+        eprintln!("note: {n}");
+    }
 }
 
 /// A point of the local frame back in the file's coordinates (the output formats are float32).

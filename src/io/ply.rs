@@ -276,11 +276,15 @@ fn parse_header(bytes: &[u8]) -> std::result::Result<(Encoding, Vec<Element>, us
     Ok((encoding, elements, body_start))
 }
 
-/// One group of points with a colour per point (`colors.len() == points.len()`).
+/// One group of points with a colour per point (`colors.len() == points.len()`)
+/// and, optionally, a label per point.
 #[derive(Clone, Copy, Debug)]
 pub struct PlyLayer<'a> {
     pub points: &'a [[f32; 3]],
     pub colors: &'a [[u8; 3]],
+    /// Written as a `label` uchar property when some layer has labels
+    /// (layers without get 255).
+    pub labels: Option<&'a [u8]>,
 }
 
 /// Writes all layers as one binary little-endian PLY vertex list (x, y, z
@@ -296,23 +300,30 @@ pub fn write_ply(path: &Path, layers: &[PlyLayer]) -> Result<()> {
                 layer.colors.len()
             )));
         }
+        if layer.labels.is_some_and(|l| l.len() != layer.points.len()) {
+            return Err(Error::invalid(format!("{}: layer {i} has a label count unlike its point count", path.display())));
+        }
     }
     let n: usize = layers.iter().map(|l| l.points.len()).sum();
+    let labelled = layers.iter().any(|l| l.labels.is_some());
     atomic_write(path, |w| {
         write!(
             w,
             "ply\nformat binary_little_endian 1.0\ncomment written by halflow\nelement vertex {n}\n\
              property float x\nproperty float y\nproperty float z\n\
-             property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+             property uchar red\nproperty uchar green\nproperty uchar blue\n{}end_header\n",
+            if labelled { "property uchar label\n" } else { "" }
         )?;
-        let mut record = [0u8; 15];
+        let mut record = [0u8; 16];
+        let size = if labelled { 16 } else { 15 };
         for layer in layers {
-            for (p, c) in layer.points.iter().zip(layer.colors) {
+            for (i, (p, c)) in layer.points.iter().zip(layer.colors).enumerate() {
                 for (k, v) in p.iter().enumerate() {
                     record[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
                 }
-                record[12..].copy_from_slice(c);
-                w.write_all(&record)?;
+                record[12..15].copy_from_slice(c);
+                record[15] = layer.labels.map_or(255, |l| l[i]);
+                w.write_all(&record[..size])?;
             }
         }
         Ok(())

@@ -93,6 +93,57 @@ pub struct Refined {
 }
 
 impl Refined {
+    /// The same result with its vectors and motions in `frame` (it is
+    /// computed in the network frame).
+    pub fn in_frame(mut self, frame: crate::io::Frame) -> Refined {
+        use crate::io::Frame;
+        if frame == Frame::Net {
+            return self;
+        }
+        Frame::Net.convert_all(frame, &mut self.flow);
+        let to = |t: &Rigid| crate::scan_flow::net_to_velodyne(t);
+        self.ego.transform = to(&self.ego.transform);
+        self.network_fit = self.network_fit.as_ref().map(to);
+        for o in &mut self.objects {
+            o.transform = to(&o.transform);
+            o.centroid = Frame::Net.convert(frame, o.centroid);
+        }
+        self
+    }
+
+    /// The JSON sidecar `halflow flow` writes beside the flow: the
+    /// ego-motion (row-major 4×4, PC1 → PC2 coordinates), how it was found,
+    /// each moving object's motion, point count and fit, the label counts,
+    /// the notes and the time of each step.
+    pub fn summary_json(&self) -> serde_json::Value {
+        let m = |t: &Rigid| t.to_matrix().to_vec();
+        let [s, mv, u] = self.label_counts();
+        serde_json::json!({
+            "ego_motion": m(&self.ego.transform),
+            "ego_source": self.ego.source,
+            "ego_overlap": self.ego.overlap,
+            "ego_residual_m": if self.ego.residual.is_finite() { Some(self.ego.residual) } else { None },
+            "ego_degenerate_directions": self.ego.degenerate,
+            "network_fit": self.network_fit.as_ref().map(m),
+            "objects": self.objects.iter().map(|o| serde_json::json!({
+                "motion": m(&o.transform),
+                "points": o.rows.len(),
+                "centroid": o.centroid,
+                "residual_m": o.residual,
+                "static_residual_m": o.static_residual,
+            })).collect::<Vec<_>>(),
+            "labels": { "static": s, "moving": mv, "unknown": u },
+            "label_values": { "static": Label::Static as u8, "moving": Label::Moving as u8, "unknown": Label::Unknown as u8 },
+            "notes": self.notes,
+            "timings_ms": self.timings.iter().map(|(n, t)| (n.to_string(), serde_json::Value::from(t.as_secs_f64() * 1e3))).collect::<serde_json::Map<_, _>>(),
+        })
+    }
+
+    /// The labels as bytes, one per PC1 point.
+    pub fn label_bytes(&self) -> Vec<u8> {
+        self.labels.iter().map(|l| *l as u8).collect()
+    }
+
     /// How many points have each label: static, moving, unknown.
     pub fn label_counts(&self) -> [usize; 3] {
         let mut c = [0; 3];

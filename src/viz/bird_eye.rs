@@ -6,6 +6,8 @@ use crate::{Error, Result};
 pub const PC1_COLOR: [u8; 3] = [20, 60, 230];
 pub const PC2_COLOR: [u8; 3] = [20, 160, 40];
 pub const FLOWED_COLOR: [u8; 3] = [230, 25, 25];
+/// PC1 + flow of the points the refinement found moving.
+pub const MOVING_COLOR: [u8; 3] = [200, 0, 200];
 const LINE_COLOR: [u8; 3] = [240, 150, 150];
 
 /// How to draw [`bird_eye_flow`].
@@ -25,6 +27,9 @@ pub struct BirdEyeOptions {
     pub alpha: f32,
     /// Draw a thin line PC1 → PC1 + flow for every n-th point (0: none).
     pub flow_lines_every: usize,
+    /// One flag per PC1 point: these are drawn moved in magenta, last (the
+    /// moving points of a refined flow).
+    pub moving: Option<Vec<bool>>,
 }
 
 impl Default for BirdEyeOptions {
@@ -37,6 +42,7 @@ impl Default for BirdEyeOptions {
             dot_radius: 0,
             alpha: 0.8,
             flow_lines_every: 0,
+            moving: None,
         }
     }
 }
@@ -89,7 +95,13 @@ pub fn bird_eye_flow(pc1: &[[f32; 3]], pc2: &[[f32; 3]], pc1_plus_flow: &[[f32; 
             img.line(px(a), px(b), 0, LINE_COLOR, opts.alpha);
         }
     }
-    for (cloud, color) in [(pc2, PC2_COLOR), (pc1, PC1_COLOR), (pc1_plus_flow, FLOWED_COLOR)] {
+    if opts.moving.as_ref().is_some_and(|m| m.len() != pc1.len()) {
+        return Err(Error::invalid(format!("bird's-eye view: moving flags for {} points of PC1", pc1.len())));
+    }
+    let moving = |i: usize| opts.moving.as_ref().is_some_and(|m| m[i]);
+    let flowed: Vec<[f32; 3]> = (0..pc1.len()).filter(|&i| !moving(i)).map(|i| pc1_plus_flow[i]).collect();
+    let moved: Vec<[f32; 3]> = (0..pc1.len()).filter(|&i| moving(i)).map(|i| pc1_plus_flow[i]).collect();
+    for (cloud, color) in [(pc2, PC2_COLOR), (pc1, PC1_COLOR), (&flowed[..], FLOWED_COLOR), (&moved[..], MOVING_COLOR)] {
         for p in cloud {
             let [x, y] = px(p);
             if x.is_finite() && y.is_finite() {
@@ -97,7 +109,11 @@ pub fn bird_eye_flow(pc1: &[[f32; 3]], pc2: &[[f32; 3]], pc1_plus_flow: &[[f32; 
             }
         }
     }
-    draw_legend(&mut img, &[("PC1", PC1_COLOR), ("PC2", PC2_COLOR), ("PC1+FLOW", FLOWED_COLOR)]);
+    let mut legend = vec![("PC1", PC1_COLOR), ("PC2", PC2_COLOR), ("PC1+FLOW", FLOWED_COLOR)];
+    if opts.moving.is_some() {
+        legend.push(("MOVING", MOVING_COLOR));
+    }
+    draw_legend(&mut img, &legend);
     draw_scale_bar(&mut img, &map);
     Ok(img)
 }
