@@ -1,4 +1,4 @@
-//! Hostile point-cloud files (issue 13): every cause gives one error naming
+//! Hostile point-cloud files (the hostile-input audit): every cause gives one error naming
 //! the file and the cause, never a panic. Each input is small or sparse, and
 //! each refusal happens before the claimed size is read or allocated, so the
 //! time is bounded by construction (no timed assertions).
