@@ -245,7 +245,7 @@ fn a_dropped_graph_gives_its_buffers_back_to_the_pool() {
 /// The kitti preset builds set conv layer 0 one cloud at a time (its
 /// per-neighbour tensors would hold 2 x 33.5 MB at once); the debug graph
 /// keeps the batched layer. Both must give the same bits, and the planned
-/// intermediates must stay within the 64 MB the issue allows (a property of
+/// intermediates must stay within the project's 64 MB memory target (a property of
 /// the plan, the same on every device: 74.5 MB batched, 42.9 MB split).
 #[test]
 fn kitti_preset_layer0_one_cloud_at_a_time_gives_the_same_flow() {

@@ -1,4 +1,4 @@
-//! Issue 13's CLI causes, one test each: an output that is an input (by path,
+//! The hostile-input audit's CLI causes, one test each: an output that is an input (by path,
 //! symlink or hard link), a folder, or in a missing folder; `--resume` on a
 //! file it cannot extend; `eval --limit 0`; a symlink loop in a dataset; an
 //! oversized `--preset`; NaN poses. Each refusal: exit code 1, one `error:`

@@ -1,4 +1,4 @@
-//! Soak (issue 13 item 5). The long runs are `#[ignore]`d measurements, run by
+//! Soak, the hostile-input audit's long runs: `#[ignore]`d measurements, run by
 //! hand (`cargo test --release --test soak -- --ignored --nocapture`):
 //! 1,000 pairs through one `Engine` with resident memory flat within 5 %, and
 //! `halflow odometry` over a 1,000-scan simulated sequence killed part way and

@@ -1,6 +1,7 @@
-//! Device faults come back as one-line errors, not panics (issue 13 item 6):
-//! no adapter, a binding over the device's limit, a buffer over the device's
-//! size limit, a validation error at bind time, a lost device, a timeout.
+//! Device faults come back as one-line errors, not panics (the hostile-input
+//! audit's device part): no adapter, a binding over the device's limit, a
+//! buffer over the device's size limit, a validation error at bind time, a
+//! lost device, a timeout.
 
 use std::time::Duration;
 
