@@ -1,4 +1,4 @@
-"""Shared fixtures: the repository, the release CLI to compare with, engines built once per session."""
+"""Shared fixtures: the repository, the release CLI to compare with, engines built once per test run."""
 
 import os
 import subprocess
