@@ -4,7 +4,7 @@
 //! shift in WGSL). Why: lavapipe loads a storage buffer lane by lane with a
 //! bounds check and a branch per value, but fetches a texel with one 16-byte
 //! load per lane, so a kernel that reads the same values many times (matmul)
-//! reads them from a texture filled by a copy (README, performance).
+//! reads them from a texture filled by a copy (docs/performance.md).
 
 use super::Gpu;
 use crate::{Error, Result};
