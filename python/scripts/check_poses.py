@@ -10,7 +10,9 @@ ego-motion, so a pose error counts as flow error. On the shipped KITTI frames 0-
 scans settle at 0.80-0.84 of the poses' translation at every gap (0.69 of 0.86 m per
 frame), in every 45-degree sector alone, and the walls facing the motion alone
 (--walls, a 1-D fit with no ICP) put it at 0.79-0.84; on simulator output (exact truth)
-at 1.00.
+at 1.00. The scans are right: KITTI's published poses for frames 0-13 of sequence 00
+are a constant-velocity fill-in (a 0.859-0.860 m step every frame), and
+data/kitti-00/poses-scans.txt holds the scans' own motion (data/kitti-00/README.md).
 Registration benchmarks on KITTI refine its poses with ICP for the same reason.
 
 Points: ground removed (z > --ground in the Velodyne frame, near `halflow flow`'s
