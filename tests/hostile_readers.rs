@@ -72,8 +72,8 @@ fn npz(members: &[(&str, Vec<u8>)]) -> Vec<u8> {
 #[test]
 fn npz_inflation_is_bounded() {
     let d = tempfile::tempdir().unwrap();
-    // A header claiming 3.3 GB of float64 (a tiny member): refused before inflating the data.
-    let bomb = npy_bytes("{'descr': '<f8', 'fortran_order': False, 'shape': (137500000, 3), }", &[0; 4096]);
+    // A header claiming 2.4 GB of float64 (a tiny member): refused before inflating the data.
+    let bomb = npy_bytes("{'descr': '<f8', 'fortran_order': False, 'shape': (50000000, 6), }", &[0; 4096]);
     let p = write(&d, "bomb.npz", &npz(&[("points.npy", bomb)]));
     refused(&p, "more than the 2147483648 allowed");
     // 24 MB claimed from a few hundred compressed bytes: more than deflate can hold.
@@ -215,4 +215,200 @@ fn unknown_output_extension_is_an_error() {
     assert!(io::output_format(Path::new("out.las")).is_err(), "LAS is read-only");
     assert_eq!(io::output_format(Path::new("a.NPY")).unwrap().ext, "npy");
     assert_eq!(io::default_frame(Path::new("a.laz")), io::Frame::Velodyne);
+}
+
+/// `err` is one line that starts with `path` (or `path/member`) and contains `cause`.
+fn names_cause(err: &str, path: &Path, cause: &str) {
+    assert!(err.starts_with(&format!("{}: ", path.display())) || err.starts_with(&format!("{}/", path.display())), "{err}");
+    assert!(!err.contains('\n'), "{err}");
+    assert!(err.contains(cause), "expected {cause:?} in: {err}");
+}
+
+/// A FIFO at `dir/name`, or `None` where `mkfifo` is missing (the case is skipped).
+fn mkfifo(dir: &Path, name: &str) -> Option<PathBuf> {
+    let p = dir.join(name);
+    match std::process::Command::new("mkfifo").arg(&p).status() {
+        Ok(s) if s.success() => Some(p),
+        _ => {
+            eprintln!("mkfifo is not available: FIFO cases skipped");
+            None
+        }
+    }
+}
+
+/// Writes `bytes` into the FIFO `path` from a thread (its open waits for the reader's).
+fn feed(path: &Path, bytes: Vec<u8>) -> std::thread::JoinHandle<()> {
+    let path = path.to_path_buf();
+    std::thread::spawn(move || {
+        let _ = std::fs::OpenOptions::new().write(true).open(&path).and_then(|mut f| f.write_all(&bytes));
+    })
+}
+
+/// Every reader that takes a path, by the extension its file gets: each
+/// returns its error message (or "ok").
+type Reader = (&'static str, fn(&Path) -> String);
+
+fn message<T>(r: halflow::Result<T>) -> String {
+    r.map_or_else(|e| e.to_string(), |_| "ok".into())
+}
+
+const READERS: &[Reader] = &[
+    ("bin", |p| message(io::read_cloud(p))),
+    ("npy", |p| message(io::read_cloud(p))),
+    ("npz", |p| message(io::read_cloud(p))),
+    ("ply", |p| message(io::read_cloud(p))),
+    ("pcd", |p| message(io::read_cloud(p))),
+    ("las", |p| message(io::read_cloud(p))),
+    ("laz", |p| message(io::read_cloud_f64(p))),
+    ("pair.bin", |p| message(io::read_pair_local(p, p))),
+    ("flow.bin", |p| message(io::read_raw_xyz(p))),
+    ("eval.npz", |p| message(io::Npz::open(p))),
+    ("poses.txt", |p| message(io::read_poses(p))),
+    ("calib.txt", |p| message(io::read_calib_tr(p))),
+    ("calib2.txt", |p| message(io::read_calib_matrix(p, "P0"))),
+    ("w.safetensors", |p| message(halflow::weights::Weights::load(p))),
+    ("tf.safetensors", |p| message(halflow::weights::convert_checkpoint(p))),
+    ("ckpt.index", |p| message(halflow::weights::tf_bundle::read_index(p))),
+    ("bag", |p| message(halflow::recording::Recording::open(p))),
+    ("mcap", |p| message(halflow::recording::Recording::open(p))),
+    ("db3", |p| message(halflow::recording::Recording::open(p))),
+    ("mcap.zstd", |p| message(halflow::recording::Recording::open(p))),
+    ("db3.zstd", |p| message(halflow::recording::Recording::open(p))),
+];
+
+#[test]
+fn devices_folders_and_link_loops_are_refused_unread() {
+    let d = tempfile::tempdir().unwrap();
+    let zero = Path::new("/dev/zero");
+    for (ext, read) in READERS {
+        let recording = ["bag", "mcap", "db3", "mcap.zstd", "db3.zstd"].contains(ext);
+        // A device behind the name: refused before a byte is read (it used to be read to the cap).
+        if zero.exists() {
+            let p = d.path().join(format!("zero.{ext}"));
+            std::os::unix::fs::symlink(zero, &p).unwrap();
+            names_cause(&read(&p), &p, "is a character device, not ");
+        }
+        let p = d.path().join(format!("folder.{ext}"));
+        std::fs::create_dir(&p).unwrap();
+        // (A folder is a ROS 2 bag to the recording reader.)
+        names_cause(&read(&p), &p, if recording { "no .db3 or .mcap storage file" } else { "is a folder, not " });
+        // Two links naming each other: the OS's error, named.
+        let (p, q) = (d.path().join(format!("loop.{ext}")), d.path().join(format!("loop2.{ext}")));
+        std::os::unix::fs::symlink(&q, &p).unwrap();
+        std::os::unix::fs::symlink(&p, &q).unwrap();
+        names_cause(&read(&p), &p, "symbolic links");
+    }
+    // A ROS 2 bag folder whose storage file is a folder.
+    let bag = d.path().join("bag2");
+    std::fs::create_dir_all(bag.join("bag2_0.mcap")).unwrap();
+    std::fs::write(bag.join("metadata.yaml"), "rosbag2_bagfile_information: {}\n").unwrap();
+    let e = message(halflow::recording::Recording::open(&bag));
+    names_cause(&e, &bag.join("bag2_0.mcap"), "is a folder, not a regular file (recordings are");
+    // The device itself, under its own name.
+    if zero.exists() {
+        names_cause(&message(io::read_poses(zero)), zero, "is a character device");
+        names_cause(&message(io::read_calib_text(zero)), zero, "is a character device");
+        names_cause(&message(halflow::weights::Weights::load(zero)), zero, "is a character device");
+    }
+}
+
+#[test]
+fn pipes_are_read_as_they_come_or_refused() {
+    let d = tempfile::tempdir().unwrap();
+    // Readers of whole files read a pipe as it comes (bounded by their caps).
+    let mut scan = Vec::new();
+    for v in [1.0f32, 2.0, 3.0, 0.5, 4.0, 5.0, 6.0, 0.5] {
+        scan.extend(v.to_le_bytes());
+    }
+    let Some(p) = mkfifo(d.path(), "scan.bin") else { return };
+    let writer = feed(&p, scan);
+    assert_eq!(io::read_cloud(&p).unwrap().points, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+    writer.join().unwrap();
+    let ok = npy_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }", &[0; 24]);
+    let p = mkfifo(d.path(), "scan.npz").unwrap();
+    let writer = feed(&p, npz(&[("pos1.npy", ok)]));
+    assert_eq!(io::read_cloud(&p).unwrap().len(), 2);
+    writer.join().unwrap();
+    // A pipe's size is known at its end: a .bin of 20 bytes is refused then.
+    let p = mkfifo(d.path(), "odd.bin").unwrap();
+    let writer = feed(&p, vec![0; 20]);
+    refused(&p, "not a multiple of 16");
+    writer.join().unwrap();
+    let p = mkfifo(d.path(), "poses.txt").unwrap();
+    let writer = feed(&p, b"1 0 0 0 0 1 0 0 0 0 1 0\n".to_vec());
+    assert_eq!(io::read_poses(&p).unwrap().len(), 1);
+    writer.join().unwrap();
+    // Memory-mapped or SQLite-read recordings and offset-read checkpoint shards
+    // need a regular file: a pipe is refused before it is opened (no writer needed).
+    for ext in ["bag", "mcap", "db3", "mcap.zstd"] {
+        let p = mkfifo(d.path(), &format!("rec.{ext}")).unwrap();
+        let e = message(halflow::recording::Recording::open(&p));
+        names_cause(&e, &p, "is a pipe (FIFO), not a regular file (recordings are memory-mapped or read by SQLite)");
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let rel = "shared/fixtures/halflow-official.ckpt.index";
+    let index = [root.join("..").join(rel), root.join("../..").join(rel)].into_iter().find(|p| p.exists()).unwrap();
+    std::fs::copy(index, d.path().join("model.ckpt.index")).unwrap();
+    let shard = mkfifo(d.path(), "model.ckpt.data-00000-of-00001").unwrap();
+    let e = message(halflow::weights::convert_checkpoint(&d.path().join("model.ckpt")));
+    names_cause(&e, &shard, "is a pipe (FIFO), not a regular file (tensors are read at their offsets)");
+}
+
+/// `n` bytes deflate cannot shrink.
+fn noise(n: usize) -> Vec<u8> {
+    let mut rng = halflow::rng::SplitMix64::new(7);
+    (0..n).map(|_| rng.next_u64() as u8).collect()
+}
+
+#[test]
+fn npz_bomb_behind_a_small_shape_inflates_only_the_shape() {
+    let d = tempfile::tempdir().unwrap();
+    // (2, 3) float32 declared; the deflate stream goes on for 1 GiB of zeros (a 1 MiB member),
+    // compressed once and copied as three members (pos1, pos2, gt).
+    let mut member = npy_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }", &[]);
+    member.resize(member.len() + (1 << 30), 0);
+    let one = npz(&[("pos1.npy", member)]);
+    let mut src = zip::ZipArchive::new(std::io::Cursor::new(one)).unwrap();
+    let mut out = std::io::Cursor::new(Vec::new());
+    let mut zip = zip::ZipWriter::new(&mut out);
+    for name in ["pos1.npy", "pos2.npy", "gt.npy"] {
+        zip.raw_copy_file_rename(src.by_index(0).unwrap(), name).unwrap();
+    }
+    zip.finish().unwrap();
+    drop(zip);
+    let bytes = out.into_inner();
+    assert!(bytes.len() < 4 << 20, "{} bytes", bytes.len());
+    let p = write(&d, "bomb.npz", &bytes);
+    let start = std::time::Instant::now();
+    assert_eq!(io::read_cloud(&p).unwrap().len(), 2);
+    // The evaluation reader: three such members, each read as its shape says.
+    let mut archive = io::Npz::open(&p).unwrap();
+    for name in ["pos1", "pos2", "gt"] {
+        assert_eq!(archive.points(&[name]).unwrap().unwrap().points.len(), 2);
+    }
+    // Inflating 3 GiB takes seconds; the shape's bytes take microseconds.
+    assert!(start.elapsed().as_secs_f64() < 1.0, "{:?}: inflated past the shape?", start.elapsed());
+}
+
+#[test]
+fn npz_shape_beyond_the_caps_is_refused_before_inflating() {
+    let d = tempfile::tempdir().unwrap();
+    // 60 M rows (720 MB, under the 2 GiB decoded cap) behind 1 MiB of noise, which the
+    // compression ratio check cannot tell from real data: refused from the header alone
+    // (inflating it first ended in "truncated" after the whole stream was inflated).
+    let rows = npy_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (60000000, 3), }", &noise(1 << 20));
+    let p = write(&d, "rows.npz", &npz(&[("pos1.npy", rows)]));
+    refused(&p, "60000000 points is more than the supported maximum of 50000000");
+    let cols = npy_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (10, 100000), }", &noise(1 << 20));
+    refused(&write(&d, "cols.npz", &npz(&[("points.npy", cols)])), "100000 columns, more than the 4096 supported");
+    let ints = npy_bytes("{'descr': '<i8', 'fortran_order': False, 'shape': (100000, 3), }", &noise(1 << 20));
+    refused(&write(&d, "ints.npz", &npz(&[("xyz.npy", ints)])), "expected float32 or float64");
+    // The evaluation reader's flags: 60 M of them is more than any cloud.
+    let ok = npy_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }", &[0; 24]);
+    let mask = npy_bytes("{'descr': '|b1', 'fortran_order': False, 'shape': (60000000,), }", &noise(1 << 20));
+    let p = write(&d, "mask.npz", &npz(&[("pos1.npy", ok), ("valid_mask1.npy", mask)]));
+    let mut archive = io::Npz::open(&p).unwrap();
+    assert_eq!(archive.points(&["pos1"]).unwrap().unwrap().points.len(), 2);
+    let e = archive.flags("valid_mask1").unwrap_err().to_string();
+    names_cause(&e, &p, "60000000 points is more than the supported maximum");
 }

@@ -59,27 +59,127 @@ pub(crate) fn add(a: u64, b: u64, what: &str) -> std::result::Result<u64, String
     a.checked_add(b).ok_or_else(|| format!("{what} overflows ({a} + {b})"))
 }
 
+/// What a file that is not a regular one is, for messages; `None` for a
+/// regular file (a symlink is followed by the `stat` that gave `kind`).
+fn special_kind(kind: std::fs::FileType) -> Option<&'static str> {
+    if kind.is_file() {
+        return None;
+    }
+    if kind.is_dir() {
+        return Some("a folder");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if kind.is_fifo() {
+            return Some("a pipe (FIFO)");
+        }
+        if kind.is_char_device() {
+            return Some("a character device");
+        }
+        if kind.is_block_device() {
+            return Some("a block device");
+        }
+        if kind.is_socket() {
+            return Some("a socket");
+        }
+    }
+    Some("not a regular file")
+}
+
+fn is_fifo(kind: std::fs::FileType) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        kind.is_fifo()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = kind;
+        false
+    }
+}
+
+/// `Some(len)` for a regular file, `None` for a pipe; anything else (a
+/// folder, a device, a socket) is the error naming the file.
+fn input_len(path: &Path, meta: &std::fs::Metadata) -> Result<Option<u64>> {
+    match special_kind(meta.file_type()) {
+        None => Ok(Some(meta.len())),
+        Some(_) if is_fifo(meta.file_type()) => Ok(None),
+        Some(what) => Err(Error::file(path, format!("is {what}, not a file; refusing to read it"))),
+    }
+}
+
+/// Opens a file to be read whole, after looking at what it is: a regular
+/// file comes with its length (which decides before anything is read); a
+/// pipe (FIFO, `<(...)`) comes with `None`, to be read as bytes arrive under
+/// the caller's cap; a folder, a device (`/dev/zero`) or a socket is refused
+/// without being opened, and a symlink loop or a missing file is the OS
+/// error, each one line naming the file. The kind is decided again on the
+/// open file, so a name swapped in between changes nothing.
+pub(crate) fn open_input(path: &Path) -> Result<(std::fs::File, Option<u64>)> {
+    input_len(path, &std::fs::metadata(path).map_err(|e| Error::io(path, e))?)?;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = input_len(path, &file.metadata().map_err(|e| Error::io(path, e))?)?;
+    Ok((file, len))
+}
+
+/// Opens a regular file and gives its length, for readers that memory-map
+/// or seek (recordings, checkpoint shards): anything else, a pipe included,
+/// is refused before it is opened, naming the file and `needs` (why the
+/// reader needs a regular file).
+pub(crate) fn open_regular(path: &Path, needs: &str) -> Result<(std::fs::File, u64)> {
+    let refuse = |what: &str| Error::file(path, format!("is {what}, not a regular file ({needs})"));
+    if let Some(what) = special_kind(std::fs::metadata(path).map_err(|e| Error::io(path, e))?.file_type()) {
+        return Err(refuse(what));
+    }
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let meta = file.metadata().map_err(|e| Error::io(path, e))?;
+    match special_kind(meta.file_type()) {
+        Some(what) => Err(refuse(what)),
+        None => Ok((file, meta.len())),
+    }
+}
+
+/// Reads what is left of `file` onto `bytes`, stopping one byte past `limit`
+/// bytes in all (so a pipe that never ends, or a file that grows while it
+/// is read, cannot run the read away); `Ok(false)` when that byte came.
+pub(crate) fn read_rest_capped(file: &mut std::fs::File, bytes: &mut Vec<u8>, limit: u64) -> std::io::Result<bool> {
+    let left = (limit + 1).saturating_sub(bytes.len() as u64);
+    file.take(left).read_to_end(bytes)?;
+    Ok(bytes.len() as u64 <= limit)
+}
+
 /// Reads a point-cloud file: the first bytes and the file size go to
 /// `check_head` (magic bytes, a size the format allows) before anything else, then the size is checked against [`MAX_FILE_BYTES`],
-/// then the rest is read.
+/// then the rest is read. A pipe has no size until its end: it is read
+/// first, at most [`MAX_FILE_BYTES`], then checked the same way; folders and
+/// devices are refused unread ([`open_input`]).
 pub(crate) fn read_checked(path: &Path, check_head: impl Fn(&[u8], u64) -> std::result::Result<(), String>) -> Result<Vec<u8>> {
-    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
-    let mut head = Vec::new();
-    (&mut file).take(HEAD_BYTES).read_to_end(&mut head).map_err(|e| Error::io(path, e))?;
-    check_head(&head, size).map_err(|m| Error::file(path, m))?;
+    let (mut file, size) = open_input(path)?;
+    let too_large = || Error::file(path, format!("file is more than the {MAX_FILE_BYTES} bytes a point cloud may have"));
+    let mut bytes = Vec::new();
+    (&mut file).take(HEAD_BYTES).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
+    let size = match size {
+        Some(size) => size,
+        None => {
+            if !read_rest_capped(&mut file, &mut bytes, MAX_FILE_BYTES).map_err(|e| Error::io(path, e))? {
+                return Err(too_large());
+            }
+            bytes.len() as u64
+        }
+    };
+    check_head(&bytes[..bytes.len().min(HEAD_BYTES as usize)], size).map_err(|m| Error::file(path, m))?;
     if size > MAX_FILE_BYTES {
         return Err(Error::file(
             path,
             format!("file is {size} bytes, more than the {MAX_FILE_BYTES} bytes a point cloud may have"),
         ));
     }
-    let mut bytes = head;
     bytes.reserve_exact((size as usize).saturating_sub(bytes.len()));
-    // `take` bounds the read even when the file grows while it is read.
-    (&mut file).take(MAX_FILE_BYTES + 1 - bytes.len() as u64).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(Error::file(path, format!("file is more than the {MAX_FILE_BYTES} bytes a point cloud may have")));
+    // Bounded even when the file grows while it is read.
+    if !read_rest_capped(&mut file, &mut bytes, MAX_FILE_BYTES).map_err(|e| Error::io(path, e))? {
+        return Err(too_large());
     }
     Ok(bytes)
 }

@@ -48,24 +48,36 @@ pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<RawCloud> {
     array.points(path)
 }
 
+/// Rows, columns and element type of a point array `(N, >=3)` of float32 or
+/// float64, from its header alone (so an `.npz` member is refused before it
+/// is inflated).
+pub(crate) fn points_layout(h: &NpyHeader, path: &Path) -> Result<(usize, usize, Scalar)> {
+    let bad = |msg: String| Error::file(path, msg);
+    if h.shape.len() != 2 || h.shape[1] < 3 {
+        return Err(bad(format!("array shape {:?}, expected (N, 3) or (N, >=3)", h.shape)));
+    }
+    if h.shape[1] > MAX_FIELDS as u64 {
+        return Err(bad(format!("array has {} columns, more than the {MAX_FIELDS} supported", h.shape[1])));
+    }
+    let n = check_point_count(path, h.shape[0])?;
+    match h.dtype {
+        Dtype::Number(t @ (Scalar::F32 | Scalar::F64)) => Ok((n, h.shape[1] as usize, t)),
+        _ => Err(bad(format!("dtype '{}', expected float32 or float64", h.descr))),
+    }
+}
+
+/// How many flags a flag array holds (every element is one), from its header.
+pub(crate) fn flags_count(h: &NpyHeader, path: &Path) -> Result<usize> {
+    let count = h.shape.iter().try_fold(1u64, |a, &d| a.checked_mul(d)).unwrap_or(u64::MAX);
+    check_point_count(path, count)
+}
+
 impl NpyArray<'_> {
     /// Rows of an `(N, >=3)` float array: columns 0..3 are x, y, z and column
     /// 3, when there is one, the intensity. float64 stays float64.
     pub fn points(&self, path: &Path) -> Result<RawCloud> {
         let h = &self.header;
-        let bad = |msg: String| Error::file(path, msg);
-        if h.shape.len() != 2 || h.shape[1] < 3 {
-            return Err(bad(format!("array shape {:?}, expected (N, 3) or (N, >=3)", h.shape)));
-        }
-        if h.shape[1] > MAX_FIELDS as u64 {
-            return Err(bad(format!("array has {} columns, more than the {MAX_FIELDS} supported", h.shape[1])));
-        }
-        let n = check_point_count(path, h.shape[0])?;
-        let cols = h.shape[1] as usize;
-        let ty = match h.dtype {
-            Dtype::Number(t @ (Scalar::F32 | Scalar::F64)) => t,
-            _ => return Err(bad(format!("dtype '{}', expected float32 or float64", h.descr))),
-        };
+        let (n, cols, ty) = points_layout(h, path)?;
         let (size, big) = (ty.size(), h.big_endian);
         // Element (i, j) of a C-order array is at i*cols + j, of a Fortran one at j*n + i
         // (in range: `split` checked n*cols*size <= data.len()).
@@ -85,8 +97,7 @@ impl NpyArray<'_> {
     /// Every element as a flag (bool, or a number != 0), in storage order.
     pub fn flags(&self, path: &Path) -> Result<Vec<bool>> {
         let h = &self.header;
-        let count = h.shape.iter().try_fold(1u64, |a, &d| a.checked_mul(d)).unwrap_or(u64::MAX);
-        let n = check_point_count(path, count)?;
+        let n = flags_count(h, path)?;
         let size = h.item_size();
         Ok(match h.dtype {
             Dtype::Bool => self.data[..n].iter().map(|&b| b != 0).collect(),

@@ -25,20 +25,18 @@ pub const ROTATION_TOLERANCE: f64 = 1e-4;
 const MAX_CALIB_VALUES: usize = 64;
 
 /// Reads a whole file of at most `limit` bytes (`what` names the kind in the
-/// error). The size is checked before reading, and the read itself stops
-/// past the limit, so a FIFO or a device such as /dev/zero cannot run it away.
+/// error). A regular file's size is checked before reading; a pipe (FIFO)
+/// is read as bytes arrive and stops past the limit; a folder or a device
+/// such as /dev/zero is refused unread ([`super::limits::open_input`]).
 /// (Used by the weights readers too; a candidate for io/mod.rs.)
 pub(crate) fn read_capped(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>> {
-    use std::io::Read;
     let too_large = |len: u64| Error::file(path, format!("{len} bytes is too large for {what} (limit {limit} bytes)"));
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
-    if len > limit {
+    let (mut file, len) = super::limits::open_input(path)?;
+    if let Some(len) = len.filter(|&len| len > limit) {
         return Err(too_large(len));
     }
-    let mut bytes = Vec::with_capacity(len as usize);
-    file.take(limit + 1).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
-    if bytes.len() as u64 > limit {
+    let mut bytes = Vec::with_capacity(len.unwrap_or(0) as usize);
+    if !super::limits::read_rest_capped(&mut file, &mut bytes, limit).map_err(|e| Error::io(path, e))? {
         return Err(too_large(bytes.len() as u64));
     }
     Ok(bytes)
@@ -255,12 +253,25 @@ mod tests {
 
     #[test]
     fn reads_stop_at_the_cap_even_when_the_size_lies() {
-        let dev = Path::new("/dev/zero"); // size 0, endless
+        let dev = Path::new("/dev/zero"); // size 0, endless: refused unread
         if dev.exists() {
             let e = read_capped(dev, 1000, "a test file").unwrap_err().to_string();
-            assert_eq!(e, "/dev/zero: 1001 bytes is too large for a test file (limit 1000 bytes)");
+            assert_eq!(e, "/dev/zero: is a character device, not a file; refusing to read it");
         }
         let dir = tempfile::tempdir().unwrap();
+        // A pipe that never ends: read as it comes, stopped one byte past the cap.
+        let fifo = dir.path().join("endless.txt");
+        if std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success()) {
+            let writer = fifo.clone();
+            let feed = std::thread::spawn(move || {
+                use std::io::Write;
+                let mut w = std::fs::OpenOptions::new().write(true).open(writer).unwrap();
+                while w.write_all(&[b'1'; 4096]).is_ok() {} // ends when the reader closes (EPIPE)
+            });
+            let e = read_capped(&fifo, 1000, "a test file").unwrap_err().to_string();
+            assert!(e.ends_with(": 1001 bytes is too large for a test file (limit 1000 bytes)"), "{e}");
+            feed.join().unwrap();
+        }
         let big = dir.path().join("big.txt");
         std::fs::File::create(&big).unwrap().set_len(MAX_POSES_BYTES + 1).unwrap(); // sparse
         let e = read_poses(&big).unwrap_err().to_string();

@@ -75,6 +75,14 @@ enum Storage {
     Db3Zstd(PathBuf),
 }
 
+impl Storage {
+    fn path(&self) -> &Path {
+        match self {
+            Storage::Ros1(p) | Storage::Mcap(p) | Storage::Db3(p) | Storage::McapZstd(p) | Storage::Db3Zstd(p) => p,
+        }
+    }
+}
+
 /// An opened recording: its path and its storage file(s).
 #[derive(Clone, Debug)]
 pub struct Recording {
@@ -141,9 +149,12 @@ impl Recording {
         } else {
             let s = storage(path)
                 .ok_or_else(|| Error::file(path, "not a recording (supported: .bag, .mcap, .db3, a ROS 2 bag folder)"))?;
-            std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
             vec![s]
         };
+        // A pipe, a device or a folder named like a storage file: refused now, named.
+        for file in &files {
+            crate::io::limits::open_regular(file.path(), NEEDS_A_FILE)?;
+        }
         Ok(Recording { path: path.to_path_buf(), files })
     }
 
@@ -256,10 +267,14 @@ fn message_encoding(t: &Topic) -> std::result::Result<Encoding, String> {
     }
 }
 
+/// Why a recording's storage file must be a regular file, for the error.
+const NEEDS_A_FILE: &str = "recordings are memory-mapped or read by SQLite";
+
 /// The file at `path`, open, and its bytes memory-mapped, read only (the ROS 1
 /// reader hands the open file on to the crate).
 fn map_file(path: &Path) -> Result<(std::fs::File, memmap2::Mmap)> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    // Only a regular file is mapped: a device's map is endless or fails, a pipe's open blocks.
+    let (file, _) = crate::io::limits::open_regular(path, NEEDS_A_FILE)?;
     // SAFETY: the map is read only; like any reader of a file, one that another
     // process truncates while we read it gives wrong bytes (here possibly SIGBUS).
     let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
@@ -268,8 +283,7 @@ fn map_file(path: &Path) -> Result<(std::fs::File, memmap2::Mmap)> {
 
 /// A `compression_mode: file` storage file, decompressed.
 fn unzstd(path: &Path) -> Result<Vec<u8>> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let (file, size) = crate::io::limits::open_regular(path, NEEDS_A_FILE)?;
     unzstd_capped(file, size, UNZSTD_FLOOR).map_err(|e| Error::file(path, e))
 }
 

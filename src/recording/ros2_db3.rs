@@ -18,7 +18,11 @@ pub(super) fn visit(path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Res
 
 /// [`visit`] on the database at `db_path`, named `path` in errors (a decompressed copy).
 pub(super) fn visit_as(db_path: &Path, path: &Path, only: Option<&str>, f: &mut Visitor<'_>) -> Result<()> {
-    // SQLite opens a missing file read-only with a vague message: name the cause first.
+    // SQLite opens a missing file read-only with a vague message, and a pipe
+    // blocks its open: name the cause first (a decompressed copy is a file).
+    if db_path == path {
+        crate::io::limits::open_regular(path, super::NEEDS_A_FILE)?;
+    }
     std::fs::metadata(db_path).map_err(|e| Error::io(path, e))?;
     let bad = |e: rusqlite::Error| Error::file(path, format!("not a readable ROS 2 sqlite3 bag: {}", one_line(&e)));
     let db =

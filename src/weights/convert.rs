@@ -81,7 +81,7 @@ fn read_bundle(prefix: &Path, index_path: &Path) -> Result<BTreeMap<String, Tens
             Entry::Occupied(open) => open.into_mut(),
             Entry::Vacant(slot) => {
                 let path = tf_bundle::data_path(prefix, entry.shard_id, index.num_shards);
-                let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
+                let (file, _) = crate::io::limits::open_regular(&path, "tensors are read at their offsets")?;
                 slot.insert((path, file))
             }
         };
