@@ -272,3 +272,76 @@ fn eval_dataset_with_symlink_loops_finishes() {
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).unwrap()).unwrap();
     assert_eq!(json["pairs"], 1, "{json}");
 }
+
+#[test]
+fn flow_refuses_a_device_a_folder_or_a_link_loop_as_a_scan() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_scan(&d.join("b.bin"), 2);
+    // A scan name linked to /dev/zero used to be read to the 2 GiB cap first.
+    if Path::new("/dev/zero").exists() {
+        std::os::unix::fs::symlink("/dev/zero", d.join("a.bin")).unwrap();
+        assert_refused(d, &["flow", "a.bin", "b.bin", "-o", "f.npy"], "a.bin", "is a character device, not a file");
+        assert_refused(d, &["flow", "b.bin", "a.bin", "-o", "f.npy"], "a.bin", "is a character device, not a file");
+    }
+    std::fs::create_dir(d.join("c.bin")).unwrap();
+    assert_refused(d, &["flow", "c.bin", "b.bin", "-o", "f.npy"], "c.bin", "is a folder, not a file");
+    std::os::unix::fs::symlink("loop2.bin", d.join("loop.bin")).unwrap();
+    std::os::unix::fs::symlink("loop.bin", d.join("loop2.bin")).unwrap();
+    assert_refused(d, &["flow", "loop.bin", "b.bin", "-o", "f.npy"], "loop.bin", "symbolic links");
+    // In a sequence: refused by the check of every scan, before any pose is written.
+    write_sequence(&d.join("seq"), 3);
+    if Path::new("/dev/zero").exists() {
+        std::os::unix::fs::symlink("/dev/zero", d.join("seq/000003.bin")).unwrap();
+        assert_refused(d, &["odometry", "seq", "-o", "p.txt"], "seq/000003.bin", "is a character device");
+    }
+}
+
+/// `seq/` of 4 scans and ground truths that read fine but cannot score it.
+#[test]
+fn odometry_refuses_an_unscorable_ground_truth_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_sequence(&d.join("seq"), 4);
+    let step = |k: usize| format!("1 0 0 {} 0 1 0 0 0 0 1 0\n", 0.7 * k as f64);
+    let cases: [(&str, String, &str); 6] = [
+        ("still.txt", identity_line().repeat(4), "cannot be scored (path 0.000 m long)"),
+        ("far.txt", format!("{}{}1 0 0 1e30 0 1 0 0 0 0 1 0\n{}", step(0), step(1), step(3)), "pose 3: a translation of 1e30 m"),
+        ("short.txt", (0..3).map(step).collect(), "3 poses for 4 scans"),
+        ("long.txt", (0..5).map(step).collect(), "5 poses for 4 scans"),
+        ("sheared.txt", format!("{}{}1 0.1 0 1.4 0 1 0 0 0 0 1 0\n{}", step(0), step(1), step(3)), "not a rigid transform"),
+        ("nan.txt", format!("{}{}1 0 0 nan 0 1 0 0 0 0 1 0\n{}", step(0), step(1), step(3)), "not a finite number"),
+    ];
+    for (name, text, cause) in &cases {
+        std::fs::write(d.join(name), text).unwrap();
+        // Nothing written: no poses.txt, no plot.
+        assert_refused(d, &["odometry", "seq", "--gt", name, "--plot", "t.png"], name, cause);
+    }
+    if Path::new("/dev/zero").exists() {
+        std::os::unix::fs::symlink("/dev/zero", d.join("zero.txt")).unwrap();
+        assert_refused(d, &["odometry", "seq", "--gt", "zero.txt"], "zero.txt", "is a character device");
+    }
+    std::fs::create_dir(d.join("gt-folder")).unwrap();
+    assert_refused(d, &["odometry", "seq", "--gt", "gt-folder"], "gt-folder", "is a folder");
+}
+
+#[test]
+fn odometry_keeps_its_poses_when_scoring_fails_after_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_sequence(&d.join("seq"), 4);
+    let gt: String = (0..4).map(|k| format!("1 0 0 {} 0 1 0 0 0 0 1 0\n", 0.7 * k as f64)).collect();
+    std::fs::write(d.join("gt.txt"), gt).unwrap();
+    // Resumed from a (finite, rigid) pose 1e300 m away: the run is fine, the
+    // metric's errors overflow. The poses stay, one warning says why, exit 0.
+    std::fs::write(d.join("poses.txt"), format!("{}1 0 0 1e300 0 1 0 0 0 0 1 0\n", identity_line())).unwrap();
+    let args = ["odometry", "seq", "--gt", "gt.txt", "--resume", "--no-region", "--preset", "4096", "-o", "poses.txt"];
+    let o = halflow(&args, d);
+    assert_ok(&o, "odometry whose scoring fails");
+    let err = stderr(&o);
+    let warnings: Vec<&str> = err.lines().filter(|l| l.starts_with("warning: ")).collect();
+    assert_eq!(warnings.len(), 1, "{err}");
+    assert!(warnings[0].contains("poses.txt kept, not scored against gt.txt"), "{err}");
+    assert!(!err.lines().any(|l| l.starts_with("error:")), "{err}");
+    assert_eq!(std::fs::read_to_string(d.join("poses.txt")).unwrap().lines().count(), 4);
+}

@@ -77,7 +77,11 @@ pub struct Args {
     /// KITTI calib.txt with Tr (velodyne -> camera 0): write camera-frame poses.
     #[arg(long)]
     calib: Option<PathBuf>,
-    /// Ground-truth poses (same frame as the output) to score against.
+    /// Ground-truth poses (same frame as the output) to score against: one
+    /// pose per scan, each finite, rigid and within 1e14 m, over a path long
+    /// enough to score (at least 0.1 m). Checked before the run: a bad file
+    /// fails at once and writes nothing. Should scoring still fail after the
+    /// run, the poses are kept, one warning line says why, and the exit is 0.
     #[arg(long)]
     gt: Option<PathBuf>,
     /// Trajectory picture (PNG), estimate vs ground truth.
@@ -145,9 +149,8 @@ pub fn run(a: Args) -> Result<()> {
     // Read before the (long) run so a bad GT file fails at once.
     let gt: Option<Vec<Rigid>> = a.gt.as_deref().map(odometry::read_rigid_poses).transpose()?;
     if let (Some(gt), Some(path)) = (&gt, &a.gt) {
-        if gt.len() < files.len() {
-            return Err(Error::file(path, format!("{} poses for {} scans", gt.len(), files.len())));
-        }
+        // One per scan, finite, rigid, a path the metric can score: else nothing is written.
+        odometry::check_ground_truth(gt, files.len()).map_err(|m| Error::file(path, m))?;
     }
     let solvers: Vec<Solver> = a.solver.iter().map(|s| s.solver()).collect();
     let mut all_poses: Vec<Vec<Rigid>> =
@@ -203,9 +206,13 @@ pub fn run(a: Args) -> Result<()> {
             eprintln!("note: {}: {note}", gt_path.display());
         }
         for ((poses, s), path) in all_poses.iter().zip(&a.solver).zip(&outputs) {
-            let m = odometry::kitti_or_short_metric(&gt[..poses.len()], poses)
-                .map_err(|e| Error::file(path, format!("against {}: {e}", gt_path.display())))?;
-            println!("{}: {}", s.name(), m.summary());
+            // The poses are valid whatever the score: a metric failing now is a warning, exit 0.
+            match odometry::kitti_or_short_metric(&gt[..poses.len()], poses) {
+                Ok(m) => println!("{}: {}", s.name(), m.summary()),
+                Err(e) => {
+                    eprintln!("warning: {}: {} kept, not scored against {}: {e}", s.name(), path.display(), gt_path.display())
+                }
+            }
         }
     }
     let poses = &all_poses[0];

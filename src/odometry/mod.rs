@@ -1,11 +1,13 @@
 //! LiDAR odometry from scene flow: rigid fits (Kabsch, robust Cauchy IRLS), pose
 //! chaining and frame conversion, and the KITTI odometry devkit metric. No GPU.
 
+mod ground_truth;
 mod kabsch;
 mod metric;
 mod poses;
 mod rigid;
 
+pub use ground_truth::check_ground_truth;
 pub use kabsch::{kabsch, residuals, solve, solve_weighted, Solver};
 pub use metric::{
     first_non_finite, kitti_metric, kitti_or_short_metric, short_length_metric, short_lengths, trajectory_distances, LengthError,
