@@ -26,8 +26,10 @@ use crate::prepare::{centred, centroid, sample_indices};
 use crate::rng::SplitMix64;
 use crate::{Error, Result};
 
+/// How [`Engine::new`] sets up: the network size, the device, the hang limit.
 #[derive(Clone, Debug)]
 pub struct EngineOptions {
+    /// Input size and neighbourhoods; default [`Preset::FT3D`] (8192 points per cloud).
     pub preset: Preset,
     /// Adapter name substring (else `HALFLOW_ADAPTER`, else the best adapter).
     pub adapter: Option<String>,
@@ -46,14 +48,19 @@ impl Default for EngineOptions {
 pub enum Sampling {
     /// Seeded random sampling (the released evaluation); see [`crate::prepare::sample_indices`].
     /// PC1 is drawn first, then PC2, from one generator seeded with `seed`.
-    Random { seed: u64 },
+    Random {
+        /// The generator's seed: the same seed and clouds give the same sample.
+        seed: u64,
+    },
     /// Each cloud already has exactly N points in the order to use: the first
     /// n0 are the layer-0 centres (as the released graph is fed).
     AsGiven,
 }
 
+/// Options of one [`Engine::flow`] call; the default is seeded random sampling (seed 0), level 0 only.
 #[derive(Clone, Debug)]
 pub struct FlowOptions {
+    /// How the network's N points are taken from each cloud.
     pub sampling: Sampling,
     /// Also return the coarser flows (levels 1-3).
     pub all_levels: bool,
@@ -68,10 +75,13 @@ impl Default for FlowOptions {
 /// Flow at one level: points (input coordinates) and their flow vectors.
 #[derive(Clone, Debug)]
 pub struct Level {
+    /// The level's PC1 points (input coordinates, network frame).
     pub points: Vec<[f32; 3]>,
+    /// Their scene flow (metres, network frame).
     pub flow: Vec<[f32; 3]>,
 }
 
+/// What [`Engine::flow`] returns: n0 PC1 points with their flow, and optionally the coarser levels.
 #[derive(Clone, Debug)]
 pub struct FlowResult {
     /// The n0 PC1 points the network predicted flow for (input coordinates).
@@ -86,6 +96,8 @@ pub struct FlowResult {
     pub center: [f32; 3],
 }
 
+/// The network planned on one device with its weights uploaded: build it
+/// once ([`Engine::new`]), then call [`Engine::flow`] per cloud pair.
 pub struct Engine {
     gpu: Gpu,
     exec: GpuGraph,
@@ -117,12 +129,15 @@ impl Engine {
         Ok(Engine { gpu, exec, preset })
     }
 
+    /// The device the engine runs on.
     pub fn gpu(&self) -> &Gpu {
         &self.gpu
     }
+    /// The network size the engine was built for.
     pub fn preset(&self) -> Preset {
         self.preset
     }
+    /// The planned graph (for benchmarks and inspection).
     pub fn executor(&self) -> &GpuGraph {
         &self.exec
     }

@@ -3,16 +3,28 @@
 
 use std::path::PathBuf;
 
+/// The crate's result: [`Error`] unless said otherwise.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// What went wrong, by kind; `Display` is the one-line message.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The OS failed to read or write a file.
     #[error("{}: {source}", escape_controls(&path.display().to_string()))]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
     /// A file exists but its contents are wrong (format, size, values).
     #[error("{}: {msg}", escape_controls(&path.display().to_string()))]
-    File { path: PathBuf, msg: String },
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it (control characters escaped).
+        msg: String,
+    },
     /// No usable GPU/CPU adapter, device loss, a kernel that timed out, ...
     #[error("gpu: {0}")]
     Gpu(String),
@@ -25,6 +37,7 @@ pub enum Error {
 }
 
 impl Error {
+    /// [`Error::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }
     }
@@ -32,6 +45,7 @@ impl Error {
     pub fn file(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
         Error::File { path: path.into(), msg: escape_controls(&msg.into()) }
     }
+    /// [`Error::Invalid`]; control characters in `msg` are escaped.
     pub fn invalid(msg: impl Into<String>) -> Self {
         Error::Invalid(escape_controls(&msg.into()))
     }

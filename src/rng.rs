@@ -2,16 +2,19 @@
 //! weights are bit-identical across machines and across Rust and Python
 //! (python/halflow_ref/rng.py implements the same steps).
 
+/// The generator: 64 bits of state, one `u64` per step.
 #[derive(Clone, Debug)]
 pub struct SplitMix64 {
     state: u64,
 }
 
 impl SplitMix64 {
+    /// A generator whose state starts at `seed`.
     pub fn new(seed: u64) -> Self {
         Self { state: seed }
     }
 
+    /// The next 64 random bits (SplitMix64's step and mix).
     pub fn next_u64(&mut self) -> u64 {
         self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.state;

@@ -13,6 +13,7 @@ pub enum Baseline {
 }
 
 impl Baseline {
+    /// Every baseline, in table order.
     pub const ALL: [Baseline; 2] = [Baseline::Zero, Baseline::MeanTranslation];
 
     /// Row label in tables.

@@ -21,8 +21,11 @@ pub use crate::io::Frame;
 /// One evaluation pair: PC1, PC2 and the ground-truth flow of every PC1 point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PairData {
+    /// The pair's name in reports (its folder or file stem).
     pub name: String,
+    /// The first cloud (in `frame`).
     pub pc1: Vec<[f32; 3]>,
+    /// The second cloud (in `frame`).
     pub pc2: Vec<[f32; 3]>,
     /// Ground-truth flow, one row per PC1 point.
     pub flow: Vec<[f32; 3]>,
@@ -30,6 +33,7 @@ pub struct PairData {
     pub valid: Option<Vec<bool>>,
     /// Whether PC2 row i is the partner of PC1 row i (HPLFlowNet layout).
     pub pc2_corresponds: bool,
+    /// Frame of `pc1`, `pc2` and `flow`.
     pub frame: Frame,
 }
 
@@ -58,32 +62,49 @@ pub enum GroundTruth {
 /// Where one pair's files are.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PairSource {
+    /// HPLFlowNet processed data: `pc1.npy`, `pc2.npy` with corresponding rows (network frame).
     Hpl {
+        /// The pair's name.
         name: String,
+        /// `pc1.npy`.
         pc1: PathBuf,
+        /// `pc2.npy`.
         pc2: PathBuf,
     },
+    /// A FlowNet3D `.npz` with both clouds and the flow (network frame).
     Npz {
+        /// The pair's name.
         name: String,
+        /// The `.npz` file.
         path: PathBuf,
     },
+    /// Two `halflow simulate` scans and the flow of scan 1 (Velodyne frame).
     Simulated {
+        /// The pair's name.
         name: String,
+        /// Scan k (`.bin`).
         scan1: PathBuf,
+        /// Scan k + 1 (`.bin`).
         scan2: PathBuf,
+        /// The flow of every point of scan k (`.npy`, or raw float32 N×3).
         flow: PathBuf,
     },
     /// KITTI odometry scans; `motion` takes a static point of scan 1 to scan 2's
     /// coordinates (Velodyne frame).
     Odometry {
+        /// The pair's name.
         name: String,
+        /// Scan k (`.bin`).
         scan1: PathBuf,
+        /// Scan k + 1 (`.bin`).
         scan2: PathBuf,
+        /// Scan 1 → scan 2 coordinates of a static point (from `poses.txt` and `calib.txt`).
         motion: Rigid,
     },
 }
 
 impl PairSource {
+    /// The pair's name in reports.
     pub fn name(&self) -> &str {
         match self {
             PairSource::Hpl { name, .. }
@@ -93,6 +114,7 @@ impl PairSource {
         }
     }
 
+    /// What the source's ground truth describes (ego-motion for odometry scans).
     pub fn ground_truth(&self) -> GroundTruth {
         match self {
             PairSource::Odometry { .. } => GroundTruth::EgoMotion,

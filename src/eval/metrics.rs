@@ -20,10 +20,15 @@ pub const REL_EPS_2D: f64 = 1e-5;
 /// swamp the mean.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Camera {
+    /// Focal length (pixels; negative flips x left to image u right).
     pub f: f64,
+    /// Principal point, u (pixels).
     pub cx: f64,
+    /// Principal point, v (pixels).
     pub cy: f64,
+    /// Image width (pixels).
     pub width: f64,
+    /// Image height (pixels).
     pub height: f64,
 }
 
@@ -206,8 +211,11 @@ pub fn median(v: &mut [f32]) -> f64 {
 /// median pooled over pairs; not written to JSON).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PairResult {
+    /// The pair's name.
     pub name: String,
+    /// Its metrics over the scored points.
     pub metrics: FlowMetrics,
+    /// End-point error (metres) of each scored point.
     #[serde(skip)]
     pub epe3d: Vec<f32>,
 }
@@ -239,12 +247,16 @@ pub struct EvalSummary {
     /// Per-pair metrics averaged over pairs, except `epe3d_median`: the median over all
     /// scored points of all pairs (NaN unless every pair kept its per-point errors).
     pub mean: FlowMetrics,
+    /// Pairs evaluated.
     pub pairs: usize,
+    /// Pairs with no scored point (left out of the mean).
     pub pairs_empty: usize,
+    /// Every pair's result, in evaluation order.
     pub per_pair: Vec<PairResult>,
 }
 
 impl EvalSummary {
+    /// The mean over `per_pair` (see the type's doc) and the pooled EPE3D median.
     pub fn from_pairs(per_pair: Vec<PairResult>) -> EvalSummary {
         let used: Vec<&FlowMetrics> = per_pair.iter().map(|p| &p.metrics).filter(|m| m.n > 0).collect();
         let used2: Vec<&FlowMetrics> = used.iter().copied().filter(|m| m.n2d > 0).collect();

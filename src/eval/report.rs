@@ -57,8 +57,11 @@ pub fn format_summary(label: &str, s: &EvalSummary) -> String {
 /// points. JSON keeps the summary's fields at the top level.
 #[derive(Clone, Debug, Serialize)]
 pub struct EvalReport {
+    /// What the data's ground truth describes (scene flow or ego-motion only).
     pub ground_truth: GroundTruth,
+    /// The points scored (depth and ground cuts).
     pub protocol: Protocol,
+    /// The network's summary.
     #[serde(flatten)]
     pub network: EvalSummary,
     /// By [`Baseline::key`]; empty unless asked for.

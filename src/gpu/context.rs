@@ -60,9 +60,13 @@ impl Default for GpuOptions {
 /// One adapter as `halflow info` shows it.
 #[derive(Clone, Debug)]
 pub struct AdapterSummary {
+    /// The adapter's name (what `--adapter` / `HALFLOW_ADAPTER` match).
     pub name: String,
+    /// Vulkan, Metal, DX12, GL.
     pub backend: String,
+    /// Discrete, integrated, CPU, ...
     pub device_type: String,
+    /// Driver name and version.
     pub driver: String,
 }
 
@@ -134,16 +138,22 @@ impl<K: std::hash::Hash + Eq, V> OnceMap<K, V> {
 
 /// A device and queue with the caches every kernel launch uses.
 pub struct Gpu {
+    /// The logical device.
     pub device: wgpu::Device,
+    /// Its submission queue.
     pub queue: wgpu::Queue,
+    /// The adapter the device was opened on.
     pub info: wgpu::AdapterInfo,
+    /// The limits the device was opened with (the adapter's own).
     pub limits: wgpu::Limits,
+    /// The optional features enabled (timestamps, subgroups where offered).
     pub features: wgpu::Features,
     /// Invocations per subgroup when the device has subgroup operations
     /// enabled and a fixed subgroup size; `None` otherwise.
     pub subgroup_size: Option<u32>,
     /// Whether kernels may read operands from flat textures ([`GpuOptions::textures`]).
     pub textures: bool,
+    /// The device's shared buffer pool (graph intermediates).
     pub pool: BufferPool,
     timeout: Duration,
     pipelines: OnceMap<String, wgpu::ComputePipeline>,
@@ -156,6 +166,7 @@ pub struct Gpu {
 }
 
 impl Gpu {
+    /// Opens the adapter `opts` picks (see [`GpuOptions::adapter`]).
     pub fn new(opts: &GpuOptions) -> Result<Gpu> {
         let instance = instance();
         let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
@@ -519,6 +530,7 @@ impl Gpu {
         Ok(())
     }
 
+    /// Whether GPU timestamp queries are enabled (per-kernel profiles).
     pub fn has_timestamps(&self) -> bool {
         self.features.contains(wgpu::Features::TIMESTAMP_QUERY)
     }

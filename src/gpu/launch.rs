@@ -17,25 +17,33 @@ use crate::{Error, Result};
 /// ([`super::FlatTexture`], `texture_2d<f32>`, read with `textureLoad`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Access {
+    /// `var<storage, read>`.
     Read,
+    /// `var<storage, read_write>`.
     ReadWrite,
+    /// `texture_2d<f32>`.
     Texture,
 }
 
 /// One binding, named as the shader's global variable.
 #[derive(Clone, Copy, Debug)]
 pub struct Binding {
+    /// The WGSL variable's name (error messages).
     pub name: &'static str,
+    /// How the shader declares it.
     pub access: Access,
 }
 
 impl Binding {
+    /// A read-only storage buffer.
     pub const fn read(name: &'static str) -> Binding {
         Binding { name, access: Access::Read }
     }
+    /// A read-write storage buffer.
     pub const fn write(name: &'static str) -> Binding {
         Binding { name, access: Access::ReadWrite }
     }
+    /// A flat texture.
     pub const fn texture(name: &'static str) -> Binding {
         Binding { name, access: Access::Texture }
     }
@@ -57,9 +65,13 @@ pub type Field = (&'static str, usize, usize);
 pub struct ShaderEntry {
     /// File stem in `shaders/` (also the pipeline-cache key).
     pub shader: &'static str,
+    /// The WGSL source.
     pub source: &'static str,
+    /// The entry point's name.
     pub entry: &'static str,
+    /// Bindings 0..n in order.
     pub bindings: &'static [Binding],
+    /// The params struct's members (empty: no params binding).
     pub params: &'static [Field],
     /// Invocations per workgroup when the shader takes it as the override
     /// constant `WG`; `None` where the shader fixes it (`fps`, `knn`).
@@ -121,6 +133,7 @@ pub struct Launch<'a> {
 }
 
 impl<'a> Launch<'a> {
+    /// Starts a launch of `entry`; `label` names it in errors and profiles.
     pub fn new(gpu: &'a Gpu, entry: &'static ShaderEntry, label: &'static str) -> Self {
         Launch { gpu, entry, label, resources: Vec::new(), constants: Vec::new(), params: Vec::new(), source: None, error: None }
     }
@@ -172,6 +185,7 @@ impl<'a> Launch<'a> {
         self.bind(stand_in, 0)
     }
 
+    /// Sets the pipeline override constant `name`.
     pub fn constant(mut self, name: &'static str, value: f64) -> Self {
         self.constants.push((name, value));
         self
@@ -184,6 +198,7 @@ impl<'a> Launch<'a> {
         self
     }
 
+    /// The params block's bytes (a [`params_struct!`](crate::params_struct) value).
     pub fn params<P: bytemuck::Pod>(mut self, params: &P) -> Self {
         self.params = bytemuck::bytes_of(params).to_vec();
         self

@@ -6,6 +6,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
+/// What a [`BufferPool`] has allocated so far.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PoolStats {
     /// Buffers ever created by the pool.
@@ -53,6 +54,7 @@ impl BufferPool {
         self.free.lock().unwrap().entry(buffer.size()).or_default().push(buffer);
     }
 
+    /// Allocation counters, shared by all clones.
     pub fn stats(&self) -> PoolStats {
         *self.stats.lock().unwrap()
     }

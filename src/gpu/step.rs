@@ -4,7 +4,9 @@
 
 use std::sync::Arc;
 
+/// One kernel launch, ready to record (any number of times).
 pub struct Step {
+    /// The launch's label (profiles, errors).
     pub label: String,
     pipeline: Arc<wgpu::ComputePipeline>,
     bind_group: wgpu::BindGroup,
@@ -23,6 +25,7 @@ impl Step {
         Step { label, pipeline, bind_group, workgroups, _params: params }
     }
 
+    /// Records the dispatch into `pass`.
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>) {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &self.bind_group, &[]);
@@ -30,6 +33,7 @@ impl Step {
         pass.dispatch_workgroups(x, y, z);
     }
 
+    /// The dispatch size (x, y, z workgroups).
     pub fn workgroups(&self) -> [u32; 3] {
         self.workgroups
     }
@@ -37,18 +41,28 @@ impl Step {
 
 /// One recorded action of a graph run: a kernel launch or a copy.
 pub enum Action {
+    /// A kernel launch.
     Kernel(Step),
+    /// A buffer-to-buffer copy (offsets and length in bytes).
     Copy {
+        /// Source buffer.
         src: wgpu::Buffer,
+        /// Byte offset in `src`.
         src_offset: u64,
+        /// Destination buffer.
         dst: wgpu::Buffer,
+        /// Byte offset in `dst`.
         dst_offset: u64,
+        /// Bytes copied.
         bytes: u64,
     },
     /// The first `texels` texels (4 f32 each) of `src` into a flat texture.
     ToTexture {
+        /// Source buffer.
         src: wgpu::Buffer,
+        /// Destination texture.
         dst: super::FlatTexture,
+        /// Texels copied.
         texels: u64,
     },
 }

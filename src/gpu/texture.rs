@@ -16,7 +16,9 @@ pub const TEXELS_PER_ROW: u32 = 2048;
 /// An f32 array of `4 * texels` values in an `rgba32float` texture (see the module doc).
 #[derive(Clone, Debug)]
 pub struct FlatTexture {
+    /// The `rgba32float` texture, [`TEXELS_PER_ROW`] texels wide.
     pub texture: wgpu::Texture,
+    /// Its view, as bound.
     pub view: wgpu::TextureView,
     /// Texels the texture holds (whole rows).
     pub texels: u64,

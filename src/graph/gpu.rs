@@ -26,17 +26,21 @@ impl DeviceTensors for GpuGraph {
 /// A host copy of one output.
 #[derive(Clone, Debug)]
 pub enum HostTensor {
+    /// An f32 tensor's values.
     F32(Vec<f32>),
+    /// A u32 tensor's values.
     U32(Vec<u32>),
 }
 
 impl HostTensor {
+    /// The values of an f32 output; an error for a u32 one.
     pub fn f32(&self) -> Result<&[f32]> {
         match self {
             HostTensor::F32(v) => Ok(v),
             HostTensor::U32(_) => Err(Error::invalid("expected an f32 output")),
         }
     }
+    /// The values of a u32 output; an error for an f32 one.
     pub fn u32(&self) -> Result<&[u32]> {
         match self {
             HostTensor::U32(v) => Ok(v),
@@ -45,6 +49,8 @@ impl HostTensor {
     }
 }
 
+/// A [`Graph`] planned on one device: buffers allocated, constants uploaded,
+/// launches recorded; [`GpuGraph::run`] replays it.
 pub struct GpuGraph {
     graph: Graph,
     plan: Plan,
@@ -72,6 +78,7 @@ impl Drop for GpuGraph {
 }
 
 impl GpuGraph {
+    /// Checks and plans `graph` on `gpu` (see the module doc).
     pub fn new(gpu: &Gpu, graph: Graph) -> Result<GpuGraph> {
         graph.check()?;
         let plan = plan(&graph);
@@ -144,6 +151,7 @@ impl GpuGraph {
         self.const_bytes
     }
 
+    /// The graph as built (before dead-node removal).
     pub fn graph(&self) -> &Graph {
         &self.graph
     }

@@ -12,12 +12,16 @@ pub use crate::kernels::op::{Op, TensorId};
 pub type Shape = [usize; 3];
 use crate::{Error, Result};
 
+/// Element type of a tensor (both 4 bytes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DType {
+    /// `f32`: coordinates, features, weights.
     F32,
+    /// `u32`: indices (kNN, sampling).
     U32,
 }
 
+/// Where a tensor's data comes from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TensorKind {
     /// Set by the caller before every run.
@@ -28,21 +32,28 @@ pub enum TensorKind {
     Temp,
 }
 
+/// A constant's data.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ConstData {
+    /// `f32` values.
     F32(Vec<f32>),
+    /// `u32` values.
     U32(Vec<u32>),
 }
 
+/// One tensor of a [`Graph`].
 #[derive(Clone, Debug)]
 pub struct TensorInfo {
+    /// Unique name (weights: the checkpoint's; outputs and intermediates: `model::names`).
     pub name: String,
     /// `[batch, rows, channels]` (per-neighbour tensors fold K into rows;
     /// weights are `[1, cin, cout]`, vectors `[1, 1, n]`).
     pub shape: Shape,
     /// Elements: the product of `shape`.
     pub len: usize,
+    /// Element type.
     pub dtype: DType,
+    /// Input, constant or temp.
     pub kind: TensorKind,
 }
 
@@ -50,9 +61,13 @@ pub struct TensorInfo {
 /// gave it, for profiles), and the named outputs to read back.
 #[derive(Clone, Debug, Default)]
 pub struct Graph {
+    /// Every tensor; a [`TensorId`] indexes this.
     pub tensors: Vec<TensorInfo>,
+    /// Ops in execution order.
     pub ops: Vec<Arc<dyn Op>>,
+    /// Stage label of each op (same length as `ops`).
     pub stages: Vec<String>,
+    /// Named outputs a run can read back.
     pub outputs: Vec<(String, TensorId)>,
 }
 
@@ -62,6 +77,7 @@ impl Graph {
         self.tensors.push(TensorInfo { name: name.into(), shape, len, dtype, kind });
         self.tensors.len() - 1
     }
+    /// An f32 input, set by the caller before every run.
     pub fn input(&mut self, name: impl Into<String>, shape: Shape) -> TensorId {
         self.add(name, shape, DType::F32, TensorKind::Input)
     }
@@ -74,6 +90,7 @@ impl Graph {
         let t = self.add(name, shape, DType::F32, TensorKind::Const(ConstData::F32(data)));
         self.fix_const_len(t)
     }
+    /// A u32 constant of the given shape (index lists); `data` must fill it.
     pub fn const_u32(&mut self, name: impl Into<String>, shape: Shape, data: Vec<u32>) -> TensorId {
         let t = self.add(name, shape, DType::U32, TensorKind::Const(ConstData::U32(data)));
         self.fix_const_len(t)
@@ -89,6 +106,7 @@ impl Graph {
         }
         t
     }
+    /// An intermediate, written by one op.
     pub fn temp(&mut self, name: impl Into<String>, shape: Shape, dtype: DType) -> TensorId {
         self.add(name, shape, dtype, TensorKind::Temp)
     }
@@ -101,6 +119,7 @@ impl Graph {
         self.ops.push(Arc::new(op));
         self.stages.push(stage.into());
     }
+    /// Names `t` as an output readable after a run.
     pub fn output(&mut self, name: impl Into<String>, t: TensorId) {
         self.outputs.push((name.into(), t));
     }

@@ -4,6 +4,7 @@
 
 use super::ir::{Graph, TensorKind};
 
+/// Which ops run and where each temp lives.
 #[derive(Clone, Debug)]
 pub struct Plan {
     /// Indices into `graph.ops` that must run, in order.
@@ -23,6 +24,7 @@ impl Plan {
     }
 }
 
+/// Plans `graph`: live ops from its outputs backwards, then slots by liveness.
 pub fn plan(graph: &Graph) -> Plan {
     let n_t = graph.tensors.len();
     // Dead-node removal: walk backwards from the outputs.

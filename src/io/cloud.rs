@@ -11,15 +11,18 @@ use crate::{Error, Result};
 /// intensity/reflectance when the file has one.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Cloud {
+    /// x, y, z (metres, the file's frame).
     pub points: Vec<[f32; 3]>,
     /// Same length as `points` when present.
     pub intensity: Option<Vec<f32>>,
 }
 
 impl Cloud {
+    /// Points in the cloud.
     pub fn len(&self) -> usize {
         self.points.len()
     }
+    /// Whether the cloud has no point.
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }
@@ -29,7 +32,9 @@ impl Cloud {
 /// stores it: UTM coordinates keep their centimetres.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Cloud64 {
+    /// x, y, z (metres, the file's frame).
     pub points: Vec<[f64; 3]>,
+    /// Same length as `points` when present.
     pub intensity: Option<Vec<f32>>,
 }
 

@@ -22,7 +22,9 @@ pub const LOCAL_ORIGIN_BEYOND: f64 = 1e4;
 /// Two clouds in one local frame: file coordinates minus `origin`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LocalPair {
+    /// The first cloud, relative to `origin`.
     pub pc1: Cloud,
+    /// The second cloud, relative to `origin`.
     pub pc2: Cloud,
     /// Subtracted from both files' coordinates (float64); `[0; 3]` when the
     /// clouds were near the origin already.

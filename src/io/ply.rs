@@ -280,7 +280,9 @@ fn parse_header(bytes: &[u8]) -> std::result::Result<(Encoding, Vec<Element>, us
 /// and, optionally, a label per point.
 #[derive(Clone, Copy, Debug)]
 pub struct PlyLayer<'a> {
+    /// The layer's points.
     pub points: &'a [[f32; 3]],
+    /// RGB of each point.
     pub colors: &'a [[u8; 3]],
     /// Written as a `label` uchar property when some layer has labels
     /// (layers without get 255).

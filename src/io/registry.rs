@@ -18,6 +18,7 @@ type CheckHead = fn(&[u8], u64) -> std::result::Result<(), String>;
 pub struct Format {
     /// Lower-case extension without the dot.
     pub ext: &'static str,
+    /// What the format is, for `--help` and error messages.
     pub description: &'static str,
     /// The frame a file is taken to be in unless the user says otherwise.
     pub default_frame: Frame,

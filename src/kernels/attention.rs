@@ -9,6 +9,7 @@ use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The WGSL source (`shaders/attention.wgsl`).
 pub const SHADER: &str = include_str!("../../shaders/attention.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
@@ -16,6 +17,7 @@ pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
 
 crate::params_struct!(Params { g, k, c, _pad });
 
+/// The softmax-weighted sum, one invocation per `[g][c]` output.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "attention",
     source: SHADER,
@@ -63,11 +65,17 @@ pub fn attention_cpu(logits: &[f32], values: &[f32], g: usize, k: usize, c: usiz
 /// Graph op: `out [g][c]` = softmax over `k` of `logits [g][k][c]` weighting `values [g][k][c]`.
 #[derive(Clone, Debug)]
 pub struct Attention {
+    /// `[g][k][c]` scores.
     pub logits: TensorId,
+    /// `[g][k][c]` values weighted.
     pub values: TensorId,
+    /// `[g][c]` result.
     pub out: TensorId,
+    /// Groups (query points).
     pub g: usize,
+    /// Neighbours per group (the softmax axis).
     pub k: usize,
+    /// Channels.
     pub c: usize,
 }
 

@@ -7,6 +7,7 @@ use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The WGSL source (`shaders/elementwise.wgsl`).
 pub const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
@@ -14,6 +15,7 @@ pub const ENTRIES: &[&ShaderEntry] = &[&ADD, &COPY_CHANNELS, &COPY_CHANNELS4];
 
 crate::params_struct!(Params { n, cs, cd, offset });
 
+/// `out[i] = a[i] + b[i]`.
 pub const ADD: ShaderEntry = ShaderEntry {
     shader: "elementwise",
     source: SHADER,
@@ -24,6 +26,7 @@ pub const ADD: ShaderEntry = ShaderEntry {
     trusted: false,
 };
 
+/// `dst[r][offset + ch] = src[r][ch]`, one channel at a time.
 pub const COPY_CHANNELS: ShaderEntry = ShaderEntry {
     shader: "elementwise",
     source: SHADER,
@@ -94,9 +97,13 @@ pub fn copy_channels_cpu(src: &[f32], dst: &mut [f32], rows: usize, cs: usize, c
 /// Graph op: `out [n] = a + b`.
 #[derive(Clone, Debug)]
 pub struct Add {
+    /// First summand.
     pub a: TensorId,
+    /// Second summand.
     pub b: TensorId,
+    /// The sum.
     pub out: TensorId,
+    /// Elements.
     pub n: usize,
 }
 
@@ -122,8 +129,11 @@ impl Op for Add {
 /// Graph op: channel concatenation of `parts` (`(tensor, channels)`, each `[rows][channels]`).
 #[derive(Clone, Debug)]
 pub struct Concat {
+    /// `(tensor, channels)` in output channel order.
     pub parts: Vec<(TensorId, usize)>,
+    /// `[rows][Σ channels]`.
     pub out: TensorId,
+    /// Rows of every part.
     pub rows: usize,
 }
 

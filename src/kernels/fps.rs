@@ -20,7 +20,9 @@ use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The workgroup kernel's WGSL source (`shaders/fps.wgsl`).
 pub const SHADER: &str = include_str!("../../shaders/fps.wgsl");
+/// The subgroup kernel's WGSL source (`shaders/fps_subgroup.wgsl`).
 pub const SUBGROUP_SHADER: &str = include_str!("../../shaders/fps_subgroup.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
@@ -33,6 +35,7 @@ pub const SUBGROUP_LANES: u32 = 8;
 /// workgroup arrays are this long; `tests/shaders.rs` checks the two agree).
 pub const FPS_WORKGROUP: u32 = 256;
 
+/// One workgroup of [`FPS_WORKGROUP`] invocations per cloud.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "fps",
     source: SHADER,
@@ -48,6 +51,7 @@ const SUBGROUP_BINDINGS: &[Binding] = &[Binding::read("xyz4"), Binding::write("i
 /// The device scratch buffer of the padded points (`[b][n][4]`, the fourth unused).
 const XYZ4_SCRATCH: &str = "fps.xyz4";
 
+/// One subgroup of [`SUBGROUP_LANES`] per cloud, no barriers (see [`subgroup_kernel`]).
 pub const SUBGROUP_ENTRY: ShaderEntry = ShaderEntry {
     shader: "fps_subgroup",
     source: SUBGROUP_SHADER,
@@ -69,6 +73,7 @@ pub fn subgroup_kernel(gpu: &Gpu) -> bool {
 /// Most points one cloud may have on the GPU: 256 invocations x 32 points each.
 pub const FPS_MAX_POINTS: u32 = 8192;
 
+/// Sizes of one [`fps`] launch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FpsShape {
     /// Clouds.
@@ -146,10 +151,15 @@ pub fn fps_cpu(xyz: &[f32], batch: usize, n: usize, m: usize) -> Result<Vec<u32>
 /// Graph op: `idx [batch][m]` (u32) = FPS of `xyz [batch][n][3]`.
 #[derive(Clone, Debug)]
 pub struct Fps {
+    /// `[batch][n][3]` points.
     pub xyz: TensorId,
+    /// `[batch][m]` sampled indices (u32, local to each cloud).
     pub out: TensorId,
+    /// Clouds.
     pub batch: usize,
+    /// Points per cloud.
     pub n: usize,
+    /// Points sampled per cloud.
     pub m: usize,
 }
 

@@ -10,17 +10,24 @@ use super::op::{DeviceTensors, Op, TensorId, Tensors, Value};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The WGSL source (`shaders/gather.wgsl`).
 pub const SHADER: &str = include_str!("../../shaders/gather.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
 pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
 
+/// Sizes of one [`gather`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GatherShape {
+    /// Clouds.
     pub batch: u32,
+    /// Source rows per cloud.
     pub ns: u32,
+    /// Query points per cloud.
     pub nq: u32,
+    /// Indices per query point.
     pub k: u32,
+    /// Channels per row.
     pub c: u32,
 }
 
@@ -28,6 +35,7 @@ crate::params_struct!(Params { batch, ns, nq, k, c, _pad0, _pad1, _pad2 });
 
 const WORKGROUP: u32 = 256;
 
+/// One invocation per (query, neighbour) pair.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "gather",
     source: SHADER,
@@ -38,6 +46,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     trusted: false,
 };
 
+/// GPU `out[b][q][j][:] = src[b][idx[b][q][j]][:]`; indices must be below `ns`.
 pub fn gather(gpu: &Gpu, s: GatherShape, src: &Buffer, idx: &Buffer, out: &Buffer) -> Result<Step> {
     let (b, ns, nq, k, c) = (s.batch as u64, s.ns as u64, s.nq as u64, s.k as u64, s.c as u64);
     let total = elements("gather", &[b, nq, k, c])?;
@@ -72,9 +81,13 @@ pub fn gather_cpu(s: GatherShape, src: &[f32], idx: &[u32]) -> Vec<f32> {
 /// Graph op: `out [batch][nq][k][c]` = rows of `src [batch][ns][c]` picked by `idx [batch][nq][k]`.
 #[derive(Clone, Debug)]
 pub struct Gather {
+    /// `[batch][ns][c]` rows.
     pub src: TensorId,
+    /// `[batch][nq][k]` u32 row indices.
     pub idx: TensorId,
+    /// `[batch][nq][k][c]` gathered rows.
     pub out: TensorId,
+    /// The sizes.
     pub shape: GatherShape,
 }
 

@@ -10,11 +10,13 @@ use super::op::{DeviceTensors, Op, TensorId, Tensors, Value, to_u32};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The WGSL source (`shaders/interp3.wgsl`).
 pub const SHADER: &str = include_str!("../../shaders/interp3.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
 pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
 
+/// One invocation per output element.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "interp3",
     source: SHADER,
@@ -25,8 +27,10 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     trusted: false,
 };
 
+/// Sizes of one [`interp3`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Interp3Shape {
+    /// Clouds.
     pub batch: u32,
     /// Query (output) points per cloud.
     pub nq: u32,
@@ -78,13 +82,21 @@ pub fn interp3_cpu(idx: &[u32], dist2: &[f32], feats: &[f32], batch: usize, nq: 
 /// Graph op: `out [batch][nq][c]` interpolated from `feats [batch][ns][c]` by a 3-NN `idx`/`dist2`.
 #[derive(Clone, Debug)]
 pub struct Interp3 {
+    /// `[batch][nq][3]` u32 source indices (3-NN).
     pub idx: TensorId,
+    /// `[batch][nq][3]` their squared distances.
     pub dist2: TensorId,
+    /// `[batch][ns][c]` source features.
     pub feats: TensorId,
+    /// `[batch][nq][c]` interpolated features.
     pub out: TensorId,
+    /// Clouds.
     pub batch: usize,
+    /// Query points per cloud.
     pub nq: usize,
+    /// Source points per cloud.
     pub ns: usize,
+    /// Channels.
     pub c: usize,
 }
 

@@ -49,6 +49,7 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     trusted: false,
 };
 
+/// The same entry with sources shared by subgroup shuffles ([`SUBGROUP_SHADER`]).
 pub const SUBGROUP_ENTRY: ShaderEntry =
     ShaderEntry { shader: "knn_subgroup", source: SUBGROUP_SHADER, entry: "main", bindings: BINDINGS, params: Params::LAYOUT, workgroup: None, trusted: false };
 
@@ -61,13 +62,16 @@ const LOOP_BUDGET: u64 = 60_000;
 /// From this K up the shader bounds its insertions by a distance histogram pass.
 const HIST_MIN_K: u32 = 24;
 
+/// Sizes of one [`knn`] call.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct KnnShape {
+    /// Clouds.
     pub batch: u32,
     /// Queries per cloud.
     pub nq: u32,
     /// Sources per cloud.
     pub ns: u32,
+    /// Neighbours per query (at most [`KNN_MAX_K`] and `ns`).
     pub k: u32,
 }
 
@@ -180,13 +184,21 @@ pub fn knn_cpu(query: &[f32], source: &[f32], batch: usize, nq: usize, ns: usize
 /// Graph op: `idx` (u32) and `dist2 [batch][nq][k]` of `query [batch][nq][3]` among `source [batch][ns][3]`.
 #[derive(Clone, Debug)]
 pub struct Knn {
+    /// `[batch][nq][3]` query points.
     pub query: TensorId,
+    /// `[batch][ns][3]` source points.
     pub source: TensorId,
+    /// `[batch][nq][k]` u32 source indices, nearest first.
     pub idx: TensorId,
+    /// `[batch][nq][k]` their squared distances.
     pub dist2: TensorId,
+    /// Clouds.
     pub batch: usize,
+    /// Queries per cloud.
     pub nq: usize,
+    /// Sources per cloud.
     pub ns: usize,
+    /// Neighbours per query.
     pub k: usize,
 }
 

@@ -50,18 +50,22 @@ const fn entry(name: &'static str, bindings: &'static [Binding], workgroup: u32)
     ShaderEntry { shader: "knn_grid", source: SHADER, entry: name, bindings, params: Params::LAYOUT, workgroup: Some(workgroup), trusted: false }
 }
 
+/// Each cloud's bounding box and grid size.
 pub const BOUNDS: ShaderEntry = entry(
     "grid_bounds",
     &[Binding::read("bounds_points"), Binding::write("bounds_grid"), Binding::write("bounds_counts")],
     REDUCE_WG,
 );
+/// Sources counted into cells (and each source's rank in its cell).
 pub const COUNT: ShaderEntry = entry(
     "grid_count",
     &[Binding::read("count_points"), Binding::read("count_grid"), Binding::write("count_cells"), Binding::write("count_cellrank")],
     POINT_WG,
 );
+/// Prefix scan of the cell counts: each cell's first sorted row.
 pub const SCAN: ShaderEntry =
     entry("grid_scan", &[Binding::read("scan_grid"), Binding::read("scan_counts"), Binding::write("scan_starts")], REDUCE_WG);
+/// Sources written in cell order.
 pub const SCATTER: ShaderEntry = entry(
     "grid_scatter",
     &[
@@ -72,6 +76,7 @@ pub const SCATTER: ShaderEntry = entry(
     ],
     POINT_WG,
 );
+/// The K-nearest search, ring by ring around each query's cell.
 pub const SEARCH: ShaderEntry = entry(
     "knn_grid",
     &[

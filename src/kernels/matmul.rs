@@ -59,11 +59,16 @@ const BLOCK_ROWS: u32 = 4;
 const BLOCK_COLS: u32 = 8;
 const WORKGROUP: u32 = 64;
 
+/// Sizes and activation of one [`matmul`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct MatmulShape {
+    /// Rows of x and y.
     pub rows: u32,
+    /// Input channels.
     pub cin: u32,
+    /// Output channels.
     pub cout: u32,
+    /// ReLU after the bias (else linear).
     pub relu: bool,
 }
 
@@ -73,6 +78,7 @@ const BINDINGS: &[Binding] = &[Binding::read("x"), Binding::read("w"), Binding::
 const TEXTURE_BINDINGS: &[Binding] =
     &[Binding::texture("x"), Binding::texture("w"), Binding::read("bias"), Binding::write("y")];
 
+/// The portable kernel (register blocks).
 pub const MATMUL: ShaderEntry = ShaderEntry {
     shader: "matmul",
     source: SHADER,
@@ -83,6 +89,7 @@ pub const MATMUL: ShaderEntry = ShaderEntry {
     trusted: false,
 };
 
+/// The portable kernel with the max over row groups fused in.
 pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
     shader: "matmul",
     source: SHADER,
@@ -100,6 +107,7 @@ pub const MATMUL_MAXPOOL: ShaderEntry = ShaderEntry {
 // it kept LLVM from unrolling the compact loop of the prototype this kernel
 // follows (WGPU-NOTES); it was not timed with and without here, and
 // lavapipe's asm still shows the k-step loop.
+/// The subgroup kernel ([`SUBGROUP_SHADER`]).
 pub const MATMUL_SUBGROUP: ShaderEntry = ShaderEntry {
     shader: "matmul_subgroup",
     source: SUBGROUP_SHADER,
@@ -110,6 +118,7 @@ pub const MATMUL_SUBGROUP: ShaderEntry = ShaderEntry {
     trusted: true,
 };
 
+/// The subgroup kernel with the max over row groups fused in.
 pub const MATMUL_MAXPOOL_SUBGROUP: ShaderEntry = ShaderEntry {
     shader: "matmul_subgroup",
     source: SUBGROUP_SHADER,
@@ -122,6 +131,7 @@ pub const MATMUL_MAXPOOL_SUBGROUP: ShaderEntry = ShaderEntry {
 
 // Trusted as the subgroup entries: every texel index is clamped to rows / cin4
 // / cout4, inside the textures the launcher binds (checked by `bind_texture`).
+/// The texture kernel ([`TEXTURE_SHADER`]).
 pub const MATMUL_TEXTURE: ShaderEntry = ShaderEntry {
     shader: "matmul_texture",
     source: TEXTURE_SHADER,
@@ -132,6 +142,7 @@ pub const MATMUL_TEXTURE: ShaderEntry = ShaderEntry {
     trusted: true,
 };
 
+/// The texture kernel with the max over row groups fused in.
 pub const MATMUL_MAXPOOL_TEXTURE: ShaderEntry = ShaderEntry {
     shader: "matmul_texture",
     source: TEXTURE_SHADER,
@@ -170,7 +181,9 @@ pub fn pack_weights(w: &[f32], cin: usize, cout: usize) -> Vec<f32> {
 /// launch.
 #[derive(Clone, Copy)]
 pub enum Weights<'a> {
+    /// Packed weights in a storage buffer.
     Buffer(&'a Buffer),
+    /// Packed weights in a flat texture.
     Texture(&'a FlatTexture),
 }
 
@@ -399,14 +412,23 @@ pub fn matmul_maxpool_cpu(
 /// instead (`out [rows / pool_k][cout]`, the product never written).
 #[derive(Clone, Debug)]
 pub struct Matmul {
+    /// `[rows][cin]` input.
     pub x: TensorId,
+    /// `[cin][cout]` weights, a constant (packed when uploaded).
     pub w: TensorId,
+    /// `[cout]` bias, if any.
     pub bias: Option<TensorId>,
+    /// `[rows][cout]`, or `[rows / pool_k][cout]` with `pool_k`.
     pub out: TensorId,
+    /// Rows of x.
     pub rows: usize,
+    /// Input channels.
     pub cin: usize,
+    /// Output channels.
     pub cout: usize,
+    /// ReLU after the bias (else linear).
     pub relu: bool,
+    /// Max over groups of this many consecutive rows (neighbours).
     pub pool_k: Option<usize>,
 }
 

@@ -5,6 +5,7 @@ use wgpu::Buffer;
 use crate::gpu::{elements, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The WGSL source (`shaders/maxpool.wgsl`).
 pub const SHADER: &str = include_str!("../../shaders/maxpool.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
@@ -12,6 +13,7 @@ pub const ENTRIES: &[&ShaderEntry] = &[&ENTRY];
 
 crate::params_struct!(Params { g, k, c, _pad });
 
+/// One invocation per `[g][c]` output.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "maxpool",
     source: SHADER,

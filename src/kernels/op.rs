@@ -14,17 +14,21 @@ pub type TensorId = usize;
 /// A tensor's contents on the host (the CPU executor's values).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Value {
+    /// An f32 tensor.
     F32(Vec<f32>),
+    /// A u32 tensor (indices).
     U32(Vec<u32>),
 }
 
 impl Value {
+    /// The f32 values; panics on a u32 tensor (a graph built wrong).
     pub fn f32(&self) -> &[f32] {
         match self {
             Value::F32(v) => v,
             Value::U32(_) => panic!("expected f32 tensor"),
         }
     }
+    /// The u32 values; panics on an f32 tensor (a graph built wrong).
     pub fn u32(&self) -> &[u32] {
         match self {
             Value::U32(v) => v,
@@ -35,6 +39,7 @@ impl Value {
 
 /// Where an executor keeps each tensor: host values or device buffers.
 pub trait Tensors<T> {
+    /// Tensor `t`'s storage.
     fn get(&self, t: TensorId) -> &T;
 }
 

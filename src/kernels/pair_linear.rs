@@ -18,6 +18,7 @@ use super::op::{DeviceTensors, Op, TensorId, Tensors, Value};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The WGSL source (`shaders/pair_linear.wgsl`).
 pub const SHADER: &str = include_str!("../../shaders/pair_linear.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
@@ -27,6 +28,7 @@ crate::params_struct!(Params { batch, nq, ns, k, c, groups, with_norm, _pad });
 
 const WORKGROUP: u32 = 64;
 
+/// One channel per load and store (any `c`).
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "pair_linear",
     source: SHADER,
@@ -105,14 +107,22 @@ pub fn pair_linear(
         .workgroups([pairs.div_ceil(WORKGROUP), s.batch, 1])
 }
 
+/// Sizes and options of one pair_linear launch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PairLinearShape {
+    /// Clouds.
     pub batch: u32,
+    /// Query points per cloud.
     pub nq: u32,
+    /// Source points per cloud.
     pub ns: u32,
+    /// Neighbours per query.
     pub k: u32,
+    /// Output channels.
     pub c: u32,
+    /// ReLU (else linear).
     pub relu: bool,
+    /// Add the pair-distance term `|xs - xq| * wn`.
     pub with_norm: bool,
 }
 
@@ -156,11 +166,17 @@ pub fn pair_linear_cpu(
 /// with `norm = (xq, xs, wn)`, the pair-distance term.
 #[derive(Clone, Debug)]
 pub struct PairLinear {
+    /// `[batch][nq][c]` per-query part (bias included).
     pub a: TensorId,
+    /// `[batch][ns][c]` per-source part.
     pub p: TensorId,
+    /// `[batch][nq][k]` u32 neighbour indices.
     pub idx: TensorId,
+    /// `(xq [batch][nq][3], xs [batch][ns][3], wn [c])` for the distance term.
     pub norm: Option<(TensorId, TensorId, TensorId)>,
+    /// `[batch][nq][k][c]` result.
     pub out: TensorId,
+    /// Sizes and options (`with_norm` must match `norm`).
     pub shape: PairLinearShape,
 }
 

@@ -23,6 +23,7 @@ use super::pair_linear::{pair_linear_cpu, PairLinearShape};
 use crate::gpu::{elements, Action, Binding, Gpu, Launch, ShaderEntry, Step};
 use crate::{Error, Result};
 
+/// The shader template (`shaders/pair_mlp_pool.wgsl`); [`source`] fills in a layer.
 pub const SHADER: &str = include_str!("../../shaders/pair_mlp_pool.wgsl");
 
 /// This module's shader entry points (see [`super::ENTRIES`]).
@@ -36,6 +37,7 @@ pub const MAX_WIDTH: usize = 64;
 /// Weights of the largest layer generated (sa1 layer 1: 3,136).
 const MAX_WEIGHTS: usize = 4096;
 
+/// One invocation per centre; the launch compiles the generated source.
 pub const ENTRY: ShaderEntry = ShaderEntry {
     shader: "pair_mlp_pool",
     source: SHADER,
@@ -52,14 +54,22 @@ pub const ENTRY: ShaderEntry = ShaderEntry {
     trusted: true,
 };
 
+/// Sizes of one pair_mlp_pool launch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PairMlpPoolShape {
+    /// Clouds.
     pub batch: u32,
+    /// Centres per cloud.
     pub nq: u32,
+    /// Source points per cloud.
     pub ns: u32,
+    /// Neighbours per centre.
     pub k: u32,
+    /// First layer's width (`a`, `p`).
     pub c0: u32,
+    /// Second layer's width.
     pub c1: u32,
+    /// Output width.
     pub c2: u32,
 }
 
@@ -166,15 +176,25 @@ pub fn pair_mlp_pool_cpu(s: PairMlpPoolShape, a: &[f32], p: &[f32], idx: &[u32],
 /// Graph op: `out [batch][nq][c2]`; the weights (from [`pack`]) are the op's own.
 #[derive(Clone, Debug)]
 pub struct PairMlpPool {
+    /// `[batch][nq][c0]` per-centre part (bias included).
     pub a: TensorId,
+    /// `[batch][ns][c0]` per-source part.
     pub p: TensorId,
+    /// `[batch][nq][k]` u32 neighbour indices.
     pub idx: TensorId,
+    /// `[batch][nq][c2]` result.
     pub out: TensorId,
+    /// Clouds.
     pub batch: usize,
+    /// Centres per cloud.
     pub nq: usize,
+    /// Source points per cloud.
     pub ns: usize,
+    /// Neighbours per centre.
     pub k: usize,
+    /// `[c0, c1, c2]`.
     pub widths: [usize; 3],
+    /// `w1, b1, w2, b2` as [`pack`] lays them out.
     pub weights: Vec<f32>,
 }
 

@@ -6,11 +6,16 @@ use super::op::{DeviceTensors, Op, TensorId, Tensors, Value};
 use crate::gpu::{Action, Gpu};
 use crate::Result;
 
+/// Graph op: `out = src[start .. start + len]` (elements, any dtype).
 #[derive(Clone, Debug)]
 pub struct Slice {
+    /// The tensor sliced.
     pub src: TensorId,
+    /// The `len` elements.
     pub out: TensorId,
+    /// First element taken.
     pub start: usize,
+    /// Elements taken.
     pub len: usize,
 }
 
@@ -46,8 +51,11 @@ impl Op for Slice {
 /// `out = parts[0] ⊕ parts[1] ⊕ ...` (whole tensors, end to end; `lens` their element counts).
 #[derive(Clone, Debug)]
 pub struct Stack {
+    /// The tensors, in order.
     pub parts: Vec<TensorId>,
+    /// Elements of each part.
     pub lens: Vec<usize>,
+    /// Their concatenation.
     pub out: TensorId,
 }
 

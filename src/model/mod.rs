@@ -29,7 +29,9 @@ pub struct Preset {
 }
 
 impl Preset {
+    /// The released FlyingThings3D configuration: 8192 points, K = 32 / 24.
     pub const FT3D: Preset = Preset { n: 8192, n0: 2048, k0: 32, k1: 24 };
+    /// The larger KITTI configuration: 16384 points, K = 64 / 64.
     pub const KITTI: Preset = Preset { n: 16384, n0: 4096, k0: 64, k1: 64 };
 
     /// Another input size with ft3d's neighbourhoods; n0 = n / 4 must be at least 1024.
@@ -56,14 +58,19 @@ impl Preset {
 /// One 1x1 convolution with BatchNorm folded in: `y = x W + b`, `W [cin][cout]`.
 #[derive(Clone, Debug)]
 pub struct Conv {
+    /// `W [cin][cout]`, row-major.
     pub w: Vec<f32>,
+    /// `b [cout]`.
     pub b: Vec<f32>,
+    /// Input channels.
     pub cin: usize,
+    /// Output channels.
     pub cout: usize,
 }
 
 /// Where the model gets its (folded) layers from, by scope name (e.g. `sa1.layer0.conv0`).
 pub trait ConvSource {
+    /// The folded layer at `scope`, or an error naming what is missing or mis-sized.
     fn conv(&self, scope: &str) -> Result<Conv>;
 }
 
@@ -82,8 +89,11 @@ pub mod names {
 
 /// Level sizes: l0 = n0, then 1024, 256, 64, 16.
 pub const L1: usize = 1024;
+/// Points at level 2.
 pub const L2: usize = 256;
+/// Points at level 3.
 pub const L3: usize = 64;
+/// Points at level 4 (the coarsest set conv).
 pub const L4: usize = 16;
 
 /// Builds the whole forward pass (NETWORK.md "Whole graph", steps 1-21).

@@ -12,7 +12,12 @@ pub enum Solver {
     Plain,
     /// Iteratively reweighted SVD with Cauchy weights `w = 1 / (1 + (r/c)²)`, `r` the
     /// residual of the previous fit, starting from the plain fit; `iters` reweighting passes.
-    Cauchy { c: f64, iters: usize },
+    Cauchy {
+        /// The Cauchy scale (metres): residuals of `c` get weight 1/2.
+        c: f64,
+        /// Reweighting passes after the plain fit.
+        iters: usize,
+    },
 }
 
 impl Solver {

@@ -24,9 +24,13 @@ pub enum MetricKind {
 /// Errors of one segment length.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LengthError {
+    /// The segment length (metres).
     pub length_m: f64,
+    /// Mean translation error, percent of the length.
     pub t_err_pct: f64,
+    /// Mean rotation error, degrees per 100 m.
     pub r_err_deg_per_100m: f64,
+    /// Segments of this length in the sequence.
     pub n_segments: usize,
 }
 
@@ -34,16 +38,21 @@ pub struct LengthError {
 /// `t_err_pct` and `r_err_deg_per_100m` are NaN when `n_segments` is 0.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MetricResult {
+    /// The KITTI metric or a custom variant.
     pub kind: MetricKind,
     /// 100 · mean(|t(E)| / len).
     pub t_err_pct: f64,
     /// mean(angle(E) / len) in degrees per 100 m.
     pub r_err_deg_per_100m: f64,
+    /// Segments scored, all lengths together.
     pub n_segments: usize,
+    /// The segment lengths used (metres).
     pub lengths_m: Vec<f64>,
+    /// Frames between segment starts.
     pub step: usize,
     /// GT path length (sum of GT frame-to-frame distances).
     pub path_length_m: f64,
+    /// The errors of each length in `lengths_m`.
     pub per_length: Vec<LengthError>,
 }
 

@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3};
 pub struct Rigid {
     /// Row-major rotation matrix.
     pub rotation: [[f64; 3]; 3],
+    /// Translation (metres).
     pub translation: [f64; 3],
 }
 
@@ -17,10 +18,12 @@ impl Default for Rigid {
 }
 
 impl Rigid {
+    /// No motion.
     pub fn identity() -> Self {
         Self { rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], translation: [0.0; 3] }
     }
 
+    /// From a row-major rotation (taken as given: not checked or re-orthogonalised) and a translation.
     pub fn new(rotation: [[f64; 3]; 3], translation: [f64; 3]) -> Self {
         Self { rotation, translation }
     }

@@ -41,8 +41,11 @@ pub(crate) type Visitor<'a> = dyn FnMut(&Topic, u64, &[u8]) -> Result<ControlFlo
 /// A topic with its message count, for listings.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TopicInfo {
+    /// The topic, e.g. `/velodyne_points`.
     pub name: String,
+    /// Its message type, e.g. `sensor_msgs/msg/PointCloud2`.
     pub msg_type: String,
+    /// Messages recorded on it.
     pub count: u64,
 }
 
@@ -121,6 +124,8 @@ impl Recording {
         matches!(storage_ext(path).as_str(), "bag" | "mcap" | "db3" | "mcap.zstd" | "db3.zstd")
     }
 
+    /// Opens a `.bag`, `.mcap` or `.db3` file (or `.zstd` one) or a ROS 2 bag folder;
+    /// the storage files are checked to be regular files, not read yet.
     pub fn open(path: &Path) -> Result<Recording> {
         let storage = |p: &Path| match storage_ext(p).as_str() {
             "bag" => Some(Storage::Ros1(p.to_path_buf())),
@@ -158,6 +163,7 @@ impl Recording {
         Ok(Recording { path: path.to_path_buf(), files })
     }
 
+    /// The path it was opened from.
     pub fn path(&self) -> &Path {
         &self.path
     }

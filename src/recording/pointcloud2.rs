@@ -22,7 +22,9 @@ pub enum Encoding {
 /// A message's time: `header.stamp` (seconds and nanoseconds since the epoch).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
 pub struct Stamp {
+    /// Whole seconds.
     pub sec: i64,
+    /// Nanoseconds within the second (below 1e9).
     pub nanosec: u32,
 }
 
@@ -40,10 +42,15 @@ impl std::fmt::Display for Stamp {
 /// so that point `i` is the message's point `i`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PointCloud2 {
+    /// `header.stamp`.
     pub stamp: Stamp,
+    /// `header.frame_id`, the sensor's frame.
     pub frame_id: String,
+    /// Rows (1 for an unordered cloud).
     pub height: u32,
+    /// Points per row.
     pub width: u32,
+    /// The message's claim that no point is invalid.
     pub is_dense: bool,
     /// x, y, z as float32 (float32 fields exactly; other types converted).
     pub points: Vec<[f32; 3]>,

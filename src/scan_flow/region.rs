@@ -14,6 +14,7 @@ pub const GROUND_Y: f64 = -1.35;
 pub struct Region {
     /// Keep `min_depth < z < max_depth` (the paper: 0 < z < 35 m, in front of the sensor).
     pub min_depth: Option<f32>,
+    /// Upper bound of the depth (net z, metres).
     pub max_depth: Option<f32>,
     /// Drop ground: points with `y < ground_y` (NETWORK.md: -1.35 m for KITTI).
     pub ground_y: Option<f32>,
@@ -32,6 +33,7 @@ impl Region {
     /// Keep everything.
     pub const ALL: Region = Region { min_depth: None, max_depth: None, ground_y: None, max_radius: None };
 
+    /// Whether network-frame point `p` is inside the region.
     pub fn keeps(&self, p: [f32; 3]) -> bool {
         let [x, y, z] = p;
         self.min_depth.is_none_or(|d| z > d)

@@ -12,9 +12,11 @@ use super::random::{keyed, Rng, STREAM_FLYING};
 /// Flying-objects settings.
 #[derive(Clone, Debug)]
 pub struct FlyingConfig {
+    /// Seed of the objects, motions and ray jitter.
     pub seed: u64,
     /// Image grid the rays come from (one ray per pixel, jittered).
     pub width: usize,
+    /// Rows of the image grid.
     pub height: usize,
     /// Horizontal field of view, degrees.
     pub hfov_deg: f64,
@@ -30,7 +32,9 @@ impl Default for FlyingConfig {
 
 /// One pair: rows of pc1 and their flow (pc2 = pc1 + flow).
 pub struct FlyingPair {
+    /// PC1 (network frame, metres).
     pub pc1: Vec<[f32; 3]>,
+    /// Scene flow of each PC1 point (metres).
     pub flow: Vec<[f32; 3]>,
     /// Index of the object each point lies on.
     pub object: Vec<u32>,

@@ -11,17 +11,27 @@ pub const T_EPS: f64 = 1e-6;
 /// Surface classes, with SemanticKITTI ids for labelling.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Material {
+    /// Asphalt.
     Road,
+    /// Painted lines (bright).
     LaneMarking,
+    /// Raised kerbside pavement.
     Sidewalk,
+    /// Grass and soil beside the street.
     Terrain,
+    /// Facades.
     Building,
+    /// Fences and walls.
     Fence,
+    /// Poles, signs, lamp posts.
     Pole,
+    /// Tree trunks.
     Trunk,
     /// Porous: hits get an extra exponential range offset.
     Vegetation,
+    /// Parked and moving cars.
     Car,
+    /// Pedestrians.
     Person,
     /// Flying-objects mode.
     Object,
@@ -51,14 +61,30 @@ impl Material {
 #[derive(Clone, Copy, Debug)]
 pub enum Shape {
     /// Axis-aligned box centred at the origin.
-    Cuboid { half: DVec3 },
+    Cuboid {
+        /// Half the size along local x, y, z (metres).
+        half: DVec3,
+    },
     /// Cylinder along local z, centred at the origin, with caps.
-    Cylinder { radius: f64, half_height: f64 },
+    Cylinder {
+        /// Radius (metres).
+        radius: f64,
+        /// Half the length along z (metres).
+        half_height: f64,
+    },
     /// Ellipsoid centred at the origin (a sphere when all radii agree).
-    Ellipsoid { radii: DVec3 },
+    Ellipsoid {
+        /// Semi-axes along local x, y, z (metres).
+        radii: DVec3,
+    },
     /// Torus around local z: ring radius `major`, tube radius `minor`.
     /// Intersected by sphere tracing its exact signed distance (not the quartic).
-    Torus { major: f64, minor: f64 },
+    Torus {
+        /// Ring radius (metres).
+        major: f64,
+        /// Tube radius (metres).
+        minor: f64,
+    },
 }
 
 impl Shape {
@@ -86,9 +112,11 @@ impl Shape {
 /// A shape placed in a parent frame (world, or a moving object's frame).
 #[derive(Clone, Debug)]
 pub struct Primitive {
+    /// The shape in its local frame.
     pub shape: Shape,
     /// parent -> local.
     pub to_local: DAffine3,
+    /// Surface class (label and reflectivity model).
     pub material: Material,
     /// Material reflectivity in [0, 1].
     pub rho: f32,

@@ -10,6 +10,7 @@ use super::geom::Primitive;
 /// Nearest surface found along a ray.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceHit {
+    /// Distance along the ray (metres).
     pub t: f64,
     /// Unit normal in the world frame (either side).
     pub normal: DVec3,
@@ -19,6 +20,7 @@ pub struct SurfaceHit {
 
 /// Static scene: primitives plus the grid that indexes them.
 pub struct StaticScene {
+    /// Every static primitive (world frame).
     pub prims: Vec<Primitive>,
     x0: f64,
     y0: f64,

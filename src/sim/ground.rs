@@ -22,6 +22,7 @@ pub struct HeightField {
 }
 
 impl HeightField {
+    /// Two waves of random direction, wavelength and phase.
     pub fn random(rng: &mut Rng) -> Self {
         let mut wave = |amp: f64| {
             let k = TAU / rng.range(90.0, 230.0);
@@ -31,6 +32,7 @@ impl HeightField {
         Self { waves: [wave(0.8), wave(0.25)] }
     }
 
+    /// Terrain height (metres) at horizontal position `p`, before roads flatten it.
     pub fn raw(&self, p: DVec2) -> f64 {
         self.waves.iter().map(|(amp, k, ph)| amp * (k.dot(p) + ph).sin()).sum()
     }
@@ -39,9 +41,13 @@ impl HeightField {
 /// A centreline sample: position, unit tangent, arc length (main road only).
 #[derive(Clone, Copy, Debug)]
 pub struct RoadSample {
+    /// Position on the centreline (world x, y; metres).
     pub pos: DVec2,
+    /// Unit direction of travel.
     pub tangent: DVec2,
+    /// Arc length along the main road (metres).
     pub s: f64,
+    /// Whether the sample is on the main road (else a cross street).
     pub main: bool,
     /// Road surface height here.
     pub height: f64,
@@ -54,6 +60,7 @@ pub struct RoadCoords {
     pub s: f64,
     /// Signed lateral offset (positive = left of the road direction).
     pub offset: f64,
+    /// Whether the nearest road is the main road.
     pub main: bool,
 }
 

@@ -36,25 +36,32 @@ pub use writer::simulate;
 /// Which kind of data to generate.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SimMode {
+    /// KITTI-like HDL-64E scans of a street drive (Velodyne frame).
     Street,
+    /// FlyingThings3D-like pairs of flying objects (network frame).
     Flying,
 }
 
 /// Everything `simulate` needs.
 #[derive(Clone, Debug)]
 pub struct SimConfig {
+    /// Street scans or flying pairs.
     pub mode: SimMode,
     /// Scans (street) or pairs (flying).
     pub frames: usize,
+    /// Seed of everything random (same seed, same files).
     pub seed: u64,
     /// Azimuth columns per scan (2000 for an HDL-64E).
     pub columns: usize,
     /// Subtract KITTI's 0.205 degree from reported elevations.
     pub kitti_bias: bool,
+    /// Street mode: cars driving on the road.
     pub moving_cars: usize,
+    /// Street mode: people walking.
     pub pedestrians: usize,
-    /// Flying mode: ray grid of the depth camera.
+    /// Flying mode: ray grid of the depth camera (columns).
     pub flying_width: usize,
+    /// Flying mode: rows of the ray grid.
     pub flying_height: usize,
     /// Replace files of an earlier run in OUT instead of refusing.
     pub overwrite: bool,
@@ -106,14 +113,20 @@ impl SimConfig {
 pub struct SimSummary {
     /// Scans or pairs written.
     pub frames: usize,
+    /// Points over all frames.
     pub points_total: usize,
+    /// Fewest points in one frame.
     pub points_min: usize,
+    /// Most points in one frame.
     pub points_max: usize,
     /// Seconds spent ray casting (scans only, no file writing).
     pub cast_seconds: f64,
+    /// Wall time of the whole run (seconds).
     pub total_seconds: f64,
     /// Path length driven by the ego car (street mode).
     pub distance_m: f64,
+    /// Moving objects in the world (cars and pedestrians).
     pub moving_objects: usize,
+    /// Turns of the main road.
     pub turns: usize,
 }

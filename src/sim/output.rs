@@ -66,6 +66,7 @@ pub fn sci(v: f64) -> String {
     format!("{mant}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
 }
 
+/// A KITTI pose file: one pose per scan as a row-major 3x4 row (`%.12e`).
 pub fn write_poses(path: &Path, poses: &[DAffine3]) -> Result<()> {
     write_atomic(path, |w| {
         for p in poses {
@@ -76,6 +77,7 @@ pub fn write_poses(path: &Path, poses: &[DAffine3]) -> Result<()> {
     })
 }
 
+/// KITTI `times.txt`: the scan times at 10 Hz (seconds).
 pub fn write_times(path: &Path, frames: usize) -> Result<()> {
     write_atomic(path, |w| {
         for k in 0..frames {
@@ -113,6 +115,7 @@ pub fn write_calib(path: &Path) -> Result<()> {
     })
 }
 
+/// `text` written to `path` atomically (temp file, then rename).
 pub fn write_text(path: &Path, text: &str) -> Result<()> {
     write_atomic(path, |w| w.write_all(text.as_bytes()))
 }

@@ -7,9 +7,13 @@ use crate::rng::SplitMix64;
 /// Stream tags keep the world, the sensor calibration and the per-ray draws
 /// statistically independent even when they share a seed.
 pub const STREAM_WORLD: u64 = 0x5752_4c44; // "WRLD"
+/// The sensor's beam calibration.
 pub const STREAM_CALIB: u64 = 0x4341_4c42; // "CALB"
+/// Per-frame draws.
 pub const STREAM_FRAME: u64 = 0x4652_4d45; // "FRME"
+/// Per-ray draws (noise, dropouts).
 pub const STREAM_RAY: u64 = 0x5241_5953; // "RAYS"
+/// Flying-objects pairs.
 pub const STREAM_FLYING: u64 = 0x464c_5947; // "FLYG"
 
 /// SplitMix64's finaliser: a good 64-bit mixer.
@@ -36,10 +40,12 @@ pub struct Rng {
 }
 
 impl Rng {
+    /// A generator seeded with `seed` (see [`keyed`] for per-ray streams).
     pub fn new(seed: u64) -> Self {
         Self { inner: SplitMix64::new(seed) }
     }
 
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.inner.next_u64()
     }

@@ -24,6 +24,7 @@ fn smoothstep(x: f64) -> f64 {
 /// curvature bump (zero curvature and zero curvature rate at both ends).
 #[derive(Clone, Copy, Debug)]
 pub struct Turn {
+    /// Arc length where the turn begins (metres).
     pub s_start: f64,
     /// Signed heading change in radians (+ = left).
     pub angle: f64,
@@ -32,8 +33,11 @@ pub struct Turn {
 /// A straight road arm (cross street): start point, unit direction, length.
 #[derive(Clone, Copy, Debug)]
 pub struct CrossStreet {
+    /// Where the arm starts (world x, y; metres).
     pub start: DVec2,
+    /// Unit direction.
     pub dir: DVec2,
+    /// Length (metres).
     pub length: f64,
 }
 
@@ -42,7 +46,9 @@ pub struct Road {
     xs: Vec<f64>,
     ys: Vec<f64>,
     headings: Vec<f64>,
+    /// The main road's turns, in order of arc length.
     pub turns: Vec<Turn>,
+    /// Cross-street arms drawn at the turns.
     pub cross_streets: Vec<CrossStreet>,
     phases: [f64; 2],
 }
@@ -90,6 +96,7 @@ impl Road {
         S_MIN + (self.xs.len() - 1) as f64 * DS
     }
 
+    /// Signed curvature at arc length `s` (1/m, + = left).
     pub fn curvature(&self, s: f64) -> f64 {
         curvature(&self.turns, self.phases, s)
     }
@@ -104,6 +111,7 @@ impl Road {
         (pos, DVec2::new(h.cos(), h.sin()))
     }
 
+    /// Heading at arc length `s` (radians from world +x, counter-clockwise).
     pub fn heading(&self, s: f64) -> f64 {
         let t = self.frame(s).1;
         t.y.atan2(t.x)

@@ -11,9 +11,13 @@ use super::geom::Material;
 use super::random::{keyed, STREAM_CALIB, STREAM_FRAME, STREAM_RAY};
 use super::world::Street;
 
+/// Lasers (rings).
 pub const BEAMS: usize = 64;
+/// Returns closer than this are dropped (metres).
 pub const MIN_RANGE: f64 = 1.0;
+/// Returns beyond this are dropped (metres).
 pub const MAX_RANGE: f64 = 120.0;
+/// Standard deviation of the range noise (metres).
 pub const RANGE_SIGMA: f64 = 0.02;
 /// KITTI's known intrinsic elevation bias (degrees), applied with `kitti_bias`.
 pub const KITTI_BIAS_DEG: f64 = 0.205;
@@ -21,16 +25,20 @@ pub const KITTI_BIAS_DEG: f64 = 0.205;
 /// Sensor model, fixed for a sequence.
 #[derive(Clone, Debug)]
 pub struct Hdl64 {
+    /// Azimuth steps per revolution.
     pub columns: usize,
     /// Reported elevations (radians), ring 0 = top.
     pub elevation_nominal: [f64; BEAMS],
     /// Elevations rays are actually cast along: nominal + N(0, 0.03 deg).
     pub elevation_true: [f64; BEAMS],
+    /// Report elevations with KITTI's bias ([`KITTI_BIAS_DEG`]) subtracted.
     pub kitti_bias: bool,
+    /// Seed of the calibration and the per-frame, per-ray draws.
     pub seed: u64,
 }
 
 impl Hdl64 {
+    /// The sensor for one sequence: nominal HDL-64E elevations, each laser's error drawn from `seed`.
     pub fn new(seed: u64, columns: usize, kitti_bias: bool) -> Self {
         let mut nominal = [0.0; BEAMS];
         for (i, e) in nominal.iter_mut().enumerate() {
@@ -50,6 +58,7 @@ impl Hdl64 {
         keyed(self.seed, STREAM_FRAME, frame as u64, 0, 0).uniform() * self.column_step()
     }
 
+    /// Azimuth between columns (radians).
     pub fn column_step(&self) -> f64 {
         std::f64::consts::TAU / self.columns as f64
     }
@@ -75,9 +84,13 @@ pub fn beam_direction(elevation: f64, azimuth: f64) -> DVec3 {
 /// The surface a ray hit.
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
+    /// Range along the ray (metres).
     pub t: f64,
+    /// Unit surface normal (world frame).
     pub normal: DVec3,
+    /// The surface class.
     pub material: Material,
+    /// Reflectivity in [0, 1].
     pub rho: f32,
     /// 0 = static, else moving-object id.
     pub label: u32,
@@ -88,6 +101,7 @@ pub struct Hit {
 pub struct Scan {
     /// x, y, z (sensor frame), reflectance.
     pub points: Vec<[f32; 4]>,
+    /// Laser of each point (0 = top).
     pub ring: Vec<u8>,
     /// 0 = static, else moving-object id.
     pub labels: Vec<u32>,
@@ -106,6 +120,7 @@ pub struct FrameMovers {
 }
 
 impl FrameMovers {
+    /// The street's movers at `frame`'s time, seen from its sensor origin.
     pub fn new(street: &Street, frame: usize) -> Self {
         let items = street
             .movers

@@ -20,18 +20,26 @@ pub const EGO_OFFSET: f64 = -1.75;
 /// What to generate.
 #[derive(Clone, Debug)]
 pub struct StreetConfig {
+    /// Scans (10 Hz).
     pub frames: usize,
+    /// Seed of the world and the drive.
     pub seed: u64,
+    /// Cars driving on the road.
     pub moving_cars: usize,
+    /// People walking.
     pub pedestrians: usize,
 }
 
 /// Kinds of moving objects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MoverKind {
+    /// A car in the other lane, driving towards the ego car.
     OncomingCar,
+    /// A car ahead in the ego lane.
     LeadingCar,
+    /// A car behind in the ego lane.
     TrailingCar,
+    /// A person walking on the sidewalk or crossing.
     Pedestrian,
 }
 
@@ -39,7 +47,9 @@ pub enum MoverKind {
 pub struct MovingObject {
     /// Label id in the output (1, 2, ...; 0 is static).
     pub id: u32,
+    /// What it is and how it moves.
     pub kind: MoverKind,
+    /// Its shapes, in the object frame.
     pub parts: Vec<Primitive>,
     /// Bounding-sphere radius about the object origin.
     pub radius: f64,
@@ -49,9 +59,13 @@ pub struct MovingObject {
 
 /// A generated street sequence.
 pub struct Street {
+    /// The main road and its cross streets.
     pub road: Road,
+    /// The terrain, flattened under the roads.
     pub ground: Ground,
+    /// Buildings, poles, trees, parked cars, ...
     pub scene: StaticScene,
+    /// Cars and pedestrians with their poses.
     pub movers: Vec<MovingObject>,
     /// world_from_lidar for frames 0..=frames (one extra, for the last scan's flow).
     pub lidar_poses: Vec<DAffine3>,

@@ -3,8 +3,11 @@
 use super::{draw_legend, draw_scale_bar, Extent, Image, Mapping, TopView, WHITE};
 use crate::{Error, Result};
 
+/// PC1's points (blue).
 pub const PC1_COLOR: [u8; 3] = [20, 60, 230];
+/// PC2's points (green).
 pub const PC2_COLOR: [u8; 3] = [20, 160, 40];
+/// PC1 + flow (red): on PC2's points where the flow is right.
 pub const FLOWED_COLOR: [u8; 3] = [230, 25, 25];
 /// PC1 + flow of the points the refinement found moving.
 pub const MOVING_COLOR: [u8; 3] = [200, 0, 200];
@@ -15,6 +18,7 @@ const LINE_COLOR: [u8; 3] = [240, 150, 150];
 pub struct BirdEyeOptions {
     /// Side of the square picture in pixels.
     pub size: u32,
+    /// Which axes are drawn (the clouds' frame).
     pub view: TopView,
     /// Region shown; None: robust bounds of PC1 and PC2 (see `percentile`).
     pub extent: Option<Extent>,

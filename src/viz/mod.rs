@@ -14,13 +14,17 @@ pub use trajectory::{trajectory_plot, TrajectoryOptions, EST_COLOR, GT_COLOR};
 use crate::Result;
 use std::path::Path;
 
+/// Background.
 pub const WHITE: [u8; 3] = [255, 255, 255];
+/// Text, scale bar.
 pub const BLACK: [u8; 3] = [0, 0, 0];
 
 /// An RGB8 picture, row-major, top row first.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Image {
+    /// Columns (pixels).
     pub width: u32,
+    /// Rows (pixels).
     pub height: u32,
     /// width · height · 3 bytes.
     pub data: Vec<u8>,
@@ -33,6 +37,7 @@ impl Image {
         Image { width, height, data }
     }
 
+    /// The colour at column `x`, row `y` (panics outside the picture).
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
         let i = (y as usize * self.width as usize + x as usize) * 3;
         [self.data[i], self.data[i + 1], self.data[i + 2]]
@@ -50,6 +55,7 @@ impl Image {
         }
     }
 
+    /// Paints the `w` × `h` rectangle with top-left corner (x, y), clipped to the picture.
     pub fn fill_rect(&mut self, x: i64, y: i64, w: u32, h: u32, color: [u8; 3]) {
         for yy in y..y + h as i64 {
             for xx in x..x + w as i64 {
@@ -118,7 +124,9 @@ impl TopView {
 /// A square region of the top view in metres: centre and half side.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Extent {
+    /// Centre as (right, up) of [`TopView::project`] (metres).
     pub center: [f64; 2],
+    /// Half the side (metres).
     pub half_side: f64,
 }
 

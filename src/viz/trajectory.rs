@@ -3,7 +3,9 @@
 use super::{draw_legend, draw_scale_bar, Extent, Image, Mapping, TopView, WHITE};
 use crate::{Error, Result};
 
+/// The ground-truth path (dark grey).
 pub const GT_COLOR: [u8; 3] = [40, 40, 40];
+/// The estimated path (red).
 pub const EST_COLOR: [u8; 3] = [220, 30, 30];
 const START_COLOR: [u8; 3] = [20, 160, 40];
 

@@ -16,7 +16,12 @@ use crate::{Error, Result};
 #[derive(Clone, Debug, PartialEq)]
 pub enum CheckpointInput {
     /// A tensor bundle: `prefix.index` plus `prefix.data-*` shards.
-    Bundle { prefix: PathBuf, index: PathBuf },
+    Bundle {
+        /// The checkpoint prefix (`model.ckpt`).
+        prefix: PathBuf,
+        /// Its `.index` file.
+        index: PathBuf,
+    },
     /// A safetensors file (TF names or already ours).
     SafeTensors(PathBuf),
 }

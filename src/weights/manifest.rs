@@ -22,9 +22,13 @@ pub struct ManifestEntry {
 /// The parsed manifest with lookups by either name.
 #[derive(Debug, Deserialize)]
 pub struct Manifest {
+    /// The weights format's version (`weights-format/README.md`).
     pub format_version: u32,
+    /// The network the tensors are for.
     pub network: String,
+    /// Element type of every tensor (`F32`).
     pub dtype: String,
+    /// Tensors in the format.
     pub count: usize,
     /// In file order (sorted by TF name).
     pub tensors: Vec<ManifestEntry>,
@@ -35,9 +39,11 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// The entry with our name `name`.
     pub fn get(&self, name: &str) -> Option<&ManifestEntry> {
         self.by_name.get(name).map(|&i| &self.tensors[i])
     }
+    /// The entry of TF variable `tf_name`.
     pub fn get_tf(&self, tf_name: &str) -> Option<&ManifestEntry> {
         self.by_tf_name.get(tf_name).map(|&i| &self.tensors[i])
     }

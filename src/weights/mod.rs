@@ -91,7 +91,9 @@ pub fn parse_safetensors(bytes: &[u8], name: &str) -> Result<Weights> {
 /// A dense row-major f32 tensor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Tensor {
+    /// Dimension sizes.
     pub shape: Vec<usize>,
+    /// The values (the product of `shape` of them).
     pub data: Vec<f32>,
 }
 
@@ -99,6 +101,7 @@ pub struct Tensor {
 #[derive(Clone, Debug)]
 pub struct Weights {
     tensors: BTreeMap<String, Tensor>,
+    /// The safetensors header's metadata (`format_version`, `network`, `source`, ...).
     pub metadata: BTreeMap<String, String>,
 }
 
@@ -216,6 +219,7 @@ impl Weights {
         self.tensors.get(name).unwrap_or_else(|| panic!("weights: no tensor named {name}"))
     }
 
+    /// The tensor named `name`, if there is one.
     pub fn try_get(&self, name: &str) -> Option<&Tensor> {
         self.tensors.get(name)
     }
@@ -225,10 +229,12 @@ impl Weights {
         self.tensors.keys().map(|s| s.as_str())
     }
 
+    /// Tensors held.
     pub fn len(&self) -> usize {
         self.tensors.len()
     }
 
+    /// Whether no tensor is held.
     pub fn is_empty(&self) -> bool {
         self.tensors.is_empty()
     }

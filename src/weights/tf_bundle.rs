@@ -20,12 +20,17 @@ pub const DT_FLOAT: i32 = 1;
 /// One variable of a checkpoint (a decoded BundleEntryProto).
 #[derive(Clone, Debug, PartialEq)]
 pub struct BundleEntry {
+    /// The variable's name, e.g. `sa1/layer0/conv0/weights`.
     pub name: String,
+    /// TF `DataType` ([`DT_FLOAT`] for every variable read).
     pub dtype: i32,
     /// Dimension sizes (-1 for unknown).
     pub shape: Vec<i64>,
+    /// The `.data-NNNNN-of-NNNNN` shard holding it.
     pub shard_id: u32,
+    /// Byte offset in the shard.
     pub offset: u64,
+    /// Bytes in the shard.
     pub size: u64,
     /// Masked crc32c of the tensor's bytes, when the writer recorded one.
     pub crc32c: Option<u32>,
@@ -57,7 +62,9 @@ pub const MAX_RANK: usize = 64;
 /// The decoded `.index`: shard count and every entry but the header.
 #[derive(Clone, Debug)]
 pub struct BundleIndex {
+    /// Data shards of the checkpoint.
     pub num_shards: u32,
+    /// Every variable, in the index's (sorted) order.
     pub entries: Vec<BundleEntry>,
 }
 
