@@ -7,9 +7,12 @@ use halflow::eval::{
     discover_pairs, format_report, format_table, to_json, Baseline, Camera, EvalReport, EvalSummary, GroundTruth, PairResult,
     PairSource, Protocol,
 };
+use halflow::eval::{moving_iou, Classes, EveryPoint, Threeway};
+use halflow::refine::{refine, Label, RefineOptions};
+use halflow::scan_flow::{dense_flow, Region};
 use halflow::{Error, FlowOptions, Result, Sampling};
 
-use super::common::EngineArgs;
+use super::common::{EngineArgs, RefineArg};
 use super::outputs::check_outputs;
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -70,6 +73,68 @@ pub struct Args {
     limit: Option<usize>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// on: also score every point the protocol keeps, the whole scans through
+    /// the pipeline, network-only (3-NN interpolated) and refined, with
+    /// Threeway EPE (foreground dynamic / foreground static / background
+    /// static; classes from a simulated sequence's labels/ and semantic/, else
+    /// from the ground truth's departure from its rigid fit) and the
+    /// moving-point IoU of the refinement's labels. off: the network's points only.
+    #[arg(long, value_enum, default_value_t = RefineArg::On)]
+    refine: RefineArg,
+}
+
+/// Scores of one pair over every protocol point: network, refined, classes, IoU.
+struct EveryPointPair {
+    network: PairResult,
+    refined: PairResult,
+    network_threeway: Threeway,
+    refined_threeway: Threeway,
+    iou: f64,
+    labelled: bool,
+}
+
+/// The protocol as a region of the network (its depth and ground limits on PC1 alone).
+fn protocol_region(p: &Protocol) -> Region {
+    Region {
+        min_depth: p.min_depth.map(|v| v as f32),
+        max_depth: p.max_depth.map(|v| v as f32),
+        ground_y: p.ground_y.map(|v| v as f32),
+        max_radius: None,
+    }
+}
+
+/// The whole pair through dense flow and the refinement, scored on the protocol's points.
+fn every_point(
+    engine: &halflow::Engine,
+    src: &PairSource,
+    full: &halflow::eval::PairData,
+    protocol: &Protocol,
+    seed: u64,
+    camera: &Camera,
+) -> Result<EveryPointPair> {
+    let rows = protocol.keep_indices(&full.pc1, &full.flow, full.valid.as_deref());
+    let dense = dense_flow(engine, &full.pc1, &full.pc2, protocol_region(protocol), 1, seed)?;
+    let refined = refine(&full.pc1, &full.pc2, &dense.flow, None, &RefineOptions::default());
+    let pick = |v: &[[f32; 3]]| rows.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let (pc1, gt) = (pick(&full.pc1), pick(&full.flow));
+    // Points outside the network's region have no network flow: scored as zero flow.
+    let net: Vec<[f32; 3]> = pick(&dense.flow).into_iter().map(|f| if f[0].is_finite() { f } else { [0.0; 3] }).collect();
+    let ours = pick(&refined.flow);
+    let classes = match src {
+        PairSource::Simulated { scan1, .. } => Classes::from_simulator(scan1, full.pc1.len()),
+        _ => None,
+    }
+    .unwrap_or_else(|| Classes::from_flow(&full.pc1, &full.flow))
+    .select(&rows);
+    let moving: Vec<bool> = rows.iter().map(|&i| refined.labels[i] == Label::Moving).collect();
+    Ok(EveryPointPair {
+        network: PairResult::score(full.name.clone(), &net, &gt, &pc1, camera)?,
+        refined: PairResult::score(full.name.clone(), &ours, &gt, &pc1, camera)?,
+        network_threeway: Threeway::score(&net, &gt, &classes),
+        refined_threeway: Threeway::score(&ours, &gt, &classes),
+        iou: moving_iou(&moving, &classes.dynamic),
+        labelled: classes.labelled,
+    })
 }
 
 /// Every file a pair is read from (KITTI odometry sequences also read poses.txt and calib.txt).
@@ -120,8 +185,10 @@ pub fn run(a: Args) -> Result<()> {
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs, ETA {eta}").unwrap());
     let mut results = Vec::new();
     let mut baseline_results: Vec<Vec<PairResult>> = vec![Vec::new(); baselines.len()];
+    let mut every: Vec<EveryPointPair> = Vec::new();
     for src in &pairs {
-        let pair = protocol.apply(&src.load()?.to_network_frame());
+        let full = src.load()?.to_network_frame();
+        let pair = protocol.apply(&full);
         if pair.pc1.len() < 3 || pair.pc2.len() < 3 {
             // suspend, not println: println prints nothing when stderr is not a terminal.
             bar.suspend(|| eprintln!("skipping {}: fewer than 3 points after the protocol", pair.name));
@@ -137,6 +204,12 @@ pub fn run(a: Args) -> Result<()> {
             let scored = PairResult::score(pair.name.clone(), &b.predict(&gt), &gt, &r.points, &camera)?;
             rows.push((format!("{} {}", pair.name, b.label()), scored.metrics));
             out.push(scored);
+        }
+        if a.refine == RefineArg::On {
+            let e = every_point(&engine, src, &full, &protocol, a.seed, &camera)?;
+            rows.push((format!("{} every point", pair.name), e.network.metrics));
+            rows.push((format!("{} refined", pair.name), e.refined.metrics));
+            every.push(e);
         }
         if a.per_pair {
             bar.suspend(|| print!("{}", format_table(&rows)));
@@ -154,6 +227,17 @@ pub fn run(a: Args) -> Result<()> {
             .zip(baseline_results)
             .map(|(b, r)| (b.key(), EvalSummary::from_pairs(r)))
             .collect::<BTreeMap<_, _>>(),
+        every_point: (!every.is_empty()).then(|| {
+            let ious: Vec<f64> = every.iter().map(|e| e.iou).filter(|v| !v.is_nan()).collect();
+            EveryPoint {
+                labelled: every.iter().all(|e| e.labelled),
+                network_threeway: Threeway::average(&every.iter().map(|e| e.network_threeway).collect::<Vec<_>>()),
+                refined_threeway: Threeway::average(&every.iter().map(|e| e.refined_threeway).collect::<Vec<_>>()),
+                moving_iou: if ious.is_empty() { f64::NAN } else { ious.iter().sum::<f64>() / ious.len() as f64 },
+                network: EvalSummary::from_pairs(every.iter().map(|e| e.network.clone()).collect()),
+                refined: EvalSummary::from_pairs(every.into_iter().map(|e| e.refined).collect()),
+            }
+        }),
     };
     print!("{}", format_report(&a.dir.display().to_string(), &report));
     if let Some(j) = &a.json {

@@ -24,12 +24,14 @@ pub mod ego_motion;
 mod metrics;
 mod protocol;
 mod report;
+pub mod threeway;
 
 pub use baselines::Baseline;
 pub use dataset::{discover_pairs, read_bin_points, read_npy_points, read_raw_xyz, Frame, GroundTruth, PairData, PairSource};
 pub use metrics::{flow_metrics, median, Camera, EvalSummary, FlowMetrics, PairResult, REL_EPS_2D, REL_EPS_3D};
 pub use protocol::Protocol;
-pub use report::{format_report, format_summary, format_table, to_json, EvalReport};
+pub use report::{format_report, format_summary, format_table, to_json, EvalReport, EveryPoint};
+pub use threeway::{moving_iou, Classes, Threeway};
 
 #[cfg(test)]
 mod tests;

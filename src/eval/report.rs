@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::{Baseline, EvalSummary, FlowMetrics, GroundTruth, Protocol};
+use super::{Baseline, EvalSummary, FlowMetrics, GroundTruth, Protocol, Threeway};
 use crate::Result;
 
 const HEADER: [&str; 8] = ["EPE3D(m)", "medEPE3D", "Acc3DS", "Acc3DR", "Outliers3D", "EPE2D(px)", "Acc2D", "points"];
@@ -67,6 +67,24 @@ pub struct EvalReport {
     /// By [`Baseline::key`]; empty unless asked for.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub baselines: BTreeMap<&'static str, EvalSummary>,
+    /// Every protocol point of the whole scans, network-only and refined (`--refine on`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub every_point: Option<EveryPoint>,
+}
+
+/// The flow of every point the protocol keeps, from the network (3-NN
+/// interpolated beyond its samples) and refined, with Threeway EPE and,
+/// for the refinement's labels, the moving-point IoU (mean over pairs).
+#[derive(Clone, Debug, Serialize)]
+pub struct EveryPoint {
+    pub network: EvalSummary,
+    pub refined: EvalSummary,
+    pub network_threeway: Threeway,
+    pub refined_threeway: Threeway,
+    /// Mean over pairs with moving points (predicted or true); NaN when none.
+    pub moving_iou: f64,
+    /// Whether the classes came from labels files (else from the ground truth's rigid fit).
+    pub labelled: bool,
 }
 
 /// The report as text: a note on ego-motion ground truth, one table row for the network
@@ -82,7 +100,31 @@ pub fn format_report(label: &str, r: &EvalReport) -> String {
             rows.push((b.label().to_string(), s.mean));
         }
     }
-    out + &format_table(&rows) + &averaging_note(&r.network)
+    out += &format_table(&rows);
+    out += &averaging_note(&r.network);
+    if let Some(e) = &r.every_point {
+        out += "\nevery point the protocol keeps (whole scans through the pipeline):\n";
+        out += &format_table(&[("network".to_string(), e.network.mean), ("refined".to_string(), e.refined.mean)]);
+        out += &format!(
+            "Threeway EPE (m; classes from {}): {:>10} {:>10} {:>10} {:>10}\n",
+            if e.labelled { "the labels" } else { "the ground truth's departure from its rigid fit" },
+            "FG-dyn",
+            "FG-static",
+            "BG-static",
+            "mean"
+        );
+        for (name, t) in [("network", &e.network_threeway), ("refined", &e.refined_threeway)] {
+            out += &format!(
+                "  {name:<8} {:>10} {:>10} {:>10} {:>10}\n",
+                cell(t.foreground_dynamic),
+                cell(t.foreground_static),
+                cell(t.background_static),
+                cell(t.mean)
+            );
+        }
+        out += &format!("moving-point IoU of the refinement's labels: {}\n", cell(e.moving_iou));
+    }
+    out
 }
 
 /// JSON of a summary or report (NaN is written as null).

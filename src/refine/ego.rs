@@ -52,15 +52,15 @@ impl Default for EgoOptions {
     }
 }
 
-const COARSE: [Stage; 2] =
+pub const COARSE: [Stage; 2] =
     [Stage { max_distance: 1.5, kernel: 0.5, iterations: 10 }, Stage { max_distance: 1.0, kernel: 0.25, iterations: 8 }];
-const FINE: [Stage; 2] =
+pub const FINE: [Stage; 2] =
     [Stage { max_distance: 0.6, kernel: 0.12, iterations: 10 }, Stage { max_distance: 0.5, kernel: 0.06, iterations: 10 }];
 
 /// PC1 prepared for registration: ground thinned to a coarse voxel, so its
 /// many points (which fix height, roll and pitch only) do not outweigh the
 /// walls and objects that fix the motion along the road.
-fn thinned(pc1: &[[f32; 3]], ground: &[bool], voxel: f32) -> Vec<[f32; 3]> {
+pub fn thinned(pc1: &[[f32; 3]], ground: &[bool], voxel: f32) -> Vec<[f32; 3]> {
     let (mut flat, mut rest): (Vec<[f32; 3]>, Vec<[f32; 3]>) = (Vec::new(), Vec::new());
     for (p, g) in pc1.iter().zip(ground) {
         if *g {
@@ -103,14 +103,18 @@ pub fn ego_motion(
     let coarse_src = thinned(pc1, ground, opts.coarse_voxel);
     let fine_src = thinned(pc1, ground, opts.fine_voxel);
     let fallback = guesses.first().copied().unwrap_or((Rigid::identity(), EgoSource::Prediction));
+    // Each guess gets two coarse passes; the best goes on (a full coarse run
+    // per guess would cost as much as the rest of the registration).
+    let trial = [Stage { iterations: 2, ..COARSE[0] }];
     let mut best: Option<Fit> = None;
     for (guess, _) in guesses {
-        let fit = point_to_plane(&coarse_src, &targets.coarse, *guess, &COARSE);
+        let fit = point_to_plane(&coarse_src, &targets.coarse, *guess, &trial);
         let better = best.is_none_or(|b| score(&fit) > score(&b) + 1e-9);
         if better {
             best = Some(fit);
         }
     }
+    let best = best.map(|b| point_to_plane(&coarse_src, &targets.coarse, b.transform, &COARSE));
     let Some(coarse) = best else {
         return EgoMotion { transform: fallback.0, source: fallback.1, overlap: 0.0, residual: f64::INFINITY, degenerate: 0 };
     };

@@ -30,6 +30,8 @@ pub struct Fit {
     pub degenerate: usize,
     /// Whether any stage had too few correspondences to solve.
     pub starved: bool,
+    /// Correspondence passes run.
+    pub iterations: usize,
 }
 
 fn v3(p: [f32; 3]) -> Vector3<f64> {
@@ -96,10 +98,11 @@ const DEGENERATE: f64 = 2e-3;
 pub fn point_to_plane(source: &[[f32; 3]], target: &Surface, start: Rigid, stages: &[Stage]) -> Fit {
     let lever = (source.iter().map(|p| v3(*p).norm_squared()).sum::<f64>() / source.len().max(1) as f64).sqrt().max(1.0);
     let mut t = start;
-    let mut fit = Fit { transform: t, overlap: 0.0, residual: f64::INFINITY, degenerate: 0, starved: false };
+    let mut fit = Fit { transform: t, overlap: 0.0, residual: f64::INFINITY, degenerate: 0, starved: false, iterations: 0 };
     for stage in stages {
         for _ in 0..stage.iterations {
             let (h, g, count, wr2, wsum) = plane_pass(source, target, &t, stage, lever);
+            fit.iterations += 1;
             fit.overlap = count as f64 / source.len().max(1) as f64;
             fit.residual = if wsum > 0.0 { (wr2 / wsum).sqrt() } else { f64::INFINITY };
             if count < 12 {
@@ -123,7 +126,7 @@ pub fn point_to_plane(source: &[[f32; 3]], target: &Surface, start: Rigid, stage
             let omega = Vector3::new(delta[0], delta[1], delta[2]) / lever;
             let v = Vector3::new(delta[3], delta[4], delta[5]);
             t = update(&t, omega, v);
-            if omega.norm() < 1e-6 && v.norm() < 1e-5 {
+            if omega.norm() < 2e-5 && v.norm() < 2e-4 {
                 break;
             }
         }
@@ -138,13 +141,14 @@ pub fn point_to_plane(source: &[[f32; 3]], target: &Surface, start: Rigid, stage
 /// share matched.
 pub fn point_to_point(source: &[[f32; 3]], target: &PointGrid, start: Rigid, stages: &[Stage]) -> Fit {
     let mut t = start;
-    let mut fit = Fit { transform: t, overlap: 0.0, residual: f64::INFINITY, degenerate: 0, starved: false };
+    let mut fit = Fit { transform: t, overlap: 0.0, residual: f64::INFINITY, degenerate: 0, starved: false, iterations: 0 };
     for stage in stages {
         for _ in 0..stage.iterations {
             let mut src = Vec::with_capacity(source.len());
             let mut dst = Vec::with_capacity(source.len());
             let mut weights = Vec::with_capacity(source.len());
             let mut dist = 0.0;
+            fit.iterations += 1;
             for s in source {
                 let p = apply(&t, *s);
                 let Some((j, d2)) = target.nearest_within([p[0] as f32, p[1] as f32, p[2] as f32], stage.max_distance) else {

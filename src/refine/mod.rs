@@ -248,8 +248,9 @@ pub fn refine(pc1: &[[f32; 3]], pc2: &[[f32; 3]], net_flow: &[[f32; 3]], prior: 
     if opts.find_objects && ego.source == EgoSource::Registration {
         let candidates: Vec<usize> = (0..pc1.len()).filter(|&i| !ground1[i]).collect();
         let rest2: Vec<[f32; 3]> = pc2.iter().zip(&ground2).filter(|(_, g)| !**g).map(|(p, _)| *p).collect();
-        let target = PointGrid::new(&downsample(&rest2, 0.1), 1.0);
-        objects = objects::moving_objects(pc1, net_flow, &candidates, &target, &t, &opts.objects);
+        let target = PointGrid::new(&downsample(&rest2, 0.15), objects::REACH);
+        let fits: Vec<bool> = labels.iter().map(|l| *l == Label::Static).collect();
+        objects = objects::moving_objects(pc1, net_flow, &candidates, &fits, &target, &t, &opts.objects);
     } else if opts.find_objects {
         notes.push("moving objects: not looked for, the ego-motion is not registered".to_string());
     }

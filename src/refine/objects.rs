@@ -45,7 +45,7 @@ pub struct ObjectOptions {
 impl Default for ObjectOptions {
     fn default() -> Self {
         Self {
-            cluster_voxel: 0.4,
+            cluster_voxel: 0.3,
             min_points: 25,
             max_extent: 14.0,
             max_height: 4.5,
@@ -128,14 +128,69 @@ fn thin(rows: &[usize], cap: usize) -> Vec<usize> {
     (0..cap).map(|k| rows[k * rows.len() / cap]).collect()
 }
 
+/// The object target's grid cell: the farthest a match may be.
+pub const REACH: f32 = 0.6;
+
 const STAGES: [Stage; 3] = [
-    Stage { max_distance: 1.0, kernel: 0.3, iterations: 10 },
-    Stage { max_distance: 0.5, kernel: 0.15, iterations: 10 },
-    Stage { max_distance: 0.3, kernel: 0.08, iterations: 10 },
+    Stage { max_distance: REACH, kernel: 0.3, iterations: 10 },
+    Stage { max_distance: 0.4, kernel: 0.15, iterations: 10 },
+    Stage { max_distance: 0.25, kernel: 0.08, iterations: 10 },
 ];
 
 /// Misses count this far in the explained-or-not cost.
 const COST_REACH: f32 = 0.5;
+
+/// Explained by the ego-motion already when the cluster's mean distance to
+/// PC2 is below this: the sensor's noise, not motion.
+const STILL: f64 = 0.03;
+
+/// Starting motions of a cluster's ICP: the network's flow fitted rigidly
+/// and its mean departure from the ego-motion as a plain shift (where the
+/// network saw the cluster), no motion of its own, and steps along its
+/// longest horizontal axis (vehicles move along it) of up to 2 m either way:
+/// the network's fit of a large near object can be a metre off.
+fn starts(pc1: &[[f32; 3]], net_flow: &[[f32; 3]], sample: &[usize], ego: &Rigid) -> Vec<Rigid> {
+    let (src, dst): (Vec<[f32; 3]>, Vec<[f32; 3]>) = sample
+        .iter()
+        .filter(|&&r| net_flow[r].iter().all(|v| v.is_finite()))
+        .map(|&r| (pc1[r], [0, 1, 2].map(|k| pc1[r][k] + net_flow[r][k])))
+        .unzip();
+    let mut out = Vec::new();
+    if src.len() >= 10 {
+        if let Ok(fit) = solve(&src, &dst, Solver::cauchy_default()) {
+            out.push(fit);
+        }
+        let mut shift = [0.0f64; 3];
+        for (p, d) in src.iter().zip(&dst) {
+            let q = ego.apply(p.map(|v| v as f64));
+            for k in 0..3 {
+                shift[k] += (d[k] as f64 - q[k]) / src.len() as f64;
+            }
+        }
+        out.push(Rigid::translation(shift).compose(ego));
+    }
+    out.push(*ego);
+    let axis = horizontal_axis(pc1, sample);
+    for d in [-2.0, -1.5, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0] {
+        out.push(Rigid::translation([axis[0] * d, 0.0, axis[1] * d]).compose(ego));
+    }
+    out
+}
+
+/// Unit direction (x, z) of the largest horizontal spread.
+fn horizontal_axis(pc1: &[[f32; 3]], rows: &[usize]) -> [f64; 2] {
+    let c = centroid(pc1, rows);
+    let (mut xx, mut xz, mut zz) = (0.0f64, 0.0f64, 0.0f64);
+    for &r in rows {
+        let (x, z) = ((pc1[r][0] - c[0]) as f64, (pc1[r][2] - c[2]) as f64);
+        xx += x * x;
+        xz += x * z;
+        zz += z * z;
+    }
+    // The larger eigenvector of [[xx, xz], [xz, zz]].
+    let angle = 0.5 * (2.0 * xz).atan2(xx - zz);
+    [angle.cos(), angle.sin()]
+}
 
 /// Fits one cluster; `None` when it stays static or a rejection test fails.
 fn fit_cluster(
@@ -149,25 +204,29 @@ fn fit_cluster(
     let sample = thin(rows, 1500);
     let points: Vec<[f32; 3]> = sample.iter().map(|&r| pc1[r]).collect();
     let static_cost = coverage_cost(&points, target, ego, COST_REACH);
-    // Explained by the ego-motion already: the sensor's noise, not motion.
-    if static_cost < 0.05 {
+    if static_cost < STILL {
         return None;
     }
-    let (src, dst): (Vec<[f32; 3]>, Vec<[f32; 3]>) = sample
-        .iter()
-        .filter(|&&r| net_flow[r].iter().all(|v| v.is_finite()))
-        .map(|&r| (pc1[r], [0, 1, 2].map(|k| pc1[r][k] + net_flow[r][k])))
-        .unzip();
-    if src.len() < opts.min_points.min(10) {
-        return None;
-    }
-    let start = solve(&src, &dst, Solver::cauchy_default()).ok()?;
-    let fit = point_to_point(&points, target, start, &STAGES);
+    // Each start gets a short trial on a few points; the best goes on.
+    let trial_points: Vec<[f32; 3]> = thin(&sample, 300).iter().map(|&r| pc1[r]).collect();
+    let trial = [Stage { iterations: 5, ..STAGES[0] }];
+    let best = starts(pc1, net_flow, &sample, ego)
+        .into_iter()
+        .map(|s| {
+            let f = point_to_point(&trial_points, target, s, &trial);
+            (coverage_cost(&trial_points, target, &f.transform, COST_REACH), f.transform)
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))?;
+    let fit = point_to_point(&points, target, best.1, &STAGES);
     if fit.starved || fit.overlap < 0.5 {
         return None;
     }
     let cost = coverage_cost(&points, target, &fit.transform, COST_REACH);
-    if !(cost < 0.7 * static_cost && static_cost - cost > 0.03) {
+    // Far clusters are sparse: sliding them along their scan lines lowers the
+    // cost by chance, so the gain needed grows with range.
+    let c = centroid(pc1, rows);
+    let range = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() as f64;
+    if !(cost < 0.7 * static_cost && static_cost - cost > 0.015 + 0.001 * range) {
         return None;
     }
     // The object's own motion, with the sensor's taken out.
@@ -183,7 +242,7 @@ fn fit_cluster(
     Some(ObjectMotion {
         transform: fit.transform,
         rows: rows.to_vec(),
-        centroid: centroid(pc1, rows),
+        centroid: c,
         residual: cost,
         static_residual: static_cost,
     })
@@ -205,19 +264,28 @@ fn tilt(t: &Rigid) -> f64 {
     t.rotation[1][1].clamp(-1.0, 1.0).acos()
 }
 
+/// Share of a cluster's points that must pass the static test for it to be
+/// left static without a fit (most of the scene: walls, poles, trees).
+const STATIC_SHARE: f64 = 0.9;
+
 /// The moving objects among PC1's `candidates` rows (non-ground points),
-/// against `target` (PC2's non-ground points) and the ego-motion.
+/// against `target` (PC2's non-ground points) and the ego-motion; `fits`
+/// says which rows passed the static test.
 pub fn moving_objects(
     pc1: &[[f32; 3]],
     net_flow: &[[f32; 3]],
     candidates: &[usize],
+    fits: &[bool],
     target: &PointGrid,
     ego: &Rigid,
     opts: &ObjectOptions,
 ) -> Vec<ObjectMotion> {
     let found: Vec<Vec<usize>> = clusters(pc1, candidates, opts.cluster_voxel)
         .into_iter()
-        .filter(|c| c.len() >= opts.min_points && plausible_shape(pc1, c, opts))
+        .filter(|c| {
+            let fitting = c.iter().filter(|&&r| fits[r]).count();
+            c.len() >= opts.min_points && (fitting as f64) < STATIC_SHARE * c.len() as f64 && plausible_shape(pc1, c, opts)
+        })
         .collect();
     found.par_iter().filter_map(|c| fit_cluster(pc1, net_flow, c, target, ego, opts)).collect()
 }

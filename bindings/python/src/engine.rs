@@ -42,6 +42,42 @@ pub struct PyEngine {
 }
 
 impl PyEngine {
+    #[allow(clippy::too_many_arguments)] // scan_flow's Python signature
+    fn scan<'py>(
+        &self,
+        py: Python<'py>,
+        pc1: &Bound<'py, PyAny>,
+        pc2: &Bound<'py, PyAny>,
+        frame: &str,
+        region: Option<Bound<'py, PyRegion>>,
+        passes: usize,
+        seed: u64,
+        refine: bool,
+    ) -> PyResult<halflow::scan_pipeline::ScanFlow> {
+        let frame = frame_by_name(frame)?;
+        let rules = region.map_or(RegionRules::default(), |r| r.get().rules);
+        let (p1, p2) = (points("pc1", pc1)?, points("pc2", pc2)?);
+        let (r1, r2) = (p1.rows(), p2.rows());
+        let opts = ScanFlowOptions { frame, region: rules, passes, seed, ..Default::default() };
+        let opts = if refine { opts } else { opts.network_only() };
+        let out = py.detach(|| scan_flow(&self.lock(), r1, r2, &opts)).py_err()?;
+        for (name, dropped, total) in [("pc1", out.non_finite[0], r1.len()), ("pc2", out.non_finite[1], r2.len())] {
+            if dropped > 0 {
+                warn(py, format!("{name}: dropped {dropped} of {total} points with non-finite coordinates"))?;
+            }
+        }
+        for (name, kept) in [("pc1", out.in_region[0]), ("pc2", out.in_region[1])] {
+            if kept < self.preset.n {
+                let n = self.preset.n;
+                warn(py, format!("{name}: {kept} points in the region < {n} network points: the sample repeats points"))?;
+            }
+        }
+        for note in out.refined.iter().flat_map(|r| &r.notes) {
+            warn(py, note.clone())?;
+        }
+        Ok(out)
+    }
+
     /// The engine, for one call (the GIL must not be held while waiting).
     pub fn lock(&self) -> MutexGuard<'_, halflow::Engine> {
         // A panic inside a call cannot leave the engine half-updated (each
@@ -293,7 +329,13 @@ impl PyEngine {
     ///     >>> pc2 = halflow.read_cloud("data/kitti-00/000001.bin")
     ///     >>> flow = engine.scan_flow(pc1, pc2, region=halflow.Region(max_depth=30.0), passes=2)
     ///     >>> inside = ~np.isnan(flow[:, 0])   # the rows the region kept
-    #[pyo3(signature = (pc1, pc2, *, frame="velodyne", region=None, passes=1, seed=0))]
+    ///
+    /// refine=True (the default, as the CLI's --refine on) refines the
+    /// network's flow with the scans' geometry: every finite row gets flow
+    /// (the ego-motion for static points, ground and far points included; a
+    /// rigid motion per moving object); refine=False gives the network's flow
+    /// alone. scan_flow_details returns the labels and motions too.
+    #[pyo3(signature = (pc1, pc2, *, frame="velodyne", region=None, passes=1, seed=0, refine=true))]
     #[allow(clippy::too_many_arguments)] // the Python signature
     fn scan_flow<'py>(
         &self,
@@ -304,25 +346,47 @@ impl PyEngine {
         region: Option<Bound<'py, PyRegion>>,
         passes: usize,
         seed: u64,
+        refine: bool,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let frame = frame_by_name(frame)?;
-        let rules = region.map_or(RegionRules::default(), |r| r.get().rules);
-        let (p1, p2) = (points("pc1", pc1)?, points("pc2", pc2)?);
-        let (r1, r2) = (p1.rows(), p2.rows());
-        let opts = ScanFlowOptions { frame, region: rules, passes, seed };
-        let out = py.detach(|| scan_flow(&self.lock(), r1, r2, &opts)).py_err()?;
-        for (name, dropped, total) in [("pc1", out.non_finite[0], r1.len()), ("pc2", out.non_finite[1], r2.len())] {
-            if dropped > 0 {
-                warn(py, format!("{name}: dropped {dropped} of {total} points with non-finite coordinates"))?;
-            }
-        }
-        for (name, kept) in [("pc1", out.in_region[0]), ("pc2", out.in_region[1])] {
-            if kept < self.preset.n {
-                let n = self.preset.n;
-                warn(py, format!("{name}: {kept} points in the region < {n} network points: the sample repeats points"))?;
-            }
-        }
+        let out = self.scan(py, pc1, pc2, frame, region, passes, seed, refine)?;
         Ok(rows_array(py, out.flow))
+    }
+
+    /// scan_flow's flow with what the refinement found, as a dict: "flow"
+    /// ((N, 3) float32), "labels" ((N,) uint8: 0 static, 1 moving, 2
+    /// unknown; None with refine=False) and "summary" (the CLI's JSON
+    /// sidecar as a dict: "ego_motion" 4x4 taking PC1 to PC2 coordinates,
+    /// "objects", "labels" counts, "notes"; None with refine=False).
+    ///
+    /// Example::
+    ///
+    ///     >>> out = engine.scan_flow_details(pc1, pc2)
+    ///     >>> moving = out["labels"] == 1
+    ///     >>> ego = np.array(out["summary"]["ego_motion"])
+    #[pyo3(signature = (pc1, pc2, *, frame="velodyne", region=None, passes=1, seed=0, refine=true))]
+    #[allow(clippy::too_many_arguments)] // the Python signature
+    fn scan_flow_details<'py>(
+        &self,
+        py: Python<'py>,
+        pc1: &Bound<'py, PyAny>,
+        pc2: &Bound<'py, PyAny>,
+        frame: &str,
+        region: Option<Bound<'py, PyRegion>>,
+        passes: usize,
+        seed: u64,
+        refine: bool,
+    ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let out = self.scan(py, pc1, pc2, frame, region, passes, seed, refine)?;
+        let d = pyo3::types::PyDict::new(py);
+        let labels = out.labels.as_ref().map(|l| PyArray1::from_vec(py, l.iter().map(|v| *v as u8).collect()));
+        let summary = match &out.refined {
+            Some(r) => Some(py.import("json")?.call_method1("loads", (r.summary_json().to_string(),))?),
+            None => None,
+        };
+        d.set_item("flow", rows_array(py, out.flow))?;
+        d.set_item("labels", labels)?;
+        d.set_item("summary", summary)?;
+        Ok(d)
     }
 
     /// Whether `flow`/`scan_flow` would read this array in place (no copy).
