@@ -77,9 +77,13 @@ pub struct EvalReport {
 /// for the refinement's labels, the moving-point IoU (mean over pairs).
 #[derive(Clone, Debug, Serialize)]
 pub struct EveryPoint {
+    /// The network's flow (3-NN interpolated to every kept point), scored.
     pub network: EvalSummary,
+    /// The refined flow, scored.
     pub refined: EvalSummary,
+    /// Threeway EPE of the network's flow, mean over pairs.
     pub network_threeway: Threeway,
+    /// Threeway EPE of the refined flow, mean over pairs.
     pub refined_threeway: Threeway,
     /// Mean over pairs with moving points (predicted or true); NaN when none.
     pub moving_iou: f64,

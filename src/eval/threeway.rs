@@ -29,7 +29,9 @@ pub fn is_foreground_class(id: u16) -> bool {
 /// Per-point classes of PC1.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Classes {
+    /// Whether each PC1 point moves on its own (beyond the ego-motion).
     pub dynamic: Vec<bool>,
+    /// Whether each PC1 point is on a car or a person (or, without labels, dynamic).
     pub foreground: Vec<bool>,
     /// Whether they came from labels files (else from the ground truth's departure from its rigid fit).
     pub labelled: bool,
@@ -92,9 +94,13 @@ fn read_npy_1d<T: npyz::Deserialize>(path: &Path) -> Option<Vec<T>> {
 /// over the classes that have points.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Threeway {
+    /// Mean EPE (metres) of the dynamic points (background ones included).
     pub foreground_dynamic: f64,
+    /// Mean EPE (metres) of the static foreground points.
     pub foreground_static: f64,
+    /// Mean EPE (metres) of the static background points, ground included.
     pub background_static: f64,
+    /// Mean of the three classes that have points.
     pub mean: f64,
     /// Points in each class.
     pub counts: [usize; 3],
