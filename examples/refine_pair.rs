@@ -5,7 +5,7 @@
 use halflow::eval::ego_motion::{rigid_flow, static_point_motion};
 use halflow::odometry::{read_rigid_poses, Rigid};
 use halflow::refine::{refine, RefineOptions};
-use halflow::scan_flow::{dense_flow, net_to_velodyne, read_velodyne_scan, Region};
+use halflow::scan_flow::{dense_flow, read_velodyne_scan, Region};
 use halflow::{default_weights, Engine, EngineOptions};
 
 fn median(mut v: Vec<f32>) -> f32 {
@@ -33,8 +33,6 @@ fn main() -> halflow::Result<()> {
     let tr = Rigid::from_matrix(&halflow::io::poses::read_calib_tr(&dir.join("calib.txt"))?);
     // The truth in the Velodyne frame, taken to the network frame (the inverse axis change).
     let velo = static_point_motion(&tr, &poses[first], &poses[first + 1]);
-    let to_net = net_to_velodyne(&Rigid::identity());
-    let _ = to_net;
     let m = Rigid::new([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]], [0.0; 3]);
     let truth_motion = velo.conjugate(&m);
     let truth = rigid_flow(&pc1, &truth_motion);
@@ -64,7 +62,12 @@ fn main() -> halflow::Result<()> {
         median(ego_err.clone()),
         ego_err.iter().sum::<f32>() / ego_err.len() as f32
     );
-    println!("labels static/moving/unknown {:?}; {} objects", out.label_counts(), out.objects.len());
+    println!(
+        "labels static/moving/unknown {:?}; {} objects; network departs from the ego-motion on {:.1} % of its points",
+        out.label_counts(),
+        out.objects.len(),
+        100.0 * out.disagreement
+    );
     for o in &out.objects {
         println!(
             "  object at {:?}: {} points, residual {:.3} (static {:.3})",

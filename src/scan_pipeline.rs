@@ -20,7 +20,7 @@ use crate::io::Frame;
 use crate::odometry::{Rigid, Solver};
 use crate::refine::{refine, Label, RefineOptions, Refined};
 use crate::scan_flow::ground::{ground_height, threshold_for};
-use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, Region, GROUND_Y, MAX_DEPTH};
+use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, refined_pair_increments, Region, GROUND_Y, MAX_DEPTH};
 use crate::{Engine, Error, Result};
 
 /// The region options of `halflow flow`, with its names and defaults.
@@ -275,11 +275,20 @@ pub struct OdometryOptions {
     pub seed: u64,
     /// Velodyne → camera-0 calibration (`--calib`): poses in the camera-0 frame.
     pub calib_tr: Option<Rigid>,
+    /// Refine each rigid fit by registering the whole scans (`--refine on`,
+    /// the default); `None`: the fit alone (`--refine off`).
+    pub refine: Option<crate::refine::EgoOptions>,
 }
 
 impl Default for OdometryOptions {
     fn default() -> Self {
-        Self { solver: Solver::cauchy_default(), region: Region::LIDAR, seed: 0, calib_tr: None }
+        Self {
+            solver: Solver::cauchy_default(),
+            region: Region::LIDAR,
+            seed: 0,
+            calib_tr: None,
+            refine: Some(crate::refine::EgoOptions::default()),
+        }
     }
 }
 
@@ -292,11 +301,15 @@ pub struct ScanOdometry {
     previous: Option<Vec<[f32; 3]>>,
     /// Pose of every scan so far in the output frame (the CLI's pose file).
     poses: Vec<Rigid>,
+    /// The last increment (network frame): the next registration's constant-velocity start.
+    last_increment: Option<Rigid>,
+    /// Fallback notes of the last pair.
+    notes: Vec<String>,
 }
 
 impl ScanOdometry {
     pub fn new(opts: OdometryOptions) -> Self {
-        Self { opts, previous: None, poses: Vec::new() }
+        Self { opts, previous: None, poses: Vec::new(), last_increment: None, notes: Vec::new() }
     }
 
     pub fn options(&self) -> &OdometryOptions {
@@ -329,12 +342,27 @@ impl ScanOdometry {
             self.poses.push(Rigid::identity());
             return Ok(Rigid::identity());
         };
-        let inc = pair_increments(engine, previous, &points, self.opts.region, &[self.opts.solver], self.opts.seed)?;
+        let (region, solvers, seed) = (self.opts.region, [self.opts.solver], self.opts.seed);
+        let mut notes = Vec::new();
+        let inc = match &self.opts.refine {
+            Some(ego) => {
+                let prior = self.last_increment.as_ref();
+                refined_pair_increments(engine, previous, &points, region, &solvers, seed, prior, ego, &mut notes)?[0].0
+            }
+            None => pair_increments(engine, previous, &points, region, &solvers, seed)?[0],
+        };
+        self.last_increment = Some(inc);
+        self.notes = notes;
         let last = self.poses[self.poses.len() - 1];
-        let pose = crate::odometry::next_output_pose(&last, &net_to_velodyne(&inc[0]), self.opts.calib_tr.as_ref());
+        let pose = crate::odometry::next_output_pose(&last, &net_to_velodyne(&inc), self.opts.calib_tr.as_ref());
         self.poses.push(pose);
         self.previous = Some(points);
         Ok(pose)
+    }
+
+    /// The fallback notes of the last pair (empty when the registration was trusted).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
     }
 
     /// Every pose so far, in the output frame (what the CLI's pose file holds).

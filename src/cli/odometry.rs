@@ -4,10 +4,11 @@ use std::path::{Path, PathBuf};
 
 use halflow::io;
 use halflow::odometry::{self, Rigid, Solver};
-use halflow::scan_flow::{net_to_velodyne, pair_increments, Region};
+use halflow::refine::EgoOptions;
+use halflow::scan_flow::{net_to_velodyne, pair_increments, refined_pair_increments, Region};
 use halflow::{Error, Result};
 
-use super::common::EngineArgs;
+use super::common::{EngineArgs, RefineArg};
 use super::frame_note::frame_mismatch_note;
 use super::outputs::check_outputs;
 use super::resume;
@@ -98,6 +99,13 @@ pub struct Args {
     /// Use all points (default: the paper's region, 0 < depth < 35 m, ground removed).
     #[arg(long)]
     no_region: bool,
+    /// on: each pair's rigid fit of the network's flow starts a point-to-plane
+    /// registration of the whole scans (every point, ground thinned), beside
+    /// a constant-velocity prediction and no motion; the registration's
+    /// motion is the pose increment (the fit where the registration is not
+    /// trustworthy, with a note). off: the rigid fit alone.
+    #[arg(long, value_enum, default_value_t = RefineArg::On)]
+    refine: RefineArg,
 }
 
 fn scans(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -167,6 +175,8 @@ pub fn run(a: Args) -> Result<()> {
     let start = all_poses[0].len() - 1;
     bar.set_position(start as u64);
     let mut prev: Option<Vec<[f32; 3]>> = None;
+    // The last pair's increment (network frame): the constant-velocity start of the next registration.
+    let mut last_increment: Option<Rigid> = None;
     let mut reader = files.reader(start);
     for _ in start..files.len() - 1 {
         let pc1 = match prev.take() {
@@ -174,8 +184,20 @@ pub fn run(a: Args) -> Result<()> {
             None => reader.next_scan()?,
         };
         let pc2 = reader.next_scan()?;
-        // One network pass, one fit per solver.
-        let incs = pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed)?;
+        // One network pass, one fit per solver (each refined by registration with --refine on).
+        let incs = if a.refine == RefineArg::On {
+            let mut notes = Vec::new();
+            let prior = last_increment.as_ref();
+            let refined =
+                refined_pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed, prior, &EgoOptions::default(), &mut notes)?;
+            for n in notes {
+                bar.suspend(|| eprintln!("note: pair {}: {n}", all_poses[0].len() - 1));
+            }
+            refined.into_iter().map(|(inc, _)| inc).collect()
+        } else {
+            pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed)?
+        };
+        last_increment = incs.first().copied();
         // Chained in the output frame (next_output_pose), so a resumed run continues
         // from the file's own numbers and writes the same bytes.
         for ((inc, poses), path) in incs.iter().zip(&mut all_poses).zip(&outputs) {

@@ -122,7 +122,8 @@ pub fn ego_motion(
     let trusted = !fine.starved && fine.overlap >= opts.min_overlap && fine.transform.translation_norm().is_finite();
     if !trusted {
         notes.push(format!(
-            "ego-motion: the registration is not trustworthy ({:.0} % of PC1 near a PC2 surface, need {:.0} %): {}",
+            "ego-motion: the registration is not trustworthy ({:.0} % of PC1 near a PC2 surface, need {:.0} %): {}; \
+             no moving objects looked for",
             100.0 * fine.overlap,
             100.0 * opts.min_overlap,
             match fallback.1 {

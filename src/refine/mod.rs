@@ -90,6 +90,9 @@ pub struct Refined {
     pub notes: Vec<String>,
     /// Time of each step, in order.
     pub timings: Vec<(&'static str, Duration)>,
+    /// Share of the points with network flow whose flow departs from the
+    /// ego-motion's by more than 0.3 m (moving objects, or the network's errors).
+    pub disagreement: f64,
 }
 
 impl Refined {
@@ -181,6 +184,76 @@ fn static_tolerance(p: [f32; 3]) -> (f32, f32) {
 /// static points).
 const NETWORK_MOTION: f32 = 0.3;
 
+/// Share of the points with network flow whose flow departs from `flow` by
+/// more than [`NETWORK_MOTION`].
+fn disagreement(net_flow: &[[f32; 3]], flow: &[[f32; 3]]) -> f64 {
+    let (mut with, mut off) = (0usize, 0usize);
+    for (n, f) in net_flow.iter().zip(flow) {
+        if n.iter().all(|v| v.is_finite()) {
+            with += 1;
+            off += ((0..3).map(|k| (n[k] - f[k]).powi(2)).sum::<f32>() > NETWORK_MOTION * NETWORK_MOTION) as usize;
+        }
+    }
+    if with == 0 {
+        0.0
+    } else {
+        off as f64 / with as f64
+    }
+}
+
+/// How far `q` is from PC2's surface: plane distance where the nearest
+/// point has a normal, point distance otherwise, `reach` when nothing is near.
+fn surface_distance(fine: &normals::Surface, q: [f32; 3], reach: f32) -> f32 {
+    match fine.grid.nearest_within(q, reach) {
+        Some((j, d2)) => {
+            let (n, s) = (fine.normals[j], fine.grid.points[j]);
+            if n == [0.0; 3] {
+                d2.sqrt()
+            } else {
+                (n[0] * (q[0] - s[0]) + n[1] * (q[1] - s[1]) + n[2] * (q[2] - s[2])).abs()
+            }
+        }
+        None => reach,
+    }
+}
+
+/// Where the network's flow lands on a PC2 surface and the refined flow
+/// clearly does not, the network's flow is kept (moving if it departs from
+/// the ego-motion): the geometric model never overrides what the scans
+/// contradict. Returns how many points kept it.
+fn keep_supported(
+    flow: &mut [[f32; 3]],
+    labels: &mut [Label],
+    pc1: &[[f32; 3]],
+    net_flow: &[[f32; 3]],
+    fine: &normals::Surface,
+    ego_flow: &(dyn Fn([f32; 3]) -> [f32; 3] + Sync),
+) -> usize {
+    let reach = fine.grid.cell();
+    let swap: Vec<bool> = (0..pc1.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .map(|i| {
+            let (p, n, r) = (pc1[i], net_flow[i], flow[i]);
+            if !n.iter().all(|v| v.is_finite()) {
+                return false;
+            }
+            let d_net = surface_distance(fine, [p[0] + n[0], p[1] + n[1], p[2] + n[2]], reach);
+            let d_ref = surface_distance(fine, [p[0] + r[0], p[1] + r[1], p[2] + r[2]], reach);
+            d_net < 0.15 && d_ref > d_net + 0.1
+        })
+        .collect();
+    let mut count = 0;
+    for i in (0..pc1.len()).filter(|&i| swap[i]) {
+        flow[i] = net_flow[i];
+        let e = ego_flow(pc1[i]);
+        let d = (0..3).map(|k| (net_flow[i][k] - e[k]).powi(2)).sum::<f32>().sqrt();
+        labels[i] = if d > NETWORK_MOTION { Label::Moving } else { Label::Unknown };
+        count += 1;
+    }
+    count
+}
+
 /// Refines `net_flow` (one row per PC1 point, NaN where the network gave
 /// none) with the scans' geometry. `pc1` and `pc2` are finite points in
 /// the network frame; `prior` is a predicted ego-motion (odometry's constant
@@ -251,12 +324,11 @@ pub fn refine(pc1: &[[f32; 3]], pc2: &[[f32; 3]], net_flow: &[[f32; 3]], prior: 
         let target = PointGrid::new(&downsample(&rest2, 0.15), objects::REACH);
         let fits: Vec<bool> = labels.iter().map(|l| *l == Label::Static).collect();
         objects = objects::moving_objects(pc1, net_flow, &candidates, &fits, &target, &t, &opts.objects);
-    } else if opts.find_objects {
-        notes.push("moving objects: not looked for, the ego-motion is not registered".to_string());
     }
     lap("objects", &mut timings);
 
     let mut flow: Vec<[f32; 3]> = pc1.par_iter().with_min_len(1024).map(|p| ego_flow(*p)).collect();
+    let disagreement = disagreement(net_flow, &flow);
     for (i, label) in labels.iter_mut().enumerate() {
         let n = net_flow[i];
         if *label == Label::Static || !n.iter().all(|v| v.is_finite()) {
@@ -277,6 +349,20 @@ pub fn refine(pc1: &[[f32; 3]], pc2: &[[f32; 3]], net_flow: &[[f32; 3]], prior: 
             labels[i] = Label::Moving;
         }
     }
+    if disagreement > 0.5 {
+        notes.push(format!(
+            "ego-motion: the network's flow departs from it on {:.0} % of its points: most of the scene may be \
+             moving, and the registration may have followed the movers",
+            100.0 * disagreement
+        ));
+    }
+    let kept = keep_supported(&mut flow, &mut labels, pc1, net_flow, fine, &ego_flow);
+    if kept * 20 > pc1.len() {
+        notes.push(format!(
+            "refinement: {kept} points kept the network's flow, which PC2's surfaces support better than the \
+             refined flow (a scene where most points move?)"
+        ));
+    }
     lap("flow", &mut timings);
-    Refined { flow, labels, ego, network_fit: fit, objects, notes, timings }
+    Refined { flow, labels, ego, network_fit: fit, objects, notes, timings, disagreement }
 }

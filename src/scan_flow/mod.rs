@@ -15,6 +15,6 @@ pub mod scan;
 pub use dense::{dense_flow, DenseFlow};
 pub use ground::ground_height;
 pub use nearest3::{interpolate3, Nearest3};
-pub use odometry::{net_to_velodyne, pair_flow, pair_increments};
+pub use odometry::{net_to_velodyne, pair_flow, pair_increments, refined_pair_increments};
 pub use region::{Region, GROUND_Y, MAX_DEPTH, MIN_DEPTH};
 pub use scan::read_velodyne_scan;

@@ -39,3 +39,44 @@ pub fn net_to_velodyne(t: &crate::odometry::Rigid) -> crate::odometry::Rigid {
     let m_inv = crate::odometry::Rigid::new([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [0.0; 3]);
     t.conjugate(&m_inv)
 }
+
+/// [`pair_increments`] with each rigid fit refined by registering the whole
+/// scans (both in the network frame, every finite point; [`crate::refine::ego`]):
+/// the fit, `prior` (the last pair's motion, a constant-velocity
+/// prediction) and no motion are the registration's starts. Returns per
+/// solver the increment (pose of frame k+1 in frame k) and how the
+/// ego-motion was found; `notes` gets a line per fallback.
+#[allow(clippy::too_many_arguments)] // the odometry loop's state, passed through
+pub fn refined_pair_increments(
+    engine: &Engine,
+    pc1: &[[f32; 3]],
+    pc2: &[[f32; 3]],
+    region: Region,
+    solvers: &[crate::odometry::Solver],
+    seed: u64,
+    prior: Option<&crate::odometry::Rigid>,
+    opts: &crate::refine::EgoOptions,
+    notes: &mut Vec<String>,
+) -> Result<Vec<(crate::odometry::Rigid, crate::refine::EgoMotion)>> {
+    use crate::refine::{ego, ground::ground_mask, EgoSource};
+    let r = pair_flow(engine, pc1, pc2, region, seed)?;
+    let ground = ground_mask(pc1);
+    let targets = ego::Targets::new(pc2, opts);
+    let mut out = Vec::new();
+    for &s in solvers {
+        let mut guesses = Vec::new();
+        // The fit takes p to p + f (PC1 → PC2 coordinates), as the ego-motion does.
+        if let Ok(fit) = crate::odometry::solve(&r.points, &shifted(&r.points, &r.flow), s) {
+            guesses.push((fit, EgoSource::NetworkFit));
+        }
+        guesses.extend(prior.map(|p| (p.inverse(), EgoSource::Prediction)));
+        guesses.push((crate::odometry::Rigid::identity(), EgoSource::Prediction));
+        let e = ego::ego_motion(pc1, &ground, &targets, &guesses, opts, notes);
+        out.push((e.transform.inverse(), e));
+    }
+    Ok(out)
+}
+
+fn shifted(points: &[[f32; 3]], flow: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    points.iter().zip(flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect()
+}

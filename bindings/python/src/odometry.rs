@@ -21,6 +21,8 @@ use crate::errors::IntoPy;
 /// 35 m, ground removed), Region.all() keeps every point. Poses are in the
 /// Velodyne frame, or in the camera-0 frame with `calib` (a KITTI calib.txt
 /// path, whose Tr line is used, or a (3, 4)/(4, 4) velodyne-to-camera matrix).
+/// refine=True (the default, as the CLI's --refine on) starts a registration
+/// of the whole scans from each rigid fit; refine=False keeps the fit alone.
 ///
 /// Example::
 ///
@@ -46,13 +48,14 @@ fn calibration(obj: &Bound<'_, PyAny>) -> PyResult<Rigid> {
 #[pymethods]
 impl PyOdometry {
     #[new]
-    #[pyo3(signature = (engine, *, solver="cauchy", region=None, calib=None, seed=0))]
+    #[pyo3(signature = (engine, *, solver="cauchy", region=None, calib=None, seed=0, refine=true))]
     fn new(
         engine: Py<PyEngine>,
         solver: &str,
         region: Option<Bound<'_, PyRegion>>,
         calib: Option<&Bound<'_, PyAny>>,
         seed: u64,
+        refine: bool,
     ) -> PyResult<Self> {
         let solver = solver_by_name(solver).py_err()?;
         // Scans are Velodyne-frame: the default region is the CLI's (ground removed).
@@ -61,7 +64,13 @@ impl PyOdometry {
             PyValueError::new_err("region: ground_height='auto' is for scan_flow; odometry takes a height in metres")
         })?;
         let calib_tr = calib.map(calibration).transpose()?;
-        Ok(PyOdometry { engine, state: ScanOdometry::new(OdometryOptions { solver, region, seed, calib_tr }) })
+        Ok(PyOdometry { engine, state: ScanOdometry::new(OdometryOptions {
+            solver,
+            region,
+            seed,
+            calib_tr,
+            refine: refine.then(Default::default),
+        }) })
     }
 
     /// Takes the next scan, (N, 3) or (N, >=3) in the KITTI Velodyne frame,
