@@ -58,7 +58,9 @@ impl Default for RegionRules {
 /// in PC1 ([`ground_height`], [`threshold_for`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum GroundHeight {
+    /// Drop points below this network-frame height (metres).
     At(f32),
+    /// 0.38 m above the ground found in PC1.
     Auto,
 }
 
@@ -268,6 +270,7 @@ pub fn solver_by_name(name: &str) -> Result<Solver> {
 /// How [`ScanOdometry`] fits and reports poses; the defaults are `halflow odometry`'s.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OdometryOptions {
+    /// The rigid fit of each pair's flow.
     pub solver: Solver,
     /// Network-frame region of both scans of a pair (`--no-region`: [`Region::ALL`]).
     pub region: Region,
@@ -308,10 +311,12 @@ pub struct ScanOdometry {
 }
 
 impl ScanOdometry {
+    /// An odometry with no scan yet.
     pub fn new(opts: OdometryOptions) -> Self {
         Self { opts, previous: None, poses: Vec::new(), last_increment: None, notes: Vec::new() }
     }
 
+    /// The options it runs with.
     pub fn options(&self) -> &OdometryOptions {
         &self.opts
     }
@@ -321,6 +326,7 @@ impl ScanOdometry {
         self.poses.len()
     }
 
+    /// Whether no scan was taken yet.
     pub fn is_empty(&self) -> bool {
         self.previous.is_none()
     }

@@ -51,10 +51,7 @@ fn in_region_only(pc1: &[[f32; 3]], flow: Vec<[f32; 3]>) -> Vec<[f32; 3]> {
 
 /// A KITTI-like step: 0.7 m forward (network z), a slight turn.
 fn step() -> Rigid {
-    Rigid::translation([0.02, 0.0, -0.7]).compose(&Rigid::new(
-        [[1.0, 0.0, 0.004], [0.0, 1.0, 0.0], [-0.004, 0.0, 1.0]],
-        [0.0; 3],
-    ))
+    Rigid::translation([0.02, 0.0, -0.7]).compose(&Rigid::new([[1.0, 0.0, 0.004], [0.0, 1.0, 0.0], [-0.004, 0.0, 1.0]], [0.0; 3]))
 }
 
 #[test]
@@ -232,6 +229,9 @@ fn refinement_is_deterministic() {
     let net = in_region_only(&pc1, noisy(&flow_of(&pc1, &t), 6));
     let a = refine(&pc1, &pc2, &net, None, &RefineOptions::default());
     let b = refine(&pc1, &pc2, &net, None, &RefineOptions::default());
-    assert_eq!(a.flow.iter().map(|f| f.map(f32::to_bits)).collect::<Vec<_>>(), b.flow.iter().map(|f| f.map(f32::to_bits)).collect::<Vec<_>>());
+    assert_eq!(
+        a.flow.iter().map(|f| f.map(f32::to_bits)).collect::<Vec<_>>(),
+        b.flow.iter().map(|f| f.map(f32::to_bits)).collect::<Vec<_>>()
+    );
     assert_eq!(a.labels, b.labels);
 }

@@ -139,8 +139,8 @@ impl Threeway {
         };
         let mut counts = [0; 3];
         for p in pairs {
-            for k in 0..3 {
-                counts[k] += p.counts[k];
+            for (c, n) in counts.iter_mut().zip(p.counts) {
+                *c += n;
             }
         }
         Threeway {

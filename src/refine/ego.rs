@@ -24,7 +24,9 @@ pub enum EgoSource {
 /// they are in PC2's coordinates (a static point's flow is `T p - p`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EgoMotion {
+    /// PC1 → PC2 coordinates of a static point.
     pub transform: Rigid,
+    /// How it was found.
     pub source: EgoSource,
     /// Share of PC1's registration points with a PC2 surface within 0.5 m at the end.
     pub overlap: f64,
@@ -39,6 +41,7 @@ pub struct EgoMotion {
 pub struct EgoOptions {
     /// PC1's voxel for the coarse and the fine stages.
     pub coarse_voxel: f32,
+    /// PC1's voxel for the fine stages.
     pub fine_voxel: f32,
     /// PC2's voxel for the fine stages (the coarse one is twice it).
     pub target_voxel: f32,
@@ -52,8 +55,10 @@ impl Default for EgoOptions {
     }
 }
 
+/// The coarse stages: from a guess up to about a metre off.
 pub const COARSE: [Stage; 2] =
     [Stage { max_distance: 1.5, kernel: 0.5, iterations: 10 }, Stage { max_distance: 1.0, kernel: 0.25, iterations: 8 }];
+/// The fine stages, from the coarse result.
 pub const FINE: [Stage; 2] =
     [Stage { max_distance: 0.6, kernel: 0.12, iterations: 10 }, Stage { max_distance: 0.5, kernel: 0.06, iterations: 10 }];
 
@@ -76,11 +81,14 @@ pub fn thinned(pc1: &[[f32; 3]], ground: &[bool], voxel: f32) -> Vec<[f32; 3]> {
 
 /// The targets of both stages, built once per PC2 (odometry reuses them).
 pub struct Targets {
+    /// PC2 at twice the target voxel, normals over 1 m.
     pub coarse: Surface,
+    /// PC2 at the target voxel, normals over 0.6 m.
     pub fine: Surface,
 }
 
 impl Targets {
+    /// Downsamples PC2 and estimates its normals for both stages.
     pub fn new(pc2: &[[f32; 3]], opts: &EgoOptions) -> Self {
         let coarse = Surface::new(&downsample(pc2, 2.0 * opts.target_voxel), 1.0, COARSE[0].max_distance);
         let fine = Surface::new(&downsample(pc2, opts.target_voxel), FINE[0].max_distance, FINE[0].max_distance);

@@ -12,8 +12,11 @@ use crate::odometry::{kabsch, Rigid};
 /// apart, Geman-McClure weights of scale `kernel` on the residual.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stage {
+    /// Farthest correspondence (metres; at most the target grid's cell).
     pub max_distance: f32,
+    /// Scale of the robust weights (metres).
     pub kernel: f64,
+    /// Most correspondence passes.
     pub iterations: usize,
 }
 

@@ -64,7 +64,9 @@ pub enum Label {
 /// Options of [`refine`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefineOptions {
+    /// The registration's voxels and trust threshold.
     pub ego: EgoOptions,
+    /// Clustering and the rejection tests of moving objects.
     pub objects: ObjectOptions,
     /// Look for moving objects (off: every point gets the ego-motion or the network's flow).
     pub find_objects: bool,
@@ -81,10 +83,13 @@ impl Default for RefineOptions {
 pub struct Refined {
     /// One row per PC1 point, finite for every finite point.
     pub flow: Vec<[f32; 3]>,
+    /// One label per PC1 point.
     pub labels: Vec<Label>,
+    /// The sensor's motion between the scans.
     pub ego: EgoMotion,
     /// The network's rigid fit of its own flow (the registration's first guess), if it had flow.
     pub network_fit: Option<Rigid>,
+    /// The moving objects found, each with its rigid motion.
     pub objects: Vec<ObjectMotion>,
     /// One line for each fallback taken.
     pub notes: Vec<String>,

@@ -9,6 +9,7 @@ use super::voxel::PointGrid;
 /// A target cloud ready for point-to-plane matching: points with a unit
 /// normal each (zero where the neighbourhood is no surface).
 pub struct Surface {
+    /// The points, binned for matches.
     pub grid: PointGrid,
     /// One normal per `grid.points` entry; `[0; 3]` where there is none.
     pub normals: Vec<[f32; 3]>,

@@ -22,6 +22,7 @@ pub struct ObjectMotion {
     pub centroid: [f32; 3],
     /// Mean distance of its points to PC2 after the fit, and when left static (metres).
     pub residual: f64,
+    /// The same with the ego-motion alone.
     pub static_residual: f64,
 }
 
@@ -30,9 +31,11 @@ pub struct ObjectMotion {
 pub struct ObjectOptions {
     /// Voxel of the connected-component clustering (neighbouring voxels join).
     pub cluster_voxel: f32,
+    /// Fewest points of an object.
     pub min_points: usize,
     /// Largest horizontal extent and height of an object.
     pub max_extent: f32,
+    /// Largest height of an object (metres).
     pub max_height: f32,
     /// Largest motion against the ego-motion between two scans (4 m: 144 km/h at 10 Hz).
     pub max_step: f64,

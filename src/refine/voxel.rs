@@ -98,10 +98,12 @@ impl PointGrid {
         self.cell
     }
 
+    /// Points in the grid.
     pub fn len(&self) -> usize {
         self.points.len()
     }
 
+    /// Whether the grid holds no point.
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }
