@@ -33,6 +33,13 @@ def npz(members):
     return out.getvalue()
 
 
+def mask(flags):
+    """A 1-d bool .npy (FlowNet3D's valid_mask1)."""
+    header = f"{{'descr': '|b1', 'fortran_order': False, 'shape': ({len(flags)},), }}"
+    header += " " * ((64 - (10 + len(header) + 1) % 64) % 64) + "\n"
+    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header.encode() + bytes(flags)
+
+
 def lzf_literals(data):
     """Valid LZF using literal runs only (at most 32 bytes each)."""
     out = bytearray()
@@ -102,6 +109,9 @@ def main():
         "read_npz": {
             "pair.npz": npz({"pos1": npy(ROWS), "pos2": npy(ROWS, "<f8"), "gt": npy([r[:3] for r in ROWS])}),
             "points.npz": npz({"points": npy(ROWS, ">f8", True)}),
+            "eval-pair.npz": npz(
+                {"points1": npy(ROWS), "points2": npy(ROWS), "flow": npy([r[:3] for r in ROWS], "<f8"), "valid_mask1": mask([1, 0, 1])}
+            ),
         },
         "read_ply": ply_seeds(),
         "read_pcd": pcd_seeds(),

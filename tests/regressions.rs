@@ -94,6 +94,13 @@ fn replay(target: &str, data: &[u8]) {
             if let Err(e) = halflow::io::parse_cloud(data, ext, &name) {
                 assert!(!e.to_string().contains('\n'), "{target}: multi-line error {e}");
             }
+            // read_npz drives the evaluation reader too.
+            if let (true, Ok(mut npz)) = (ext == "npz", halflow::io::Npz::from_bytes(data.to_vec(), &name)) {
+                for names in [&["pos1", "points1"][..], &["pos2", "points2"], &["gt", "flow"]] {
+                    let _ = npz.points(names);
+                }
+                let _ = npz.flags("valid_mask1");
+            }
         }
         "read_pointcloud2" => {
             for encoding in [Encoding::Ros1, Encoding::Cdr] {
