@@ -214,7 +214,8 @@ fn flow_help_has_examples() {
 }
 
 /// One pair, every output kind: .npy (+ PNG), the same again (determinism),
-/// .bin, .ply and --sampled.
+/// .bin, .ply and --sampled; the network's flow alone (--refine off: NaN
+/// outside the region; the refined output is tests/cli_refine.rs').
 #[test]
 fn flow_on_kitti_pair_writes_every_format() {
     let dir = tempfile::tempdir().unwrap();
@@ -223,7 +224,7 @@ fn flow_on_kitti_pair_writes_every_format() {
     let rows = read_bin_points(&pc1).len();
     assert_eq!(rows, 124668);
 
-    let o = halflow(&["flow", &pc1, &pc2, "-o", "a.npy", "--viz", "a.png"], d);
+    let o = halflow(&["flow", &pc1, &pc2, "--refine", "off", "-o", "a.npy", "--viz", "a.png"], d);
     assert_ok(&o, "flow .npy");
     let kept = kept_count(&stderr(&o));
     let (shape, flow) = read_npy(&d.join("a.npy"));
@@ -234,21 +235,21 @@ fn flow_on_kitti_pair_writes_every_format() {
     assert!(flow.chunks_exact(3).all(|r| r.iter().all(|v| v.is_finite()) || r.iter().all(|v| v.is_nan())));
     assert_eq!(png_size(&d.join("a.png")), (1600, 1600));
 
-    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "b.npy"], d), "flow again");
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "--refine", "off", "-o", "b.npy"], d), "flow again");
     assert_eq!(std::fs::read(d.join("a.npy")).unwrap(), std::fs::read(d.join("b.npy")).unwrap(), "same seed, different output");
 
-    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "a.bin"], d), "flow .bin");
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "--refine", "off", "-o", "a.bin"], d), "flow .bin");
     let raw = std::fs::read(d.join("a.bin")).unwrap();
     assert_eq!(
         bytemuck::cast_slice::<u8, f32>(&raw).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
         flow.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
     );
 
-    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "a.ply"], d), "flow .ply");
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "--refine", "off", "-o", "a.ply"], d), "flow .ply");
     let ply = halflow::io::read_cloud(&d.join("a.ply")).unwrap();
     assert_eq!(ply.len(), kept, "the .ply holds PC1 + flow of the kept rows");
 
-    assert_ok(&halflow(&["flow", &pc1, &pc2, "-o", "s.npy", "--sampled"], d), "flow --sampled");
+    assert_ok(&halflow(&["flow", &pc1, &pc2, "--refine", "off", "-o", "s.npy", "--sampled"], d), "flow --sampled");
     let (shape, sampled) = read_npy(&d.join("s.npy"));
     assert_eq!(shape, [2048, 6]);
     // Each sampled row is a PC1 point with the flow the dense output gave its row.
@@ -277,7 +278,7 @@ fn flow_drops_non_finite_points_and_keeps_rows() {
         }
     }
     write_bin(&dir.path().join("nan.bin"), &pts);
-    let o = halflow(&["flow", "nan.bin", &kitti(1), "-o", "out.npy"], dir.path());
+    let o = halflow(&["flow", "nan.bin", &kitti(1), "--refine", "off", "-o", "out.npy"], dir.path());
     assert_ok(&o, "flow with NaN points");
     let err = stderr(&o);
     assert!(err.lines().any(|l| l.starts_with("warning: nan.bin") && l.contains(&format!("dropped {bad} "))), "{err}");
@@ -407,7 +408,7 @@ fn flow_on_ten_million_points() {
         .collect();
     std::fs::write(dir.path().join("big.bin"), bytemuck::cast_slice(&rec)).unwrap();
     drop(rec);
-    let o = halflow(&["flow", "big.bin", &kitti(1), "-o", "big.npy"], dir.path());
+    let o = halflow(&["flow", "big.bin", &kitti(1), "--refine", "off", "-o", "big.npy"], dir.path());
     assert_ok(&o, "flow on 10 M points");
     let (shape, flow) = read_npy(&dir.path().join("big.npy"));
     assert_eq!(shape, [n as u64, 3]);

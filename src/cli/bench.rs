@@ -35,6 +35,44 @@ pub struct Args {
     /// Folder with the KITTI scans 000000.bin and 000001.bin to time (an error if they cannot be read).
     #[arg(long)]
     data: Option<PathBuf>,
+    /// Skip the refinement's stages (timed on the whole scans of the same pair).
+    #[arg(long)]
+    no_refine: bool,
+}
+
+/// The refinement on the whole scans (every finite point) of the pair in
+/// `dir`: median time of each of its steps over `iters` runs after a warm-up.
+fn bench_refinement(engine: &halflow::Engine, dir: &Path, iters: usize) -> Result<()> {
+    use halflow::refine::{refine, RefineOptions};
+    use halflow::scan_flow::{dense_flow, read_velodyne_scan, Region};
+    let (pc1, pc2) = (read_velodyne_scan(&dir.join("000000.bin"))?, read_velodyne_scan(&dir.join("000001.bin"))?);
+    let net = dense_flow(engine, &pc1, &pc2, Region::LIDAR, 1, 0)?.flow;
+    let opts = RefineOptions::default();
+    refine(&pc1, &pc2, &net, None, &opts);
+    let mut runs = Vec::new();
+    let mut totals = Vec::new();
+    for _ in 0..iters.max(1) {
+        let t = Instant::now();
+        let r = refine(&pc1, &pc2, &net, None, &opts);
+        totals.push(t.elapsed());
+        runs.push(r.timings);
+    }
+    let rows: Vec<(String, Duration)> = runs[0]
+        .iter()
+        .enumerate()
+        .map(|(k, (name, _))| (name.to_string(), median(runs.iter().map(|r| r[k].1).collect())))
+        .collect();
+    println!(
+        "\nrefinement   median {:.2?} per pair (min {:.2?}, {} runs; {} / {} points, {} threads)",
+        median(totals.clone()),
+        totals.iter().min().unwrap(),
+        totals.len(),
+        pc1.len(),
+        pc2.len(),
+        rayon::current_num_threads()
+    );
+    print_table("refinement step (median)", &rows);
+    Ok(())
 }
 
 /// The shipped pair's folder, looked up at run time: `data/kitti-00` under
@@ -135,6 +173,12 @@ pub fn run(a: Args) -> Result<()> {
         print_table(&format!("stage ({how})"), &stages);
         let by_kind = profile::by_kernel(exec, engine.gpu(), &inputs)?;
         print_table("kernel (wall time, submitted one by one)", &by_kind);
+    }
+    if !a.no_refine {
+        match a.data.clone().or_else(shipped_data) {
+            Some(dir) => bench_refinement(&engine, &dir, a.iters)?,
+            None => println!("\nrefinement   not timed: no KITTI scans found (--data)"),
+        }
     }
     Ok(())
 }
