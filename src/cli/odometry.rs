@@ -188,8 +188,17 @@ pub fn run(a: Args) -> Result<()> {
         let incs = if a.refine == RefineArg::On {
             let mut notes = Vec::new();
             let prior = last_increment.as_ref();
-            let refined =
-                refined_pair_increments(&engine, &pc1, &pc2, region, &solvers, a.seed, prior, &EgoOptions::default(), &mut notes)?;
+            let refined = refined_pair_increments(
+                &engine,
+                &pc1,
+                &pc2,
+                region,
+                &solvers,
+                a.seed,
+                prior,
+                &EgoOptions::default(),
+                &mut notes,
+            )?;
             for n in notes {
                 bar.suspend(|| eprintln!("note: pair {}: {n}", all_poses[0].len() - 1));
             }
