@@ -145,7 +145,7 @@ const COST_REACH: f32 = 0.5;
 
 /// Explained by the ego-motion already when the cluster's mean distance to
 /// PC2 is below this: the sensor's noise, not motion.
-const STILL: f64 = 0.03;
+const STILL: f64 = 0.02;
 
 /// Starting motions of a cluster's ICP: the network's flow fitted rigidly
 /// and its mean departure from the ego-motion as a plain shift (where the
@@ -229,7 +229,7 @@ fn fit_cluster(
     // cost by chance, so the gain needed grows with range.
     let c = centroid(pc1, rows);
     let range = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() as f64;
-    if !(cost < 0.7 * static_cost && static_cost - cost > 0.015 + 0.001 * range) {
+    if !(cost < 0.75 * static_cost && static_cost - cost > 0.01 + 0.001 * range) {
         return None;
     }
     // The object's own motion, with the sensor's taken out.
