@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The main job from a fresh machine: installs lavapipe (CPU Vulkan) if no
 # Vulkan driver is present, builds halflow, and computes scene flow for the
-# shipped KITTI pair, writing out/flow.npy and the picture out/flow.png.
+# shipped KITTI pair, refined by the scans' geometry: out/flow.npy (every
+# point), out/flow.labels.npy (0 static, 1 moving, 2 unknown), out/flow.json
+# (the ego-motion and the moving objects) and the picture out/flow.png.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
