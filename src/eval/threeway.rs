@@ -153,11 +153,12 @@ impl Threeway {
     }
 }
 
-/// Intersection over union of the predicted and true moving points (NaN when both are empty).
+/// Intersection over union of the predicted and true moving points (NaN
+/// when the truth has none: an ego-motion ground truth says nothing of movers).
 pub fn moving_iou(predicted: &[bool], truth: &[bool]) -> f64 {
     let both = predicted.iter().zip(truth).filter(|(p, t)| **p && **t).count();
     let either = predicted.iter().zip(truth).filter(|(p, t)| **p || **t).count();
-    if either == 0 {
+    if !truth.iter().any(|t| *t) {
         f64::NAN
     } else {
         both as f64 / either as f64
@@ -180,6 +181,7 @@ mod tests {
         assert_eq!(t.background_static, 0.0);
         assert!((moving_iou(&[true, true, false], &[true, false, false]) - 0.5).abs() < 1e-12);
         assert!(moving_iou(&[false], &[false]).is_nan());
+        assert!(moving_iou(&[true], &[false]).is_nan(), "no true movers: undefined");
     }
 
     #[test]
