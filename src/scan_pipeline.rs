@@ -23,6 +23,8 @@ use crate::scan_flow::ground::{ground_height, threshold_for};
 use crate::scan_flow::{dense_flow, net_to_velodyne, pair_increments, refined_pair_increments, Region, GROUND_Y, MAX_DEPTH};
 use crate::{Engine, Error, Result};
 
+pub mod drive;
+
 /// The region options of `halflow flow`, with its names and defaults.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RegionRules {

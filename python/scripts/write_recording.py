@@ -69,7 +69,7 @@ def cloud_bytes(scan, layout):
     raise SystemExit(f"unknown layout {layout}")
 
 
-def messages(typestore, scans, layout, ros1):
+def messages(typestore, scans, layout, ros1, frame_id="velodyne"):
     """(timestamp ns, PointCloud2) for each scan."""
     types = typestore.types
     cloud, field, header = types["sensor_msgs/msg/PointCloud2"], types["sensor_msgs/msg/PointField"], types["std_msgs/msg/Header"]
@@ -79,7 +79,7 @@ def messages(typestore, scans, layout, ros1):
         fields, height, width, point_step, row_step, big, data, dense = cloud_bytes(scan, layout)
         stamp_ns = BASE_SEC * 1_000_000_000 + k * PERIOD_NS
         stamp = time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-        hdr = header(seq=k, stamp=stamp, frame_id="velodyne") if ros1 else header(stamp=stamp, frame_id="velodyne")
+        hdr = header(seq=k, stamp=stamp, frame_id=frame_id) if ros1 else header(stamp=stamp, frame_id=frame_id)
         pfs = [field(name=name, offset=off, datatype=dt, count=1) for name, off, dt in fields]
         msg = cloud(
             header=hdr,
@@ -99,7 +99,7 @@ def status(typestore, k):
     return typestore.types["std_msgs/msg/String"](data=f"scan {k}")
 
 
-def write_ros1(out, scans, topic, layout, compression):
+def write_ros1(out, scans, topic, layout, compression, frame_id="velodyne"):
     typestore = get_typestore(Stores.ROS1_NOETIC)
     cloud_type, string_type = "sensor_msgs/msg/PointCloud2", "std_msgs/msg/String"
     writer = Ros1Writer(out)
@@ -108,13 +108,13 @@ def write_ros1(out, scans, topic, layout, compression):
     with writer:
         points = writer.add_connection(topic, cloud_type, typestore=typestore)
         other = writer.add_connection("/status", string_type, typestore=typestore)
-        for k, (t, msg) in enumerate(messages(typestore, scans, layout, ros1=True)):
+        for k, (t, msg) in enumerate(messages(typestore, scans, layout, ros1=True, frame_id=frame_id)):
             writer.write(other, t, typestore.serialize_ros1(status(typestore, k), string_type))
             writer.write(points, t, typestore.serialize_ros1(msg, cloud_type))
             writer.write(other, t + 1, typestore.serialize_ros1(status(typestore, k), string_type))
 
 
-def write_ros2(out, scans, topic, layout, plugin, compression):
+def write_ros2(out, scans, topic, layout, plugin, compression, frame_id="velodyne"):
     typestore = get_typestore(Stores.ROS2_HUMBLE)
     cloud_type, string_type = "sensor_msgs/msg/PointCloud2", "std_msgs/msg/String"
     writer = Ros2Writer(out, version=9, storage_plugin=plugin)
@@ -123,7 +123,7 @@ def write_ros2(out, scans, topic, layout, plugin, compression):
     with writer:
         points = writer.add_connection(topic, cloud_type, typestore=typestore)
         other = writer.add_connection("/status", string_type, typestore=typestore)
-        for k, (t, msg) in enumerate(messages(typestore, scans, layout, ros1=False)):
+        for k, (t, msg) in enumerate(messages(typestore, scans, layout, ros1=False, frame_id=frame_id)):
             writer.write(other, t, typestore.serialize_cdr(status(typestore, k), string_type))
             writer.write(points, t, typestore.serialize_cdr(msg, cloud_type))
             writer.write(other, t + 1, typestore.serialize_cdr(status(typestore, k), string_type))
@@ -135,6 +135,7 @@ def main():
     ap.add_argument("sim_dir", type=Path)
     ap.add_argument("out", type=Path)
     ap.add_argument("--topic", default="/points")
+    ap.add_argument("--frame-id", default="velodyne", help="header.frame_id of the clouds")
     ap.add_argument("--layout", choices=["plain", "padded", "f64be"], default="plain")
     ap.add_argument("--compression", choices=["none", "bz2", "lz4", "message", "storage", "file"], default="none")
     a = ap.parse_args()
@@ -144,15 +145,15 @@ def main():
     if not scans:
         sys.exit(f"{a.sim_dir}: no velodyne/*.bin scans")
     if a.kind == "ros1":
-        write_ros1(a.out, scans, a.topic, a.layout, a.compression)
+        write_ros1(a.out, scans, a.topic, a.layout, a.compression, a.frame_id)
     elif a.kind == "ros2-db3":
-        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.SQLITE3, a.compression)
+        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.SQLITE3, a.compression, a.frame_id)
     elif a.kind == "ros2-mcap":
-        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.MCAP, a.compression)
+        write_ros2(a.out, scans, a.topic, a.layout, StoragePlugin.MCAP, a.compression, a.frame_id)
     else:
         with tempfile.TemporaryDirectory() as tmp:
             bag = Path(tmp) / "bag"
-            write_ros2(bag, scans, a.topic, a.layout, StoragePlugin.MCAP, a.compression)
+            write_ros2(bag, scans, a.topic, a.layout, StoragePlugin.MCAP, a.compression, a.frame_id)
             (storage,) = bag.glob("*.mcap")
             shutil.copyfile(storage, a.out)
 

@@ -14,6 +14,10 @@ use halflow::refine::{refine, Label, RefineOptions, Refined};
 use super::common::{check_region, EngineArgs, FrameArg, RefineArg};
 use super::outputs::check_outputs;
 
+/// `-o flow.mcap`, `--serve`: for Foxglove.
+#[path = "flow_mcap.rs"]
+mod flow_mcap;
+
 #[derive(clap::Args)]
 #[command(after_help = "\
 Examples:
@@ -22,6 +26,8 @@ Examples:
   halflow flow pc1.npy pc2.npy --frame net --as-given --no-region --sampled -o out.npy
   halflow flow a.bin b.bin --weights halflow.safetensors --preset kitti --passes 4
   halflow flow drive.bag --topic /velodyne_points --pair 10 11 -o flow.npy
+  halflow flow drive.bag --topic /velodyne_points -o flow.mcap --serve
+  halflow flow seq/velodyne -o flow.mcap
 
 Output (by the extension of -o): .npy is an (N, 3) float32 array with one row
 per row of PC1, in PC1's frame: rows the network sampled get its flow, other
@@ -62,7 +68,10 @@ pub struct Args {
     pc2: Option<PathBuf>,
     #[command(flatten)]
     recording: super::recording_args::FlowRecordingArgs,
-    /// Output file: .npy, .bin or .ply.
+    #[command(flatten)]
+    foxglove: flow_mcap::FoxgloveArgs,
+    /// Output file: .npy, .bin or .ply; or .mcap, for Foxglove: every consecutive
+    /// pair of a recording's topic or of a folder's scans (PC1 a folder), or one pair.
     #[arg(short, long, default_value = "flow.npy")]
     output: PathBuf,
     /// Seed of the random sampling (same seed, same output).
@@ -215,6 +224,9 @@ fn check_extension(path: &Path, allowed: &[&str]) -> Result<()> {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if flow_mcap::wanted(&a) {
+        return flow_mcap::run(a);
+    }
     io::output_format(&a.output)?;
     if let Some(v) = &a.viz {
         check_extension(v, &["png"])?;

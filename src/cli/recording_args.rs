@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use super::common::{check_region, FrameArg};
 
 /// What recordings look like, for the error messages.
-const KINDS: &str = "a ROS 1 .bag, a ROS 2 bag folder or its .db3/.mcap file, or an .mcap";
+pub(super) const KINDS: &str = "a ROS 1 .bag, a ROS 2 bag folder or its .db3/.mcap file, or an .mcap";
 
 /// The scans of `halflow odometry`: a folder's `.bin` files or a recording's topic.
 pub enum Scans {
@@ -41,7 +41,7 @@ pub fn scans(input: &Path, topic: Option<&str>, folder: impl Fn(&Path) -> Result
 }
 
 /// The topic, or an error listing the recording's topics (one line, exit 1).
-fn needs_topic(rec: &Recording, topic: Option<&str>) -> Result<String> {
+pub(super) fn needs_topic(rec: &Recording, topic: Option<&str>) -> Result<String> {
     match topic {
         Some(t) => Ok(t.to_owned()),
         None => {
@@ -179,7 +179,8 @@ pub struct FlowRecordingArgs {
     /// the sensor_msgs/PointCloud2 topic.
     #[arg(long)]
     pub topic: Option<String>,
-    /// With a recording: the flow from its message I to message J of --topic (0-based).
+    /// With a recording: the flow from its message I to message J of --topic (0-based);
+    /// an .mcap output without it takes every consecutive pair.
     #[arg(long, num_args = 2, value_names = ["I", "J"])]
     pub pair: Option<Vec<usize>>,
 }

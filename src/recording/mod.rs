@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 
 use crate::{Error, Result};
 
+pub mod foxglove;
 mod mcap;
 mod pointcloud2;
 mod ros1_bag;

@@ -73,3 +73,22 @@ pub fn patched(data: &[u8], at: usize, value: &[u8]) -> Vec<u8> {
     out[at..at + value.len()].copy_from_slice(value);
     out
 }
+
+/// Whether python3 has the `rosbags` and `numpy` packages that
+/// python/scripts/write_recording.py needs; prints SKIPPED when not
+/// (scripts/test.sh installs rosbags, so CI runs the tests that use it).
+pub fn have_rosbags() -> bool {
+    let ok = Command::new("python3").args(["-c", "import rosbags, numpy"]).output().is_ok_and(|o| o.status.success());
+    if !ok {
+        eprintln!("SKIPPED: python3 with the rosbags and numpy packages is needed (python3 -m pip install rosbags)");
+    }
+    ok
+}
+
+/// `python/scripts/write_recording.py ARGS` run in `d` (KIND SIM_DIR OUT [--layout ...]): a
+/// recording of a `halflow simulate` folder's scans by an independent writer.
+pub fn write_recording(d: &Path, args: &[&str]) {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("python/scripts/write_recording.py");
+    let o = Command::new("python3").arg(script).args(args).current_dir(d).output().unwrap();
+    assert!(o.status.success(), "write_recording.py {args:?} failed:\n{}", String::from_utf8_lossy(&o.stderr));
+}
