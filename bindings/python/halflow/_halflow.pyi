@@ -1,7 +1,7 @@
 """Types of the native module (re-exported by `halflow`); docstrings with examples are on the objects themselves."""
 
 import os
-from typing import Literal, Optional, Union, overload
+from typing import Any, Literal, Optional, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -86,8 +86,23 @@ class Engine:
         region: Optional[Region] = None,
         passes: int = 1,
         seed: int = 0,
+        refine: bool = True,
     ) -> F32:
-        """(N, 3) float32 flow for every pc1 row, in `frame`; NaN outside the region (as `halflow flow -o x.npy`)."""
+        """(N, 3) float32 flow for every pc1 row, in `frame` (as `halflow flow -o x.npy`): refined, finite for every
+        finite row; with refine=False the network's alone, NaN outside the region."""
+    def scan_flow_details(
+        self,
+        pc1: Points,
+        pc2: Points,
+        *,
+        frame: Literal["velodyne", "net"] = "velodyne",
+        region: Optional[Region] = None,
+        passes: int = 1,
+        seed: int = 0,
+        refine: bool = True,
+    ) -> dict[str, Any]:
+        """scan_flow's "flow" with "labels" ((N,) uint8: 0 static, 1 moving, 2 unknown) and "summary" (the CLI's
+        JSON sidecar: "ego_motion" 4x4, "objects", "labels", "notes"); both None with refine=False."""
 
 class Odometry:
     """Poses from scene flow, one Velodyne-frame scan at a time, equal to `halflow odometry`'s."""
@@ -100,6 +115,7 @@ class Odometry:
         region: Optional[Region] = None,
         calib: Union[PathLike, F64, None] = None,
         seed: int = 0,
+        refine: bool = True,
     ) -> None: ...
     def push(self, scan: Points) -> F64:
         """Takes the next scan and returns its (3, 4) pose (the first is the identity)."""

@@ -14,8 +14,24 @@ def test_scan_flow_is_bit_identical_to_the_cli_on_the_kitti_pair(engine, cli_kit
     got = engine.scan_flow(*kitti_pair, seed=0)
     assert got.shape == (len(kitti_pair[0]), 3) and got.dtype == np.float32
     assert same_bits(got, expected)
-    outside = np.isnan(got[:, 0])
-    assert outside.any() and (~outside).sum() >= engine.n0, "NaN outside the region, flow inside"
+    assert np.isfinite(got).all(), "refined (the default): every point gets flow"
+    net = engine.scan_flow(*kitti_pair, seed=0, refine=False)
+    outside = np.isnan(net[:, 0])
+    assert outside.any() and (~outside).sum() >= engine.n0, "network alone: NaN outside the region, flow inside"
+
+
+def test_scan_flow_details_give_the_labels_and_the_ego_motion(engine, cli, kitti_pair, tmp_path):
+    out = engine.scan_flow_details(*kitti_pair, seed=0)
+    cli("flow", KITTI / "000000.bin", KITTI / "000001.bin", "-o", tmp_path / "f.npy")
+    assert same_bits(out["flow"], np.load(tmp_path / "f.npy"))
+    labels = out["labels"]
+    assert labels.dtype == np.uint8 and labels.shape == (len(kitti_pair[0]),)
+    assert (labels == np.load(tmp_path / "f.labels.npy")).all()
+    ego = np.array(out["summary"]["ego_motion"])
+    assert ego.shape == (4, 4) and abs(ego[0, 3] + 0.69) < 0.03, "0.69 m forward: static points come closer"
+    assert out["summary"]["labels"]["static"] == int((labels == 0).sum())
+    off = engine.scan_flow_details(*kitti_pair, seed=0, refine=False)
+    assert off["labels"] is None and off["summary"] is None
 
 
 def test_scan_flow_options_and_non_finite_rows_match_the_cli(engine, cli, kitti_pair, tmp_path):
@@ -41,12 +57,13 @@ def test_an_automatic_ground_height_matches_the_cli(engine, cli, kitti_pair, tmp
     for name, p in zip("ab", raised):
         np.save(tmp_path / f"{name}.npy", p)
     out = tmp_path / "cli.npy"
-    cli("flow", tmp_path / "a.npy", tmp_path / "b.npy", "--frame", "velodyne", "--ground-height", "auto", "-o", out)
+    cli("flow", tmp_path / "a.npy", tmp_path / "b.npy", "--frame", "velodyne", "--ground-height", "auto",
+        "--refine", "off", "-o", out)
     region = halflow.Region(ground_height="auto")
     assert region.ground_height == "auto" and "ground_height='auto'" in repr(region)
-    got = engine.scan_flow(*raised, region=region)
+    got = engine.scan_flow(*raised, region=region, refine=False)
     assert same_bits(got, np.load(out))
-    default = engine.scan_flow(*raised)
+    default = engine.scan_flow(*raised, refine=False)
     assert (~np.isnan(got[:, 0])).sum() < (~np.isnan(default[:, 0])).sum(), "auto drops the ground the default keeps"
 
 

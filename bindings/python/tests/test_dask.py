@@ -70,7 +70,7 @@ def test_outputs_of_a_two_worker_cluster_equal_the_serial_run(dataset, serial, c
     assert outputs(root) == serial and len(outs) == 6
     flow = np.load(outs[0])
     assert flow.shape == (len(halflow.read_cloud(root / "seq1" / "velodyne" / "000000.bin")), 3)
-    assert np.isfinite(flow).any() and np.isnan(flow).any()
+    assert np.isfinite(flow).all(), "refined scan flow: every point"
     assert not leftovers(root)
 
 
