@@ -63,20 +63,26 @@ pub struct PairMessage<'a> {
     pub next_stamp: Stamp,
     /// PC1's frame (the cloud's, and the pose's child frame).
     pub frame_id: &'a str,
+    /// PC1's rows, in its frame.
     pub points: &'a [[f32; 3]],
+    /// The flow of each row (PC1 to PC2 coordinates, metres; NaN where none).
     pub flow: &'a [[f32; 3]],
     /// 0 static, 1 moving, 2 unknown (the refinement's labels).
     pub labels: &'a [u8],
     /// Pose of the sensor at PC1 in [`ODOM_FRAME`].
     pub pose: Rigid,
+    /// The pair's moving objects.
     pub objects: &'a [ObjectArrow],
 }
 
 /// What was published so far.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Published {
+    /// `foxglove.PointCloud` messages.
     pub clouds: usize,
+    /// `foxglove.FrameTransform` messages.
     pub transforms: usize,
+    /// `foxglove.SceneUpdate` messages.
     pub scene_updates: usize,
 }
 
@@ -198,6 +204,7 @@ impl FlowPublisher {
         self.server.as_ref().map(LiveServer::address)
     }
 
+    /// What was published so far.
     pub fn published(&self) -> Published {
         self.published
     }

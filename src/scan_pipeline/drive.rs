@@ -41,9 +41,13 @@ pub const DEFAULT_PERIOD_NS: u64 = 100_000_000;
 /// its frame id, and its name for messages.
 #[derive(Clone, Debug)]
 pub struct DriveScan {
+    /// Every row as read, in the drive's frame.
     pub points: Vec<[f32; 3]>,
+    /// Its time: the header stamp, the times file's line, or 10 Hz.
     pub stamp: Stamp,
+    /// The frame it is in, as Foxglove names it (its header's, else [`DEFAULT_FRAME_ID`]).
     pub frame_id: String,
+    /// The file, `recording[topic #k]`, or `scan k`.
     pub name: PathBuf,
 }
 
@@ -234,6 +238,7 @@ impl Drive {
         self.stamps.len()
     }
 
+    /// Whether the drive has no scan (never, once made).
     pub fn is_empty(&self) -> bool {
         self.stamps.is_empty()
     }
@@ -291,8 +296,11 @@ impl Scans {
 pub struct PairReport<'a> {
     /// 0-based, of [`Drive::len`] - 1 pairs.
     pub index: usize,
+    /// The pair's scans.
     pub pc1: &'a DriveScan,
+    /// The scan after PC1.
     pub pc2: &'a DriveScan,
+    /// The pair's flow, labels and refinement (its notes, ...), in the drive's frame.
     pub flow: &'a ScanFlow,
     /// Moving objects published.
     pub objects: usize,
@@ -301,9 +309,11 @@ pub struct PairReport<'a> {
 /// What [`drive_flow`] did.
 #[derive(Clone, Debug)]
 pub struct DriveSummary {
+    /// Pairs published.
     pub pairs: usize,
     /// The sensor's pose at each scan in `odom` (the first scan's frame).
     pub poses: Vec<Rigid>,
+    /// Messages published.
     pub published: Published,
 }
 

@@ -36,11 +36,15 @@ const QUEUE: usize = 16;
 /// A channel as advertised.
 #[derive(Clone, Debug)]
 pub struct Channel {
+    /// The channel's id in `advertise` and `subscribe`.
     pub id: u32,
+    /// Its topic.
     pub topic: String,
     /// `protobuf`, with the schema a serialized `FileDescriptorSet`.
     pub encoding: String,
+    /// The schema's name (`foxglove.PointCloud`, ...).
     pub schema_name: String,
+    /// The schema's bytes (sent base64-encoded).
     pub schema: Vec<u8>,
     /// A subscriber gets every message so far (else only the latest).
     pub keep_all: bool,
@@ -95,6 +99,7 @@ impl Server {
         Ok(Server { shared, addr, accept: Some(accept) })
     }
 
+    /// The address it listens on.
     pub fn address(&self) -> SocketAddr {
         self.addr
     }
