@@ -73,13 +73,21 @@ fn default_stamps(k: usize) -> Vec<Stamp> {
     (0..k as u64).map(|i| stamp_of_ns(i * DEFAULT_PERIOD_NS)).collect()
 }
 
-/// Seconds as a stamp: finite, from 0 to 2^32 s (Foxglove's range), to the nanosecond.
+/// Seconds as a stamp: finite, from 0 to 2^32 s (Foxglove's range), to the
+/// nanosecond of the shortest decimal that reads back as `t` (Rust writes no
+/// exponent): 1700000000.35 is 1700000000 s and 350000000 ns, not the
+/// binary value's 349999904 ns.
 fn stamp_of_seconds(t: f64) -> Option<Stamp> {
     if !(0.0..4_294_967_296.0).contains(&t) {
         return None;
     }
-    let ns = (t * 1e9).round() as u64;
-    Some(stamp_of_ns(ns))
+    let text = t.to_string();
+    let (int, frac) = text.split_once('.').unwrap_or((&text, ""));
+    let sec: u64 = int.parse().ok()?;
+    let digits: String = frac.chars().chain(std::iter::repeat('0')).take(9).collect();
+    let round_up = frac.as_bytes().get(9).is_some_and(|d| *d >= b'5');
+    let ns: u64 = digits.parse::<u64>().ok()? + round_up as u64;
+    Some(stamp_of_ns(sec * 1_000_000_000 + ns))
 }
 
 /// A KITTI `times.txt`: one time in seconds per line, increasing, one per scan.
@@ -422,6 +430,10 @@ mod tests {
         std::fs::write(&path, "0\nnan\n").unwrap();
         assert!(read_times(&path, 2).unwrap_err().to_string().contains("line 2: \"nan\" is not a time"));
         assert_eq!(stamp_of_seconds(1.5), Some(Stamp { sec: 1, nanosec: 500_000_000 }));
+        assert_eq!(stamp_of_seconds(1_700_000_000.35), Some(Stamp { sec: 1_700_000_000, nanosec: 350_000_000 }));
+        assert_eq!(stamp_of_seconds(1.036224e-1), Some(Stamp { sec: 0, nanosec: 103_622_400 }));
+        assert_eq!(stamp_of_seconds(0.9999999996), Some(Stamp { sec: 1, nanosec: 0 }));
+        assert_eq!(stamp_of_seconds(2e-9), Some(Stamp { sec: 0, nanosec: 2 }));
         assert_eq!(stamp_of_seconds(-1.0), None);
     }
 
