@@ -16,6 +16,6 @@ contents, weights, arguments), OSError (FileNotFoundError, PermissionError)
 when the OS fails on a file, RuntimeError for the device.
 """
 
-from ._halflow import Engine, FlowResult, Odometry, Region, __version__, adapters, convert, read_cloud
+from ._halflow import Engine, FlowResult, Odometry, Region, __version__, adapters, convert, read_cloud, write_mcap
 
-__all__ = ["Engine", "FlowResult", "Odometry", "Region", "__version__", "adapters", "convert", "read_cloud"]
+__all__ = ["Engine", "FlowResult", "Odometry", "Region", "__version__", "adapters", "convert", "read_cloud", "write_mcap"]

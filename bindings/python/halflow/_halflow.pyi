@@ -1,7 +1,7 @@
 """Types of the native module (re-exported by `halflow`); docstrings with examples are on the objects themselves."""
 
 import os
-from typing import Any, Literal, Optional, Union, overload
+from typing import Any, Literal, Optional, Sequence, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -134,3 +134,20 @@ def convert(ckpt: PathLike, out: PathLike, *, meta: Optional[dict[str, str]] = N
     """The authors' TensorFlow checkpoint (or TF-named safetensors) to the halflow weights format."""
 def adapters() -> list[dict[str, str]]:
     """The adapters the engine can use (name, backend, device_type, driver), preferred first."""
+def write_mcap(
+    engine: Engine,
+    source: Union[PathLike, Sequence[Points]],
+    output: PathLike,
+    *,
+    topic: Optional[str] = None,
+    pair: Optional[tuple[int, int]] = None,
+    stamps: Optional[Sequence[float]] = None,
+    frame_id: str = "velodyne",
+    frame: Optional[Literal["velodyne", "net"]] = None,
+    region: Optional[Region] = None,
+    passes: int = 1,
+    seed: int = 0,
+    refine: bool = True,
+    serve: Optional[str] = None,
+) -> dict[str, Any]:
+    """Every consecutive pair of a recording's topic, a folder of scans or arrays, for Foxglove (`halflow flow ... -o x.mcap`)."""

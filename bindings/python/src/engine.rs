@@ -216,7 +216,7 @@ impl PyFlowResult {
     }
 }
 
-fn frame_by_name(name: &str) -> PyResult<Frame> {
+pub(crate) fn frame_by_name(name: &str) -> PyResult<Frame> {
     match name {
         "velodyne" => Ok(Frame::Velodyne),
         "net" => Ok(Frame::Net),
@@ -224,7 +224,7 @@ fn frame_by_name(name: &str) -> PyResult<Frame> {
     }
 }
 
-fn warn(py: Python<'_>, msg: String) -> PyResult<()> {
+pub(crate) fn warn(py: Python<'_>, msg: String) -> PyResult<()> {
     let text = std::ffi::CString::new(msg).unwrap_or_default();
     PyErr::warn(py, &py.get_type::<PyUserWarning>(), &text, 1)
 }

@@ -12,6 +12,7 @@ use pyo3::types::PyDict;
 mod arrays;
 mod engine;
 mod errors;
+mod foxglove;
 mod odometry;
 
 use errors::IntoPy;
@@ -86,6 +87,7 @@ fn _halflow(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(convert, m)?)?;
     m.add_function(wrap_pyfunction!(adapters, m)?)?;
+    m.add_function(wrap_pyfunction!(foxglove::write_mcap, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
