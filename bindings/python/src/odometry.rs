@@ -64,13 +64,10 @@ impl PyOdometry {
             PyValueError::new_err("region: ground_height='auto' is for scan_flow; odometry takes a height in metres")
         })?;
         let calib_tr = calib.map(calibration).transpose()?;
-        Ok(PyOdometry { engine, state: ScanOdometry::new(OdometryOptions {
-            solver,
-            region,
-            seed,
-            calib_tr,
-            refine: refine.then(Default::default),
-        }) })
+        Ok(PyOdometry {
+            engine,
+            state: ScanOdometry::new(OdometryOptions { solver, region, seed, calib_tr, refine: refine.then(Default::default) }),
+        })
     }
 
     /// Takes the next scan, (N, 3) or (N, >=3) in the KITTI Velodyne frame,

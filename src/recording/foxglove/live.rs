@@ -233,13 +233,13 @@ fn serve(stream: TcpStream, shared: Arc<Shared>) {
     let subscriptions = Arc::new(Mutex::new(HashMap::new()));
     let id = shared.next_client.fetch_add(1, Ordering::SeqCst);
     lock(&shared.clients).push(Client { id, subscriptions: subscriptions.clone(), queue });
-    let _ = session_loop(&mut ws, &shared, &subscriptions, &outgoing);
+    let _ = connection_loop(&mut ws, &shared, &subscriptions, &outgoing);
     lock(&shared.clients).retain(|c| c.id != id);
     let _ = ws.close(None);
     let _ = ws.flush();
 }
 
-fn session_loop(
+fn connection_loop(
     ws: &mut WebSocket<TcpStream>,
     shared: &Shared,
     subscriptions: &Mutex<HashMap<u32, u32>>,
