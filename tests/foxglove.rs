@@ -21,15 +21,8 @@ use cli_support::*;
 
 const FRAMES: usize = 3;
 
-fn s(p: &Path) -> String {
-    p.to_str().unwrap().to_owned()
-}
-
-/// A short simulated sequence in `d/sim` (small scans: ~1 s a network pass on lavapipe).
 fn simulate(d: &Path) -> PathBuf {
-    let o = halflow(&["simulate", "sim", "--frames", &FRAMES.to_string(), "--columns", "500", "--seed", "3", "-q"], d);
-    assert_ok(&o, "simulate");
-    d.join("sim")
+    simulate_small(d, FRAMES)
 }
 
 /// Every message of an MCAP: topic, schema name, schema encoding, log time, bytes.

@@ -20,23 +20,8 @@ fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("python/scripts/write_recording.py")
 }
 
-fn have_rosbags() -> bool {
-    let ok = Command::new("python3").args(["-c", "import rosbags, numpy"]).output().is_ok_and(|o| o.status.success());
-    if !ok {
-        eprintln!("SKIPPED: python3 with the rosbags and numpy packages is needed (python3 -m pip install rosbags)");
-    }
-    ok
-}
-
-fn s(p: &Path) -> String {
-    p.to_str().unwrap().to_owned()
-}
-
-/// A short simulated sequence in `d/sim` (small scans: the test is about bytes, not accuracy).
 fn simulate(d: &Path) -> PathBuf {
-    let o = halflow(&["simulate", "sim", "--frames", &FRAMES.to_string(), "--columns", "500", "--seed", "3", "-q"], d);
-    assert_ok(&o, "simulate");
-    d.join("sim")
+    simulate_small(d, FRAMES)
 }
 
 /// `write_recording.py KIND sim OUT --layout LAYOUT`, returns OUT.

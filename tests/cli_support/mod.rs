@@ -92,3 +92,16 @@ pub fn write_recording(d: &Path, args: &[&str]) {
     let o = Command::new("python3").arg(script).args(args).current_dir(d).output().unwrap();
     assert!(o.status.success(), "write_recording.py {args:?} failed:\n{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// A path as a string, for argument lists.
+pub fn s(p: &Path) -> String {
+    p.to_str().unwrap().to_owned()
+}
+
+/// A short simulated sequence in `d/sim`: `frames` small scans (500 columns,
+/// seed 3; about a second a network pass on lavapipe).
+pub fn simulate_small(d: &Path, frames: usize) -> PathBuf {
+    let o = halflow(&["simulate", "sim", "--frames", &frames.to_string(), "--columns", "500", "--seed", "3", "-q"], d);
+    assert_ok(&o, "simulate");
+    d.join("sim")
+}
