@@ -1,6 +1,6 @@
 //! A drive's flow for Foxglove: every consecutive pair of a scan sequence (a
 //! folder of scans, a recording's topic, two messages of one, or arrays)
-//! through [`scan_flow`](super::scan_flow), the ego-motions chained into the
+//! through [`scan_flow`], the ego-motions chained into the
 //! sensor's poses, each pair published by a [`FlowPublisher`] (an MCAP file,
 //! a live WebSocket server). `halflow flow ... -o flow.mcap` and the Python
 //! binding's `write_mcap` are this.
