@@ -341,7 +341,12 @@ pub fn refine(pc1: &[[f32; 3]], pc2: &[[f32; 3]], net_flow: &[[f32; 3]], prior: 
         }
         let e = flow[i];
         let d = [n[0] - e[0], n[1] - e[1], n[2] - e[2]];
-        if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > NETWORK_MOTION * NETWORK_MOTION {
+        // The network's evidence of motion counts where PC2 has a surface at
+        // its destination (else the point is occluded, or the network wrong).
+        let p = pc1[i];
+        if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > NETWORK_MOTION * NETWORK_MOTION
+            && surface_distance(fine, [p[0] + n[0], p[1] + n[1], p[2] + n[2]], fine.grid.cell()) < 0.15
+        {
             flow[i] = n;
             *label = Label::Moving;
         }
