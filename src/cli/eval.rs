@@ -9,7 +9,7 @@ use halflow::eval::{
 };
 use halflow::eval::{moving_iou, Classes, EveryPoint, Threeway};
 use halflow::refine::{refine, Label, RefineOptions};
-use halflow::scan_flow::{dense_flow, Region};
+use halflow::scan_flow::dense_flow;
 use halflow::{Error, FlowOptions, Result, Sampling};
 
 use super::common::{EngineArgs, RefineArg};
@@ -93,16 +93,6 @@ struct EveryPointPair {
     labelled: bool,
 }
 
-/// The protocol as a region of the network (its depth and ground limits on PC1 alone).
-fn protocol_region(p: &Protocol) -> Region {
-    Region {
-        min_depth: p.min_depth.map(|v| v as f32),
-        max_depth: p.max_depth.map(|v| v as f32),
-        ground_y: p.ground_y.map(|v| v as f32),
-        max_radius: None,
-    }
-}
-
 /// The whole pair through dense flow and the refinement, scored on the protocol's points.
 fn every_point(
     engine: &halflow::Engine,
@@ -113,7 +103,7 @@ fn every_point(
     camera: &Camera,
 ) -> Result<EveryPointPair> {
     let rows = protocol.keep_indices(&full.pc1, &full.flow, full.valid.as_deref());
-    let dense = dense_flow(engine, &full.pc1, &full.pc2, protocol_region(protocol), 1, seed)?;
+    let dense = dense_flow(engine, &full.pc1, &full.pc2, protocol.region(), 1, seed)?;
     let refined = refine(&full.pc1, &full.pc2, &dense.flow, None, &RefineOptions::default());
     let pick = |v: &[[f32; 3]]| rows.iter().map(|&i| v[i]).collect::<Vec<_>>();
     let (pc1, gt) = (pick(&full.pc1), pick(&full.flow));

@@ -29,6 +29,17 @@ impl Protocol {
     /// for whole LiDAR scans, where it drops what lies behind the sensor.
     pub const KITTI: Protocol = Protocol { min_depth: Some(MIN_DEPTH), max_depth: Some(MAX_DEPTH), ground_y: Some(GROUND_Y) };
 
+    /// The network's region with the protocol's depth and ground limits (on
+    /// PC1's points alone: the region never sees the ground truth).
+    pub fn region(&self) -> crate::scan_flow::Region {
+        crate::scan_flow::Region {
+            min_depth: self.min_depth.map(|v| v as f32),
+            max_depth: self.max_depth.map(|v| v as f32),
+            ground_y: self.ground_y.map(|v| v as f32),
+            max_radius: None,
+        }
+    }
+
     /// Whether a point p of PC1 with ground-truth destination q = p + gt counts. As in
     /// HPLFlowNet, "ground" needs both p and q below the threshold; depth needs both in range.
     pub fn keeps(&self, p: [f32; 3], q: [f32; 3]) -> bool {

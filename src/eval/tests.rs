@@ -282,3 +282,9 @@ fn kitti_odometry_zero_flow_median_is_the_forward_motion() {
     assert!(mean_z < -0.7, "mean flow z {mean_z}");
     assert!(shift.epe3d_median < 0.2 * zero.epe3d_median, "one translation: median {}", shift.epe3d_median);
 }
+
+#[test]
+fn the_kitti_protocol_is_the_networks_lidar_region() {
+    assert_eq!(Protocol::KITTI.region(), crate::scan_flow::Region::LIDAR);
+    assert_eq!(Protocol::NONE.region(), crate::scan_flow::Region::ALL);
+}

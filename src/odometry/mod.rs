@@ -14,8 +14,8 @@ pub use metric::{
     MetricKind, MetricResult, KITTI_LENGTHS, KITTI_STEP,
 };
 pub use poses::{
-    chain_increments, increment_from_fit, increment_from_flow, increments_of, next_output_pose, positions, read_rigid_poses,
-    relative_to_first, to_camera_frame, to_sensor_frame,
+    chain_increments, fit_of_flow, increment_from_fit, increment_from_flow, increments_of, next_output_pose, positions,
+    read_rigid_poses, relative_to_first, to_camera_frame, to_sensor_frame,
 };
 pub use rigid::Rigid;
 

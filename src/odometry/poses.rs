@@ -14,14 +14,20 @@ pub fn increment_from_fit(fit_p_to_p_plus_f: &Rigid) -> Rigid {
     fit_p_to_p_plus_f.inverse()
 }
 
-/// Odometry increment of one pair from scan-k points and their flow to scan k+1 (same
-/// frame and row order), fitted with `solver`; optional prior weights per point.
-pub fn increment_from_flow(points: &[[f32; 3]], flow: &[[f32; 3]], weights: Option<&[f64]>, solver: Solver) -> Result<Rigid> {
+/// The rigid fit of p → p + f (scan-k points to scan-(k+1) coordinates: the
+/// motion of static points) with `solver`; optional prior weights per point.
+pub fn fit_of_flow(points: &[[f32; 3]], flow: &[[f32; 3]], weights: Option<&[f64]>, solver: Solver) -> Result<Rigid> {
     if points.len() != flow.len() {
         return Err(Error::invalid(format!("odometry: {} points but {} flow vectors", points.len(), flow.len())));
     }
     let moved: Vec<[f32; 3]> = points.iter().zip(flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect();
-    Ok(increment_from_fit(&solve_weighted(points, &moved, weights, solver)?))
+    solve_weighted(points, &moved, weights, solver)
+}
+
+/// Odometry increment of one pair from scan-k points and their flow to scan k+1 (same
+/// frame and row order), fitted with `solver`; optional prior weights per point.
+pub fn increment_from_flow(points: &[[f32; 3]], flow: &[[f32; 3]], weights: Option<&[f64]>, solver: Solver) -> Result<Rigid> {
+    Ok(increment_from_fit(&fit_of_flow(points, flow, weights, solver)?))
 }
 
 /// Absolute poses from increments: pose 0 is the identity, pose k+1 = pose k · increment k.

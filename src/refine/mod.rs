@@ -46,7 +46,7 @@ use rayon::prelude::*;
 pub use ego::{EgoMotion, EgoOptions, EgoSource};
 pub use objects::{ObjectMotion, ObjectOptions};
 
-use crate::odometry::{solve, Rigid, Solver};
+use crate::odometry::{fit_of_flow, Rigid, Solver};
 use voxel::{downsample, PointGrid};
 
 /// What the refinement decided for a point (the `u8` of the labels file).
@@ -170,9 +170,8 @@ pub fn network_fit(pc1: &[[f32; 3]], net_flow: &[[f32; 3]]) -> Option<Rigid> {
         return None;
     }
     let step = rows.len().div_ceil(8192);
-    let (src, dst): (Vec<[f32; 3]>, Vec<[f32; 3]>) =
-        rows.iter().step_by(step).map(|&i| (pc1[i], [0, 1, 2].map(|k| pc1[i][k] + net_flow[i][k]))).unzip();
-    solve(&src, &dst, Solver::cauchy_default()).ok()
+    let (src, flow): (Vec<[f32; 3]>, Vec<[f32; 3]>) = rows.iter().step_by(step).map(|&i| (pc1[i], net_flow[i])).unzip();
+    fit_of_flow(&src, &flow, None, Solver::cauchy_default()).ok()
 }
 
 /// Where a point's static test looks for PC2 (metres): nearer points are
@@ -207,19 +206,17 @@ fn disagreement(net_flow: &[[f32; 3]], flow: &[[f32; 3]]) -> f64 {
 }
 
 /// How far `q` is from PC2's surface: plane distance where the nearest
-/// point has a normal, point distance otherwise, `reach` when nothing is near.
+/// point within `reach` has a normal, point distance otherwise; `None` when
+/// nothing is that near.
+fn surface_offset(fine: &normals::Surface, q: [f32; 3], reach: f32) -> Option<f32> {
+    let (j, d2) = fine.grid.nearest_within(q, reach)?;
+    let (n, s) = (fine.normals[j], fine.grid.points[j]);
+    Some(if n == [0.0; 3] { d2.sqrt() } else { (n[0] * (q[0] - s[0]) + n[1] * (q[1] - s[1]) + n[2] * (q[2] - s[2])).abs() })
+}
+
+/// [`surface_offset`], `reach` when nothing is near.
 fn surface_distance(fine: &normals::Surface, q: [f32; 3], reach: f32) -> f32 {
-    match fine.grid.nearest_within(q, reach) {
-        Some((j, d2)) => {
-            let (n, s) = (fine.normals[j], fine.grid.points[j]);
-            if n == [0.0; 3] {
-                d2.sqrt()
-            } else {
-                (n[0] * (q[0] - s[0]) + n[1] * (q[1] - s[1]) + n[2] * (q[2] - s[2])).abs()
-            }
-        }
-        None => reach,
-    }
+    surface_offset(fine, q, reach).unwrap_or(reach)
 }
 
 /// Where the network's flow lands on a PC2 surface and the refined flow
@@ -301,22 +298,9 @@ pub fn refine(pc1: &[[f32; 3]], pc2: &[[f32; 3]], net_flow: &[[f32; 3]], prior: 
             let q = ego_flow(p);
             let q = [p[0] + q[0], p[1] + q[1], p[2] + q[2]];
             let (plane, reach) = static_tolerance(p);
-            match fine.grid.nearest_within(q, reach) {
-                Some((j, d2)) => {
-                    let n = fine.normals[j];
-                    let s = fine.grid.points[j];
-                    let off = if n == [0.0; 3] {
-                        d2.sqrt()
-                    } else {
-                        (n[0] * (q[0] - s[0]) + n[1] * (q[1] - s[1]) + n[2] * (q[2] - s[2])).abs()
-                    };
-                    if off < plane {
-                        Label::Static
-                    } else {
-                        Label::Unknown
-                    }
-                }
-                None => Label::Unknown,
+            match surface_offset(fine, q, reach) {
+                Some(off) if off < plane => Label::Static,
+                _ => Label::Unknown,
             }
         })
         .collect();

@@ -66,7 +66,7 @@ pub fn refined_pair_increments(
     for &s in solvers {
         let mut guesses = Vec::new();
         // The fit takes p to p + f (PC1 → PC2 coordinates), as the ego-motion does.
-        if let Ok(fit) = crate::odometry::solve(&r.points, &shifted(&r.points, &r.flow), s) {
+        if let Ok(fit) = crate::odometry::fit_of_flow(&r.points, &r.flow, None, s) {
             guesses.push((fit, EgoSource::NetworkFit));
         }
         guesses.extend(prior.map(|p| (p.inverse(), EgoSource::Prediction)));
@@ -75,8 +75,4 @@ pub fn refined_pair_increments(
         out.push((e.transform.inverse(), e));
     }
     Ok(out)
-}
-
-fn shifted(points: &[[f32; 3]], flow: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    points.iter().zip(flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect()
 }
