@@ -330,18 +330,16 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("wrote {}", png.display());
     }
     // Labels per file row (non-finite rows unknown) and the sidecar, in PC1's frame.
-    let labels: Option<Vec<u8>> = refined.as_ref().map(|r| match &rows1 {
-        Some(rows) => halflow::scan_pipeline::expand_rows(rows, &r.label_bytes(), file_rows1, Label::Unknown as u8),
-        None => r.label_bytes(),
-    });
-    if let (Some(r), Some(l)) = (refined.take(), &labels) {
-        halflow::sim::output::write_npy_1d(&labels_path, l)?;
+    let finite_labels: Option<Vec<u8>> = refined.as_ref().map(Refined::label_bytes);
+    if let (Some(r), Some(l)) = (refined.take(), &finite_labels) {
+        let file_labels = match &rows1 {
+            Some(rows) => halflow::scan_pipeline::expand_rows(rows, l, file_rows1, Label::Unknown as u8),
+            None => l.clone(),
+        };
+        halflow::sim::output::write_npy_1d(&labels_path, &file_labels)?;
         let json = serde_json::to_string_pretty(&r.in_frame(frame1).summary_json()).map_err(|e| Error::invalid(e.to_string()))?;
         let written = halflow::sim::output::write_atomic(&json_path, |w| w.write_all(json.as_bytes()));
-        if let Err(e) = written {
-            let _ = std::fs::remove_file(&labels_path);
-            return Err(e);
-        }
+        write_or_undo(written, &[labels_path.as_path()])?;
     }
 
     // Back to the input's frame (a rotation: points and vectors alike).
@@ -371,11 +369,7 @@ pub fn run(a: Args) -> Result<()> {
         for p in pc1_in.iter_mut().chain(pc2_in.iter_mut()) {
             *p = unshift(*p, origin);
         }
-        let flow_labels: Option<Vec<u8>> = labels.as_ref().map(|l| match &rows1 {
-            Some(rows) => rows.iter().map(|&r| l[r]).collect(),
-            None => l.clone(),
-        });
-        let written = super::common::write_flow(&a.output, &pc1_in, &pc2_in, &flow, flow_labels.as_deref(), a.ply_layers);
+        let written = super::common::write_flow(&a.output, &pc1_in, &pc2_in, &flow, finite_labels.as_deref(), a.ply_layers);
         write_or_undo(written, &sidecars)?;
     }
     eprintln!("wrote {}", a.output.display());
@@ -385,7 +379,7 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// A failed main output takes the sidecars written before it along (no partial output).
+/// A failed output takes the ones written before it along (no partial output).
 fn write_or_undo(written: Result<()>, sidecars: &[&Path]) -> Result<()> {
     if written.is_err() {
         for s in sidecars {
